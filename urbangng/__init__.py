@@ -1,0 +1,55 @@
+"""urbangng: simplify a city's layers into a handful of meaningful nodes with GNG2D.
+
+The pipeline, one stage per module::
+
+    read_layer / to_metric      -> a projected GeoDataFrame
+    TriangleMesh                -> Delaunay mesh of its points
+    GNG2D                       -> trained nodes
+    reconstruct                 -> simplified mesh over the nodes
+    simplify                    -> GNG2D + reconstruct in one call, a Simplification
+    write_layers                -> GeoPackage / GeoJSON layers
+"""
+
+import logging
+
+from urbangng import datasets
+from urbangng._errors import (
+    CRSError,
+    DataError,
+    InputFileError,
+    OutputExistsError,
+    ParameterError,
+    UrbanGNGError,
+)
+from urbangng.export import write_layers
+from urbangng.gng import GNG2D
+from urbangng.loaders import read_layer
+from urbangng.mesh import TriangleMesh
+from urbangng.projection import to_metric
+from urbangng.reconstruct import Reconstruction, reconstruct
+from urbangng.simplify import Simplification, simplify
+
+__version__ = "0.1.0"
+
+# A library is silent unless its user configures logging.
+logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+__all__ = [
+    "GNG2D",
+    "TriangleMesh",
+    "Reconstruction",
+    "Simplification",
+    "reconstruct",
+    "simplify",
+    "read_layer",
+    "to_metric",
+    "write_layers",
+    "datasets",
+    "UrbanGNGError",
+    "ParameterError",
+    "DataError",
+    "CRSError",
+    "InputFileError",
+    "OutputExistsError",
+    "__version__",
+]

@@ -1,0 +1,42 @@
+"""The one exception family of urbangng.
+
+Every error a user can cause is an :class:`UrbanGNGError` (a ``ValueError``), so
+``except urbangng.UrbanGNGError`` catches all of them and nothing else. The
+message always names the offending value and says what to do about it; the
+command line prints it as a single line.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "UrbanGNGError",
+    "ParameterError",
+    "DataError",
+    "CRSError",
+    "InputFileError",
+    "OutputExistsError",
+]
+
+
+class UrbanGNGError(ValueError):
+    """Base class of every error urbangng raises on bad input."""
+
+
+class ParameterError(UrbanGNGError):
+    """A parameter is out of its allowed range or of the wrong type."""
+
+
+class DataError(UrbanGNGError):
+    """The data cannot be used: empty, non-finite, too few or degenerate points, bad weights."""
+
+
+class CRSError(UrbanGNGError):
+    """The coordinate reference system is missing or unsuitable."""
+
+
+class InputFileError(UrbanGNGError):
+    """An input file is missing, unreadable, corrupt, or lacks the requested layer."""
+
+
+class OutputExistsError(UrbanGNGError):
+    """An output file or layer exists already and overwriting was not asked for."""

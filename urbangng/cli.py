@@ -1,0 +1,204 @@
+"""The ``urbangng`` command line. It only composes the library's stages.
+
+Every error a user can cause ends as one line, ``urbangng: error: <message>``,
+and exit status 2, with no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NoReturn
+
+from urbangng import __version__  # noqa: F401  (also imports the package)
+from urbangng._errors import UrbanGNGError
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump), like every other error here."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"urbangng: error: {message} (see: {self.prog} --help)\n")
+        raise SystemExit(EXIT_USAGE)
+
+
+def _whole_number(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    return value
+
+
+def _add_gng_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("GNG2D training (defaults: see GNG2D's documentation)")
+    g.add_argument("--n-iter", type=_whole_number, help="total signals It (default 1000 x nodes)")
+    g.add_argument("--epoch-length", type=_whole_number, help="signals per epoch λ (default 100 x nodes)")
+    g.add_argument("--eps-winner", type=float, help="winner step (default 0.05)")
+    g.add_argument("--eps-neighbor", type=float, help="step of 2nd and 3rd nearest (default 0.005)")
+    g.add_argument("--init", choices=["sample", "uniform"], help="initial node positions (default sample)")
+    g.add_argument("--schedule", choices=["constant", "exponential"], help="step schedule (default constant)")
+
+
+def _gng_params(args: argparse.Namespace) -> dict:
+    names = ("n_iter", "epoch_length", "eps_winner", "eps_neighbor", "init", "schedule")
+    return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="urbangng",
+        description="Simplify city layers into a handful of meaningful nodes with GNG2D.",
+    )
+    parser.add_argument("--version", action="version", version=f"urbangng {__version__}")
+    parser.add_argument("-q", "--quiet", action="store_true", help="print only the summary and errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    s = sub.add_parser("simplify", help="simplify the mesh of a vector layer's vertices")
+    s.add_argument("input", metavar="INPUT", help="vector file GDAL reads (GeoPackage, GeoJSON, Shapefile, GeoParquet)")
+    s.add_argument("-n", "--nodes", type=_whole_number, required=True, metavar="M", help="number of nodes")
+    s.add_argument("-o", "--output", required=True, metavar="OUTPUT", help=".gpkg file, or GeoJSON base name")
+    s.add_argument("--layer", help="layer of INPUT to read (needed when it has several)")
+    s.add_argument("--format", choices=["gpkg", "geojson"], help="output format (default: from OUTPUT's suffix)")
+    s.add_argument("--max-edge", type=float, metavar="METRES", help="drop mesh triangles with a longer edge")
+    s.add_argument("--assume-crs", metavar="CRS", help="CRS of an INPUT that has none, e.g. EPSG:25830")
+    s.add_argument("--seed", type=int, help="random seed (same seed, same output)")
+    s.add_argument("--overwrite", action="store_true", help="replace existing output layers or files")
+    s.add_argument("--progress", action="store_true", help="show a progress bar during training")
+    _add_gng_options(s)
+
+    d = sub.add_parser("demo", help="simplify the bundled Bubeneč (Prague) parcels and plot the result")
+    d.add_argument("--out", default="urbangng-demo", metavar="DIR", help="output folder (default: urbangng-demo)")
+    d.add_argument("-n", "--nodes", type=_whole_number, default=300, metavar="M", help="number of nodes (default 300)")
+    d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    d.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier demo")
+    return parser
+
+
+def _simplify_file(
+    input_path: str,
+    output: str,
+    n_nodes: int,
+    *,
+    layer: str | None,
+    driver: str | None,
+    max_edge: float | None,
+    assume_crs: str | None,
+    seed: int | None,
+    overwrite: bool,
+    progress: bool,
+    gng_params: dict,
+):
+    """read -> project -> mesh -> simplify -> write; returns (result, paths, seconds)."""
+    from urbangng.export import check_writable
+    from urbangng.loaders import read_layer
+    from urbangng.mesh import TriangleMesh
+    from urbangng.projection import to_metric
+    from urbangng.simplify import simplify
+
+    layer_names = ["nodes", "edges", "triangles"]
+    check_writable(layer_names, output, driver=driver, overwrite=overwrite)  # fail before the work
+    start = time.perf_counter()
+    gdf = to_metric(read_layer(input_path, layer=layer), assume_crs=assume_crs)
+    mesh = TriangleMesh.from_geometries(gdf, max_edge=max_edge)
+    result = simplify(mesh, n_nodes, random_state=seed, progress=progress, **gng_params)
+    paths = result.to_file(output, driver=driver, overwrite=overwrite)
+    return result, paths, time.perf_counter() - start
+
+
+def _summary(result, paths: list[str], seconds: float) -> str:
+    mesh, simple = result.original, result.simplified
+    lines = [
+        f"input mesh:  {mesh.n_vertices:,} vertices, {mesh.n_triangles:,} triangles ({mesh.crs.to_string()})",
+        f"simplified:  {len(result.nodes):,} nodes, {simple.n_triangles:,} triangles "
+        f"({result.n_isolated} isolated nodes joined)",
+        f"training:    {result.model.n_iter_:,} signals in {result.model.n_epochs_} epochs, "
+        f"last-epoch QE {result.model.history_[-1]:.4g} m²",
+        f"time:        {seconds:.2f} s",
+        "written:     " + ", ".join(paths),
+    ]
+    return "\n".join(lines)
+
+
+def _cmd_simplify(args: argparse.Namespace) -> int:
+    result, paths, seconds = _simplify_file(
+        args.input, args.output, args.nodes,
+        layer=args.layer, driver=args.format, max_edge=args.max_edge, assume_crs=args.assume_crs,
+        seed=args.seed, overwrite=args.overwrite, progress=args.progress, gng_params=_gng_params(args),
+    )
+    print(_summary(result, paths, seconds))
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from urbangng import datasets
+
+    out = Path(args.out)
+    gpkg = out / "bubenec_simplified.gpkg"
+    png = out / "bubenec_simplified.png"
+    if png.exists() and not args.overwrite:
+        raise UrbanGNGError(f"{str(png)!r} exists already; pass --overwrite to replace the demo outputs")
+    out.mkdir(parents=True, exist_ok=True)
+    # Parcels tile the district; 40 m keeps the courtyards and the park edge concave.
+    result, paths, seconds = _simplify_file(
+        str(datasets.get_path("bubenec")), str(gpkg), args.nodes,
+        layer="plots", driver=None, max_edge=40.0, assume_crs=None,
+        seed=args.seed, overwrite=args.overwrite, progress=True, gng_params={},
+    )
+    _write_png(result, png)
+    print("demo: Bubeneč (Prague) cadastral parcels, every parcel vertex a mesh point")
+    print(_summary(result, paths + [str(png)], seconds))
+    return 0
+
+
+def _write_png(result, png: Path) -> None:
+    import os
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(14, 7), sharex=True, sharey=True)
+    from urbangng.plot import plot_mesh
+
+    plot_mesh(result.original, axes[0], linewidth=0.3)
+    axes[0].set_title(f"original mesh: {result.original.n_vertices:,} vertices")
+    result.plot(ax=axes[1], show_original=True)
+    fig.tight_layout()
+    tmp = png.with_name(f".{png.stem}.tmp.png")
+    fig.savefig(tmp, dpi=130)
+    plt.close(fig)
+    os.replace(tmp, png)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_USAGE
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("urbangng: %(message)s"))
+    logger = logging.getLogger("urbangng")
+    logger.addHandler(handler)
+    logger.setLevel(logging.WARNING if args.quiet else logging.INFO)
+    commands = {"simplify": _cmd_simplify, "demo": _cmd_demo}
+    try:
+        return commands[args.command](args)
+    except UrbanGNGError as exc:
+        sys.stderr.write(f"urbangng: error: {exc}\n")
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        sys.stderr.write("urbangng: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,177 @@
+"""Writing layers to GeoPackage and GeoJSON, safely.
+
+Rules every writer in urbangng follows:
+
+* a file is first written under a temporary name in the same folder and then
+  renamed over the target, so a failure never leaves a half-written output;
+* writing layers into an existing GeoPackage keeps its other layers (the file is
+  copied, the layers are added to the copy, the copy replaces the original);
+* an existing file (GeoJSON) or layer (GeoPackage) is never replaced unless
+  ``overwrite=True``.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import uuid
+from collections.abc import Mapping
+from os import PathLike
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import pyogrio
+from pyogrio.errors import DataSourceError
+
+from urbangng._errors import OutputExistsError, ParameterError, UrbanGNGError
+
+if TYPE_CHECKING:
+    import geopandas as gpd
+
+__all__ = ["write_layers", "check_writable", "driver_for"]
+
+log = logging.getLogger(__name__)
+
+_DRIVERS = {".gpkg": "GPKG", ".geojson": "GeoJSON", ".json": "GeoJSON"}
+
+
+def driver_for(path: str | PathLike[str], driver: str | None = None) -> str:
+    """The OGR driver for ``path``: ``"GPKG"`` or ``"GeoJSON"``, from ``driver`` or the suffix."""
+    if driver is not None:
+        names = {"gpkg": "GPKG", "geojson": "GeoJSON"}
+        if driver.lower() not in names:
+            raise ParameterError(f"driver must be 'GPKG' or 'GeoJSON', got {driver!r}")
+        return names[driver.lower()]
+    suffix = Path(path).suffix.lower()
+    if suffix not in _DRIVERS:
+        raise ParameterError(
+            f"cannot tell the format of {str(path)!r} from its suffix {suffix!r}: "
+            "use .gpkg (GeoPackage) or .geojson, or name the format"
+        )
+    return _DRIVERS[suffix]
+
+
+def write_layers(
+    layers: Mapping[str, "gpd.GeoDataFrame"],
+    path: str | PathLike[str],
+    *,
+    driver: str | None = None,
+    overwrite: bool = False,
+) -> list[str]:
+    """Write named layers to one GeoPackage, or to one GeoJSON file per layer.
+
+    Parameters
+    ----------
+    layers : mapping of str to GeoDataFrame
+        Layer name -> layer.
+    path : path-like
+        A ``.gpkg`` file; or, for GeoJSON, the base name: layer ``nodes`` of
+        ``out.geojson`` is written to ``out_nodes.geojson`` beside it.
+    driver : {"GPKG", "GeoJSON"}, optional
+        Format; by default from the suffix of ``path``.
+    overwrite : bool, default False
+        Replace layers (GeoPackage) or files (GeoJSON) that exist already. Other
+        layers of an existing GeoPackage are always kept.
+
+    Returns
+    -------
+    list of str
+        The files written.
+
+    Raises
+    ------
+    OutputExistsError
+        A target layer or file exists and ``overwrite`` is False, or the target
+        exists and is not a GeoPackage. Nothing is written.
+    """
+    if not layers:
+        raise ParameterError("no layers to write")
+    path = Path(path)
+    fmt = check_writable(list(layers), path, driver=driver, overwrite=overwrite)
+    if fmt == "GPKG":
+        return [_write_geopackage(layers, path)]
+    return _write_geojson(layers, path)
+
+
+def check_writable(
+    layer_names: list[str], path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False
+) -> str:
+    """Raise unless :func:`write_layers` could write ``layer_names`` to ``path``.
+
+    Call it before long work, so a bad output path fails at once. Returns the
+    driver (``"GPKG"`` or ``"GeoJSON"``).
+    """
+    path = Path(path)
+    fmt = driver_for(path, driver)
+    if not path.parent.is_dir():
+        raise ParameterError(f"the output folder {str(path.parent)!r} does not exist; create it first")
+    if fmt == "GPKG":
+        if path.is_dir():
+            raise OutputExistsError(f"{str(path)!r} is a folder; give a .gpkg file path")
+        if path.exists():
+            try:
+                existing = {str(name) for name, _ in pyogrio.list_layers(path)}
+            except DataSourceError:
+                raise OutputExistsError(
+                    f"{str(path)!r} exists and is not a GeoPackage GDAL can open; choose another output path"
+                ) from None
+            clash = sorted(existing & set(layer_names))
+            if clash and not overwrite:
+                raise OutputExistsError(
+                    f"{str(path)!r} already has layer(s) {', '.join(clash)}; "
+                    "pass overwrite=True (--overwrite) to replace them (other layers are kept)"
+                )
+    else:
+        existing = [str(t) for t in _geojson_targets(layer_names, path).values() if t.exists()]
+        if existing and not overwrite:
+            raise OutputExistsError(
+                f"output file(s) exist already: {', '.join(existing)}; "
+                "pass overwrite=True (--overwrite) to replace them"
+            )
+    return fmt
+
+
+def _geojson_targets(layer_names: list[str], path: Path) -> dict[str, Path]:
+    stem = path.stem if path.suffix.lower() in (".geojson", ".json") else path.name
+    return {name: path.with_name(f"{stem}_{name}.geojson") for name in layer_names}
+
+
+def _temporary_sibling(path: Path) -> Path:
+    return path.with_name(f".{path.stem}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp{path.suffix}")
+
+
+def _write_geopackage(layers: Mapping[str, "gpd.GeoDataFrame"], path: Path) -> str:
+    tmp = _temporary_sibling(path)
+    if path.exists():
+        shutil.copy2(path, tmp)
+    try:
+        for name, gdf in layers.items():
+            pyogrio.write_dataframe(gdf, tmp, layer=name, driver="GPKG")
+        os.replace(tmp, path)
+    except BaseException as exc:  # leave no temporary file behind, whatever happened
+        tmp.unlink(missing_ok=True)
+        if isinstance(exc, (UrbanGNGError, KeyboardInterrupt)):
+            raise
+        raise UrbanGNGError(f"could not write {str(path)!r}: {exc}") from exc
+    log.info("wrote layers %s to %s", ", ".join(layers), path)
+    return str(path)
+
+
+def _write_geojson(layers: Mapping[str, "gpd.GeoDataFrame"], path: Path) -> list[str]:
+    targets = _geojson_targets(list(layers), path)
+    temps: dict[str, Path] = {}
+    try:
+        for name, gdf in layers.items():
+            temps[name] = _temporary_sibling(targets[name])
+            pyogrio.write_dataframe(gdf, temps[name], driver="GeoJSON")
+        for name, tmp in temps.items():
+            os.replace(tmp, targets[name])
+    except BaseException as exc:
+        for tmp in temps.values():
+            tmp.unlink(missing_ok=True)
+        if isinstance(exc, (UrbanGNGError, KeyboardInterrupt)):
+            raise
+        raise UrbanGNGError(f"could not write GeoJSON beside {str(path)!r}: {exc}") from exc
+    log.info("wrote %s", ", ".join(str(t) for t in targets.values()))
+    return [str(t) for t in targets.values()]

@@ -1,0 +1,373 @@
+"""The GNG2D estimator: the training phase of Martínez, Oliver, Tortosa and Vicent.
+
+The reconstruction phase lives in :mod:`urbangng.reconstruct`; this module only
+learns node positions from points.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import numbers
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
+
+from urbangng._errors import DataError, ParameterError
+from urbangng._validation import as_points, as_weights, count_distinct
+from urbangng.gng import _kernels
+
+__all__ = ["GNG2D"]
+
+log = logging.getLogger(__name__)
+
+#: Signals per training segment handed to the kernel between progress updates.
+_SEGMENT = 1 << 20
+#: Grid sizes tried when the search grid is (re)built, in cells per node.
+_CELLS_PER_NODE = (0.5, 1.0, 2.0, 4.0, 8.0)
+#: How far (in cell sides) a node may drift outside its cell before the grid is refiled.
+_SKIN = 0.25
+#: Upper bound on grid cells (the head array is int64: 32 MiB at this size).
+_MAX_CELLS = 1 << 22
+#: Signals used to measure the cost of a candidate grid.
+_PROBE_QUERIES = 2048
+
+
+class GNG2D:
+    """Growing-neural-gas simplifier of 2D point sets (training phase of GNG2D).
+
+    ``M = n_nodes`` nodes learn the distribution of the input points by
+    competitive learning. Each *signal* is one original point drawn at random
+    (uniformly, or with probability proportional to its weight); its nearest node
+    (the winner, ``s1``) moves a fraction ``eps_winner`` of the way towards it and
+    the second and third nearest nodes (``s2``, ``s3``) a fraction
+    ``eps_neighbor``; the winner's local counter is incremented. After every
+    epoch of ``epoch_length`` signals, every node that won no signal in that epoch
+    is *dead* and is moved to the position of a random original point (drawn like
+    a signal), and all counters are reset to zero for the next epoch. Training
+    stops after ``n_iter`` signals.
+
+    Units, exactly:
+
+    * one **iteration** is one signal;
+    * ``n_iter`` (the paper's *It*) is the total number of signals;
+    * ``epoch_length`` (the paper's *λ*) is the number of signals between two
+      dead-node checks. The paper writes λ "of order O(10²·N)"; urbangng reads N
+      there as the number of nodes, so the default is ``100 * n_nodes`` signals:
+      on average a hundred wins per node per epoch, which makes a live node in
+      the sparsest part of a city very unlikely to be taken for a dead one. The
+      literal reading (100 passes over all points per epoch) is
+      ``epoch_length=100 * len(points)``.
+
+    Parameters
+    ----------
+    n_nodes : int
+        Number of nodes ``M`` to learn; at least 3 and fewer than the number of
+        distinct input points.
+    eps_winner : float, default 0.05
+        Step of the winner, in (0, 1].
+    eps_neighbor : float, default 0.005
+        Step of the second and third nearest nodes, in (0, eps_winner]. The paper
+        asks for ``eps_winner`` much larger than ``eps_neighbor``; a large
+        neighbour step pulls nodes together and blurs the shape.
+    epoch_length : int or None, default None
+        λ, signals per epoch; ``None`` means ``100 * n_nodes``.
+    n_iter : int or None, default None
+        It, total signals; ``None`` means ``1000 * n_nodes`` (ten epochs of the
+        default length; about a thousand wins per node).
+    init : {"sample", "uniform"}, default "sample"
+        Initial node positions: ``"sample"`` draws ``n_nodes`` distinct input
+        points (by weight when weights are given); ``"uniform"`` draws them
+        uniformly in the bounding box of the points (the paper's literal "random
+        positions in R²"; nodes that start in empty space die and are relocated
+        at the end of the first epoch).
+    schedule : {"constant", "exponential"}, default "constant"
+        ``"constant"`` keeps both steps fixed (the paper). ``"exponential"``
+        multiplies both by ``final_step_ratio ** (t / n_iter)`` at signal ``t``
+        (updated every 1024 signals), so nodes stop jittering at the end.
+    final_step_ratio : float, default 0.01
+        Ratio of the last to the first step size under ``schedule="exponential"``;
+        in (0, 1]. Ignored by the constant schedule.
+    random_state : int, numpy.random.Generator or None
+        Seed of every random step (initial positions, signals, relocations). The
+        same seed and data give bit-identical nodes.
+    progress : bool, default False
+        Show a progress bar (tqdm) over the signals.
+
+    Attributes
+    ----------
+    nodes_ : ndarray of shape (n_nodes, 2)
+        Learned node positions, in the units of the input.
+    local_counter_ : ndarray of shape (n_nodes,)
+        Wins of each node during the last epoch.
+    n_relocated_ : ndarray of shape (n_epochs_ - 1,)
+        Number of dead nodes relocated at the end of each epoch. The last epoch
+        has no relocation step (training ends), so it has no entry.
+    n_dead_ : int
+        Nodes that won nothing in the last epoch (``local_counter_ == 0``).
+    history_ : ndarray of shape (n_epochs_,)
+        Quantization error per epoch: the mean squared distance (units²) from each
+        signal of the epoch to its winner, measured before the winner moves. It is
+        the online estimate of the quantization error under the signal
+        distribution and costs nothing extra to compute.
+    n_iter_, epoch_length_, n_epochs_ : int
+        The budget actually used (defaults resolved).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from urbangng import GNG2D
+    >>> rng = np.random.default_rng(0)
+    >>> points = rng.normal(size=(5000, 2))
+    >>> gng = GNG2D(50, random_state=0).fit(points)
+    >>> gng.nodes_.shape
+    (50, 2)
+    """
+
+    def __init__(
+        self,
+        n_nodes: int,
+        *,
+        eps_winner: float = 0.05,
+        eps_neighbor: float = 0.005,
+        epoch_length: int | None = None,
+        n_iter: int | None = None,
+        init: Literal["sample", "uniform"] = "sample",
+        schedule: Literal["constant", "exponential"] = "constant",
+        final_step_ratio: float = 0.01,
+        random_state: int | np.random.Generator | None = None,
+        progress: bool = False,
+    ) -> None:
+        self.n_nodes = n_nodes
+        self.eps_winner = eps_winner
+        self.eps_neighbor = eps_neighbor
+        self.epoch_length = epoch_length
+        self.n_iter = n_iter
+        self.init = init
+        self.schedule = schedule
+        self.final_step_ratio = final_step_ratio
+        self.random_state = random_state
+        self.progress = progress
+
+    def __repr__(self) -> str:
+        return (
+            f"GNG2D(n_nodes={self.n_nodes!r}, eps_winner={self.eps_winner!r}, "
+            f"eps_neighbor={self.eps_neighbor!r}, epoch_length={self.epoch_length!r}, "
+            f"n_iter={self.n_iter!r}, init={self.init!r}, schedule={self.schedule!r})"
+        )
+
+    # ------------------------------------------------------------------ checks
+    def _check_params(self) -> None:
+        m = self.n_nodes
+        if isinstance(m, bool) or not isinstance(m, numbers.Integral) or m < 3:
+            raise ParameterError(f"n_nodes must be an integer >= 3, got {m!r}")
+        for name in ("eps_winner", "eps_neighbor"):
+            value = getattr(self, name)
+            if not isinstance(value, numbers.Real) or not (0.0 < value <= 1.0):
+                raise ParameterError(f"{name} must be a number in (0, 1], got {value!r}")
+        if self.eps_neighbor > self.eps_winner:
+            raise ParameterError(
+                f"eps_neighbor ({self.eps_neighbor!r}) must not exceed eps_winner "
+                f"({self.eps_winner!r}): the winner is meant to move the most"
+            )
+        for name in ("epoch_length", "n_iter"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+                raise ParameterError(f"{name} must be a positive integer (signals) or None, got {value!r}")
+        if self.init not in ("sample", "uniform"):
+            raise ParameterError(f"init must be 'sample' or 'uniform', got {self.init!r}")
+        if self.schedule not in ("constant", "exponential"):
+            raise ParameterError(f"schedule must be 'constant' or 'exponential', got {self.schedule!r}")
+        r = self.final_step_ratio
+        if not isinstance(r, numbers.Real) or not (0.0 < r <= 1.0):
+            raise ParameterError(f"final_step_ratio must be a number in (0, 1], got {r!r}")
+
+    # --------------------------------------------------------------------- fit
+    def fit(self, points: ArrayLike, weights: ArrayLike | None = None) -> "GNG2D":
+        """Learn ``n_nodes`` node positions from ``points``.
+
+        Parameters
+        ----------
+        points : array-like of shape (N, 2)
+            Finite coordinates in a projected CRS (metres).
+        weights : array-like of shape (N,), optional
+            Non-negative importance of each point; signals (and ``init="sample"``
+            and relocations) draw points with probability proportional to it.
+
+        Returns
+        -------
+        GNG2D
+            ``self``, fitted.
+        """
+        self._check_params()
+        pts = as_points(points)
+        w = as_weights(weights, len(pts))
+        m = int(self.n_nodes)
+        n_distinct = count_distinct(pts if w is None else pts[w > 0])
+        if m >= n_distinct:
+            what = "distinct points" if w is None else "distinct points with positive weight"
+            raise ParameterError(
+                f"n_nodes must be smaller than the number of {what} ({n_distinct}), got {m}; "
+                "ask for fewer nodes"
+            )
+        rng = np.random.default_rng(self.random_state)
+        n_iter = int(self.n_iter) if self.n_iter is not None else 1000 * m
+        epoch_length = int(self.epoch_length) if self.epoch_length is not None else 100 * m
+        n_epochs = math.ceil(n_iter / epoch_length)
+
+        if w is None:
+            prob = np.empty(0, np.float64)
+            alias = np.empty(0, np.int64)
+        else:
+            prob, alias = _kernels.build_alias_table(w)
+
+        if self.init == "sample":
+            p = None if w is None else w / w.sum()
+            start = rng.choice(len(pts), size=m, replace=False, p=p)
+            nodes = np.ascontiguousarray(pts[start], dtype=np.float64)
+        else:
+            lo = pts.min(axis=0)
+            hi = pts.max(axis=0)
+            nodes = lo + rng.random((m, 2)) * (hi - lo)
+        signal_rng = _xoshiro_state(rng)
+        relocation_rng = _xoshiro_state(rng)
+
+        local_counter = np.zeros(m, np.int64)
+        qe_sum = np.zeros(n_epochs, np.float64)
+        n_relocated = np.zeros(max(n_epochs - 1, 0), np.int64)
+        # The kernel writes n_relocated[epoch] for every epoch but the last.
+        relocated_buf = np.zeros(n_epochs, np.int64)
+        ratio = 1.0 if self.schedule == "constant" else float(self.final_step_ratio)
+
+        grid = _SearchGrid(pts, prob, alias)
+        n_refills = np.zeros(1, np.int64)
+        bar = _progress_bar(n_iter, self.progress)
+        t = 0
+        next_rebuild = 0
+        try:
+            while t < n_iter:
+                if t >= next_rebuild:
+                    grid.rebuild(nodes)
+                    # The node distribution changes fastest at the start: re-choose
+                    # the grid at geometrically spaced signal counts.
+                    next_rebuild = max(4 * m, 2 * next_rebuild)
+                stop = min(n_iter, t + _SEGMENT, next_rebuild)
+                _kernels.train_segment(
+                    pts, prob, alias, nodes, local_counter, grid.tuple,
+                    signal_rng, relocation_rng, t, stop, n_iter, epoch_length,
+                    float(self.eps_winner), float(self.eps_neighbor), ratio,
+                    qe_sum, relocated_buf, n_refills,
+                )
+                if bar is not None:
+                    bar.update(stop - t)
+                t = stop
+        finally:
+            if bar is not None:
+                bar.close()
+        n_relocated[:] = relocated_buf[: n_epochs - 1]
+
+        counts = np.full(n_epochs, epoch_length, np.float64)
+        counts[-1] = n_iter - (n_epochs - 1) * epoch_length
+        self.nodes_ = nodes
+        self.local_counter_ = local_counter
+        self.n_relocated_ = n_relocated
+        self.n_dead_ = int(np.count_nonzero(local_counter == 0))
+        self.history_ = qe_sum / counts
+        self.n_iter_ = n_iter
+        self.epoch_length_ = epoch_length
+        self.n_epochs_ = n_epochs
+        self.n_grid_refills_ = int(n_refills[0])
+        log.info(
+            "GNG2D: %d nodes from %d points, %d signals in %d epochs; %d relocations; "
+            "last-epoch QE %.4g",
+            m, len(pts), n_iter, n_epochs, int(n_relocated.sum()), self.history_[-1],
+        )
+        return self
+
+    def predict(self, points: ArrayLike) -> NDArray[np.int64]:
+        """Index of the nearest learned node of each point (KD-tree query)."""
+        if not hasattr(self, "nodes_"):
+            raise ParameterError("this GNG2D is not fitted yet: call fit(points) first")
+        pts = as_points(points, min_points=1)
+        _, idx = cKDTree(self.nodes_).query(pts)
+        return idx.astype(np.int64)
+
+    def quantization_error(self, points: ArrayLike) -> float:
+        """Mean squared distance from ``points`` to their nearest node (units²)."""
+        if not hasattr(self, "nodes_"):
+            raise ParameterError("this GNG2D is not fitted yet: call fit(points) first")
+        pts = as_points(points, min_points=1)
+        d, _ = cKDTree(self.nodes_).query(pts)
+        return float(np.mean(d * d))
+
+
+class _SearchGrid:
+    """The uniform grid of the three-nearest search, resized to the nodes it holds.
+
+    The resolution is chosen by measurement: for each candidate size the search is
+    run on a fixed sample of signals and the cheapest grid (fewest cells plus
+    nodes examined) wins. Clustered cities get the resolution their dense centre
+    needs without a hand-tuned constant. The grid never changes which nodes are
+    found, only how fast.
+    """
+
+    def __init__(self, points: NDArray[np.float64], prob: NDArray, alias: NDArray) -> None:
+        lo = points.min(axis=0)
+        hi = points.max(axis=0)
+        span = np.maximum(hi - lo, 1e-9 * max(1.0, float(np.abs(points).max())))
+        margin = 1e-6 * span
+        self._lo = lo - margin
+        self._span = span + 2 * margin
+        # Fixed probe signals (seeded apart from the user's stream: the grid only
+        # affects speed, never results).
+        probe_rng = np.random.default_rng(0x5EED)
+        if prob.shape[0]:
+            p = prob  # alias tables are not a distribution; use weights via alias draw
+            idx = probe_rng.integers(0, len(points), _PROBE_QUERIES)
+            coin = probe_rng.random(_PROBE_QUERIES)
+            idx = np.where(coin < p[idx], idx, alias[idx])
+        else:
+            idx = probe_rng.integers(0, len(points), _PROBE_QUERIES)
+        self._probe = np.ascontiguousarray(points[idx])
+
+    def _geometry(self, n_cells: float) -> tuple[float, int, int]:
+        w, h = float(self._span[0]), float(self._span[1])
+        cell = math.sqrt(w * h / max(n_cells, 1.0))
+        cell = max(cell, w / 4096.0, h / 4096.0)  # keep each side <= 4096 cells
+        gx = max(1, math.ceil(w / cell))
+        gy = max(1, math.ceil(h / cell))
+        return cell, gx, gy
+
+    def rebuild(self, nodes: NDArray[np.float64]) -> None:
+        """Choose the cheapest grid for the current nodes and file them in it."""
+        m = nodes.shape[0]
+        best = None
+        for per_node in _CELLS_PER_NODE:
+            cell, gx, gy = self._geometry(min(per_node * m, _MAX_CELLS))
+            grid = _kernels.new_grid(m, self._lo[0], self._lo[1], cell, gx, gy, _SKIN)
+            cost = _kernels.probe_cost(self._probe, nodes, grid)
+            if best is None or cost < best[0]:
+                best = (cost, grid)
+        self.tuple = best[1]
+        _kernels.probe_cost(self._probe[:0], nodes, self.tuple)  # refile in the chosen grid
+        log.debug("search grid %d x %d cells, probe cost %.1f", self.tuple[3], self.tuple[4], best[0])
+
+
+def _xoshiro_state(rng: np.random.Generator) -> NDArray[np.uint64]:
+    """A fresh xoshiro256** state drawn from ``rng`` (never the all-zero state)."""
+    state = rng.integers(0, np.iinfo(np.uint64).max, size=4, dtype=np.uint64, endpoint=True)
+    if not state.any():
+        state[0] = 1
+    return state
+
+
+def _progress_bar(total: int, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc="GNG2D training", unit="signal", unit_scale=True)

@@ -1,0 +1,317 @@
+"""Planar triangle meshes: the input and the output of GNG2D.
+
+A :class:`TriangleMesh` is vertices in a projected, metric CRS plus triangles as
+triples of vertex indices, always counter-clockwise. It is built by Delaunay
+triangulation of a point set (:meth:`TriangleMesh.from_points`) or from the
+vertices of any vector layer (:meth:`TriangleMesh.from_geometries`).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+from pyproj import CRS
+from scipy.spatial import Delaunay, QhullError
+
+from urbangng._errors import DataError, ParameterError
+from urbangng._validation import as_points, as_weights
+from urbangng.projection import require_metric_crs
+
+if TYPE_CHECKING:
+    import geopandas as gpd
+
+__all__ = ["TriangleMesh"]
+
+log = logging.getLogger(__name__)
+
+#: A triangle whose doubled area is below this fraction of the squared extent of
+#: the mesh is degenerate (collinear up to rounding) and is dropped.
+_DEGENERATE_RELATIVE_AREA = 1e-12
+
+
+@dataclass(frozen=True, eq=False)
+class TriangleMesh:
+    """A planar triangle mesh in a projected, metric CRS.
+
+    Parameters
+    ----------
+    points : ndarray of shape (N, 2)
+        Vertex coordinates (metres).
+    triangles : ndarray of shape (L, 3)
+        Vertex indices of each triangle. Clockwise triangles are reoriented, so
+        ``triangles`` is always counter-clockwise.
+    crs : pyproj.CRS, str or int
+        Projected CRS with metre units.
+    weights : ndarray of shape (N,), optional
+        Non-negative importance of each vertex.
+    input_vertex : ndarray of shape (K,), optional
+        For meshes built from points: the vertex of each input point (coincident
+        input points share one vertex).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from urbangng import TriangleMesh
+    >>> mesh = TriangleMesh.from_points(np.random.default_rng(0).random((100, 2)) * 1000, crs=32633)
+    >>> mesh.n_vertices, mesh.triangles.shape[1]
+    (100, 3)
+    """
+
+    points: NDArray[np.float64]
+    triangles: NDArray[np.int64]
+    crs: CRS
+    weights: NDArray[np.float64] | None = None
+    input_vertex: NDArray[np.int64] | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        pts = as_points(self.points, min_points=1)
+        tri = np.asarray(self.triangles)
+        if tri.size == 0:
+            tri = np.empty((0, 3), np.int64)
+        if tri.ndim != 2 or tri.shape[1] != 3 or not np.issubdtype(tri.dtype, np.integer):
+            raise DataError(f"triangles must be an (L, 3) integer array, got shape {tri.shape} of {tri.dtype}")
+        tri = tri.astype(np.int64)
+        if len(tri) and (tri.min() < 0 or tri.max() >= len(pts)):
+            raise DataError(f"triangles refer to vertices outside 0..{len(pts) - 1}")
+        tri = _counter_clockwise(pts, tri)
+        w = as_weights(self.weights, len(pts)) if self.weights is not None else None
+        object.__setattr__(self, "points", pts)
+        object.__setattr__(self, "triangles", tri)
+        object.__setattr__(self, "weights", w)
+        object.__setattr__(self, "crs", require_metric_crs(self.crs))
+        for arr in (pts, tri) + ((w,) if w is not None else ()):
+            arr.flags.writeable = False
+
+    # ------------------------------------------------------------ constructors
+    @classmethod
+    def from_points(
+        cls,
+        points: ArrayLike,
+        *,
+        crs: Any,
+        weights: ArrayLike | None = None,
+        max_edge: float | None = None,
+    ) -> "TriangleMesh":
+        """Delaunay-triangulate a point set.
+
+        Coincident points are merged into one vertex (their weights summed;
+        ``input_vertex`` maps each input point to its vertex). Degenerate
+        (zero-area) triangles are dropped. With ``max_edge``, every triangle with
+        an edge longer than ``max_edge`` metres is removed, so that concave
+        outlines and holes (parks, water) survive instead of being bridged by
+        the convex hull.
+
+        Parameters
+        ----------
+        points : array-like of shape (N, 2)
+            Coordinates in ``crs`` (metres).
+        crs : pyproj.CRS, str or int
+            Projected CRS with metre units.
+        weights : array-like of shape (N,), optional
+            Non-negative importance per point.
+        max_edge : float, optional
+            Longest edge kept, in metres.
+
+        Raises
+        ------
+        DataError
+            Fewer than three distinct points, non-finite coordinates, all points
+            collinear, bad weights, or no triangle left after ``max_edge``.
+        """
+        pts = as_points(points)
+        w = as_weights(weights, len(pts))
+        if max_edge is not None and not (np.isfinite(max_edge) and max_edge > 0):
+            raise ParameterError(f"max_edge must be a positive length in metres, got {max_edge!r}")
+        unique, inverse = np.unique(pts, axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        if len(unique) < 3:
+            raise DataError(
+                f"need at least 3 distinct points to triangulate, got {len(unique)} "
+                f"(from {len(pts)} points)"
+            )
+        merged_w = None if w is None else np.bincount(inverse, weights=w, minlength=len(unique))
+        if len(unique) < len(pts):
+            log.info("merged %d coincident points into %d vertices", len(pts), len(unique))
+        try:
+            tri = Delaunay(unique).simplices.astype(np.int64)
+        except QhullError:
+            raise DataError(
+                f"the {len(unique)} distinct points are collinear (or nearly so): "
+                "a triangle mesh needs points that span an area"
+            ) from None
+        tri = _drop_degenerate(unique, tri)
+        if len(tri) == 0:
+            raise DataError(f"the {len(unique)} distinct points are collinear: no triangle has an area")
+        if max_edge is not None:
+            tri = tri[_longest_edges(unique, tri) <= max_edge]
+            if len(tri) == 0:
+                raise DataError(
+                    f"no triangle has all edges <= max_edge={max_edge} m; use a larger max_edge"
+                )
+        return cls(unique, tri, crs, merged_w, inverse.astype(np.int64))
+
+    @classmethod
+    def from_geometries(
+        cls,
+        layer: "gpd.GeoDataFrame | gpd.GeoSeries",
+        *,
+        weight: str | None = None,
+        max_edge: float | None = None,
+    ) -> "TriangleMesh":
+        """Triangulate every vertex of every feature of a projected layer.
+
+        Parameters
+        ----------
+        layer : GeoDataFrame or GeoSeries
+            Features in a projected CRS with metre units (see
+            :func:`urbangng.projection.to_metric`).
+        weight : str, optional
+            Numeric column of ``layer`` whose value each vertex of the feature
+            receives.
+        max_edge : float, optional
+            Longest triangle edge kept, in metres.
+        """
+        geoms = layer.geometry if hasattr(layer, "geometry") else layer
+        if layer.crs is None:
+            from urbangng._errors import CRSError
+
+            raise CRSError("the layer has no CRS: set one with layer.set_crs('EPSG:XXXX') first")
+        geoms = geoms[~(geoms.isna() | geoms.is_empty)]
+        if len(geoms) == 0:
+            raise DataError("the layer has no non-empty geometry to take vertices from")
+        coords, owner = shapely.get_coordinates(np.asarray(geoms.values), return_index=True)
+        weights = None
+        if weight is not None:
+            if weight not in layer.columns:
+                raise ParameterError(f"weight column {weight!r} not in the layer; columns: {list(layer.columns)}")
+            values = layer.loc[geoms.index, weight].to_numpy()
+            try:
+                weights = np.asarray(values, dtype=np.float64)[owner]
+            except (TypeError, ValueError):
+                raise DataError(f"weight column {weight!r} is not numeric") from None
+        return cls.from_points(coords, crs=layer.crs, weights=weights, max_edge=max_edge)
+
+    # -------------------------------------------------------------- properties
+    @property
+    def n_vertices(self) -> int:
+        """Number of vertices ``N``."""
+        return len(self.points)
+
+    @property
+    def n_triangles(self) -> int:
+        """Number of triangles ``L``."""
+        return len(self.triangles)
+
+    @property
+    def edges(self) -> NDArray[np.int64]:
+        """Unique undirected edges as an (E, 2) array with ``u < v``, sorted."""
+        return unique_edges(self.triangles)
+
+    @property
+    def edge_lengths(self) -> NDArray[np.float64]:
+        """Length in metres of each edge of :attr:`edges`."""
+        e = self.edges
+        return np.hypot(*(self.points[e[:, 1]] - self.points[e[:, 0]]).T)
+
+    @property
+    def triangle_areas(self) -> NDArray[np.float64]:
+        """Area in m² of each triangle (non-negative: triangles are counter-clockwise)."""
+        return 0.5 * _doubled_signed_areas(self.points, self.triangles)
+
+    @property
+    def area(self) -> float:
+        """Sum of the triangle areas, m². Overlapping triangles count twice."""
+        return float(self.triangle_areas.sum())
+
+    def region(self) -> shapely.Geometry:
+        """The region the triangles cover, as one (Multi)Polygon in :attr:`crs`."""
+        return shapely.union_all(self._triangle_polygons())
+
+    def _triangle_polygons(self) -> NDArray[np.object_]:
+        return shapely.polygons(self.points[self.triangles])
+
+    # -------------------------------------------------------------- conversion
+    def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
+        """The mesh as three GeoDataFrames: ``vertices``, ``edges``, ``triangles``.
+
+        ``vertices`` has ``vertex_id`` and ``weight`` (1 per vertex when the mesh
+        is unweighted); ``edges`` has ``u``, ``v``, ``length_m``; ``triangles``
+        has ``a``, ``b``, ``c`` (counter-clockwise) and ``area_m2``.
+        """
+        import geopandas as gpd
+
+        w = self.weights if self.weights is not None else np.ones(self.n_vertices)
+        vertices = gpd.GeoDataFrame(
+            {"vertex_id": np.arange(self.n_vertices), "weight": w},
+            geometry=shapely.points(self.points),
+            crs=self.crs,
+        )
+        return {"vertices": vertices, **self._edge_and_triangle_gdfs()}
+
+    def _edge_and_triangle_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
+        import geopandas as gpd
+
+        e = self.edges
+        edges = gpd.GeoDataFrame(
+            {"u": e[:, 0], "v": e[:, 1], "length_m": self.edge_lengths},
+            geometry=shapely.linestrings(self.points[e]),
+            crs=self.crs,
+        )
+        t = self.triangles
+        triangles = gpd.GeoDataFrame(
+            {"a": t[:, 0], "b": t[:, 1], "c": t[:, 2], "area_m2": self.triangle_areas},
+            geometry=self._triangle_polygons(),
+            crs=self.crs,
+        )
+        return {"edges": edges, "triangles": triangles}
+
+    def __repr__(self) -> str:
+        weighted = ", weighted" if self.weights is not None else ""
+        return (
+            f"TriangleMesh({self.n_vertices} vertices, {self.n_triangles} triangles{weighted}, "
+            f"crs={self.crs.to_string()})"
+        )
+
+
+# ----------------------------------------------------------------- helpers
+def unique_edges(triangles: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Unique undirected edges of a triangle array, as sorted (u < v) rows."""
+    if len(triangles) == 0:
+        return np.empty((0, 2), np.int64)
+    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    e.sort(axis=1)
+    return np.unique(e, axis=0)
+
+
+def _doubled_signed_areas(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.float64]:
+    a = points[tri[:, 0]]
+    b = points[tri[:, 1]]
+    c = points[tri[:, 2]]
+    return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+
+
+def _counter_clockwise(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.int64]:
+    if len(tri) == 0:
+        return tri
+    cw = _doubled_signed_areas(points, tri) < 0
+    if cw.any():
+        tri = tri.copy()
+        tri[cw, 1], tri[cw, 2] = tri[cw, 2], tri[cw, 1].copy()
+    return tri
+
+
+def _drop_degenerate(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.int64]:
+    extent = float(np.ptp(points, axis=0).max())
+    keep = np.abs(_doubled_signed_areas(points, tri)) > _DEGENERATE_RELATIVE_AREA * extent * extent
+    return tri[keep]
+
+
+def _longest_edges(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.float64]:
+    p = points[tri]
+    d = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]], axis=1)
+    return np.sqrt((d * d).sum(axis=2)).max(axis=1)

@@ -1,0 +1,62 @@
+"""Static maps of meshes and simplifications (matplotlib)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+    from urbangng.mesh import TriangleMesh
+    from urbangng.simplify import Simplification
+
+__all__ = ["plot_mesh", "plot_simplification"]
+
+# Okabe-Ito colours: distinguishable with every common colour-vision deficiency.
+ORIGINAL = "#999999"
+SIMPLIFIED = "#0072B2"
+NODES = "#D55E00"
+
+
+def _axes(ax: "Axes | None", figsize: tuple[float, float] = (8.0, 8.0)) -> "Axes":
+    if ax is not None:
+        return ax
+    import matplotlib.pyplot as plt
+
+    _, ax = plt.subplots(figsize=figsize)
+    return ax
+
+
+def _metric_axes(ax: "Axes", crs_name: str) -> None:
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"Easting (m) — {crs_name}")
+    ax.set_ylabel("Northing (m)")
+    ax.ticklabel_format(style="plain", useOffset=False)
+    ax.tick_params(labelsize=8)
+
+
+def plot_mesh(mesh: "TriangleMesh", ax: "Axes | None" = None, *, color: str = ORIGINAL, linewidth: float = 0.3,
+              alpha: float = 1.0, label: str | None = None) -> "Axes":
+    """Draw the edges of a triangle mesh, north up, in metres."""
+    ax = _axes(ax)
+    if mesh.n_triangles:
+        ax.triplot(mesh.points[:, 0], mesh.points[:, 1], mesh.triangles, color=color, linewidth=linewidth,
+                   alpha=alpha, label=label)
+    _metric_axes(ax, mesh.crs.name)
+    return ax
+
+
+def plot_simplification(result: "Simplification", ax: "Axes | None" = None, *, show_original: bool = True,
+                        title: str | None = None) -> "Axes":
+    """The original mesh (faint grey) under the simplified mesh (blue) and its nodes (vermilion)."""
+    ax = _axes(ax)
+    if show_original:
+        plot_mesh(result.original, ax, color=ORIGINAL, linewidth=0.25, alpha=0.6,
+                  label=f"original: {result.original.n_vertices} vertices")
+    plot_mesh(result.simplified, ax, color=SIMPLIFIED, linewidth=0.9,
+              label=f"GNG2D: {result.simplified.n_triangles} triangles")
+    ax.scatter(result.nodes[:, 0], result.nodes[:, 1], s=9, color=NODES, zorder=3,
+               label=f"{len(result.nodes)} nodes")
+    ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
+    ax.set_title(title or f"GNG2D simplification: {result.original.n_vertices} → {len(result.nodes)} nodes")
+    return ax

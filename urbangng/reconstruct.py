@@ -1,0 +1,155 @@
+"""GNG2D phase 2: rebuild a triangle mesh over the trained nodes.
+
+This is vertex clustering with learned cluster centres, exactly as the paper
+describes it:
+
+1. every original vertex is associated with its nearest node (KD-tree);
+2. every original triangle is mapped to the triple of nodes of its vertices;
+3. a triple of three distinct nodes is a triangle of the simplified mesh; several
+   original triangles can map to the same triple, which is kept once;
+4. a node that ends in no triangle (isolated) is joined to two other nodes in
+   one new triangle: its two nearest *adjacent* nodes (nodes owning a vertex
+   that shares an original edge with one of its vertices), completed by its
+   nearest nodes when it has fewer than two adjacent ones.
+
+The simplified mesh follows the holes, concavities and dense districts of the
+original; its triangles can fold over each other (reported, not repaired here).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
+
+from urbangng._errors import DataError
+from urbangng._validation import as_points
+from urbangng.mesh import TriangleMesh, unique_edges
+
+__all__ = ["Reconstruction", "reconstruct"]
+
+
+@dataclass(frozen=True, eq=False)
+class Reconstruction:
+    """Result of :func:`reconstruct`.
+
+    Attributes
+    ----------
+    mesh : TriangleMesh
+        The simplified mesh; its vertices are the nodes, in node order, weighted
+        by the summed weight of their associated vertices (their number when the
+        original mesh is unweighted).
+    association : ndarray of shape (N,)
+        The node of each original vertex.
+    n_isolated : int
+        Nodes that ended in no mapped triangle and were joined by step 4.
+    """
+
+    mesh: TriangleMesh
+    association: NDArray[np.int64]
+    n_isolated: int
+
+
+def reconstruct(mesh: TriangleMesh, nodes: ArrayLike) -> Reconstruction:
+    """Triangulation phase of GNG2D: the simplified mesh over ``nodes``.
+
+    Parameters
+    ----------
+    mesh : TriangleMesh
+        The original mesh.
+    nodes : array-like of shape (M, 2)
+        Trained node positions, in the mesh's CRS; at least 3.
+
+    Returns
+    -------
+    Reconstruction
+        Simplified mesh, vertex -> node association and the isolated-node count.
+    """
+    if not isinstance(mesh, TriangleMesh):
+        raise DataError(f"reconstruct needs a TriangleMesh, got {type(mesh).__name__}")
+    node_xy = as_points(nodes)
+    m = len(node_xy)
+    tree = cKDTree(node_xy)
+    _, assoc = tree.query(mesh.points)
+    assoc = assoc.astype(np.int64)
+
+    triples = _distinct_triples(assoc[mesh.triangles])
+    in_triangle = np.zeros(m, bool)
+    in_triangle[triples.ravel()] = True
+    isolated = np.flatnonzero(~in_triangle)
+    if len(isolated):
+        extra = _join_isolated(isolated, assoc, mesh.edges, node_xy, tree)
+        triples = _canonical_unique(np.concatenate([triples, extra]))
+
+    w = mesh.weights if mesh.weights is not None else np.ones(mesh.n_vertices)
+    node_weight = np.bincount(assoc, weights=w, minlength=m)
+    simplified = TriangleMesh(node_xy, triples, mesh.crs, node_weight if node_weight.any() else None)
+    return Reconstruction(simplified, assoc, int(len(isolated)))
+
+
+def _canonical_unique(triples: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Unique triangles as sorted node triples (orientation is set by TriangleMesh)."""
+    if len(triples) == 0:
+        return np.empty((0, 3), np.int64)
+    return np.unique(np.sort(triples, axis=1), axis=0)
+
+
+def _distinct_triples(mapped: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Steps 2-3: keep mapped triangles with three distinct nodes, each once."""
+    distinct = (mapped[:, 0] != mapped[:, 1]) & (mapped[:, 1] != mapped[:, 2]) & (mapped[:, 0] != mapped[:, 2])
+    return _canonical_unique(mapped[distinct])
+
+
+def _join_isolated(
+    isolated: NDArray[np.int64],
+    assoc: NDArray[np.int64],
+    edges: NDArray[np.int64],
+    node_xy: NDArray[np.float64],
+    tree: cKDTree,
+) -> NDArray[np.int64]:
+    """Step 4: one triangle per isolated node with its two nearest adjacent nodes.
+
+    Adjacent nodes come from the original edges whose ends belong to different
+    nodes; when a node has fewer than two, its nearest other nodes fill in.
+    """
+    m = len(node_xy)
+    is_isolated = np.zeros(m, bool)
+    is_isolated[isolated] = True
+    a = assoc[edges[:, 0]]
+    b = assoc[edges[:, 1]]
+    cross = a != b
+    # Node pairs (isolated node, adjacent node), both directions of each edge.
+    src = np.concatenate([a[cross], b[cross]])
+    dst = np.concatenate([b[cross], a[cross]])
+    keep = is_isolated[src]
+    src, dst = src[keep], dst[keep]
+    pairs = np.unique(np.stack([src, dst], axis=1), axis=0) if len(src) else np.empty((0, 2), np.int64)
+    src, dst = pairs[:, 0], pairs[:, 1]
+    dist = np.hypot(*(node_xy[dst] - node_xy[src]).T)
+    order = np.lexsort((dst, dist, src))  # by node, then distance, then id
+    src, dst = src[order], dst[order]
+    # Rank of each pair within its isolated node; keep the first two.
+    first = np.r_[0, np.flatnonzero(src[1:] != src[:-1]) + 1]
+    rank = np.arange(len(src)) - np.repeat(first, np.diff(np.r_[first, len(src)]))
+    partner = np.full((m, 2), -1, np.int64)
+    sel = rank < 2
+    partner[src[sel], rank[sel]] = dst[sel]
+
+    rows = partner[isolated]
+    short = np.flatnonzero((rows < 0).any(axis=1))
+    if len(short):
+        # Candidates in order of preference: the adjacent nodes found, then the
+        # nearest nodes. Four nearest always leave two after dropping the node
+        # itself and an adjacent node already chosen.
+        _, near = tree.query(node_xy[isolated[short]], k=min(m, 4))
+        cand = np.column_stack([rows[short], np.atleast_2d(near)])
+        own = isolated[short][:, None]
+        valid = (cand >= 0) & (cand != own)
+        for col in range(1, cand.shape[1]):
+            valid[:, col] &= ~(cand[:, :col] == cand[:, [col]]).any(axis=1)
+        # The first two valid candidates of each row.
+        order = np.argsort(~valid, axis=1, kind="stable")[:, :2]
+        rows[short] = np.take_along_axis(cand, order, axis=1)
+    return np.column_stack([isolated, rows])

@@ -1,0 +1,160 @@
+"""One call from a mesh to its GNG2D simplification: training, then reconstruction."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from os import PathLike
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+import shapely
+from numpy.typing import NDArray
+
+from urbangng._errors import DataError
+from urbangng.gng import GNG2D
+from urbangng.mesh import TriangleMesh
+from urbangng.reconstruct import reconstruct
+
+if TYPE_CHECKING:
+    import geopandas as gpd
+    from matplotlib.axes import Axes
+
+__all__ = ["Simplification", "simplify"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, eq=False)
+class Simplification:
+    """A mesh simplified by GNG2D.
+
+    Attributes
+    ----------
+    original : TriangleMesh
+        The input mesh.
+    simplified : TriangleMesh
+        The mesh over the trained nodes (vertex ``j`` is node ``j``).
+    association : ndarray of shape (N,)
+        The node of each original vertex.
+    model : GNG2D
+        The fitted estimator (training history, counters, parameters).
+    n_isolated : int
+        Nodes joined by the reconstruction's isolated-node step.
+    """
+
+    original: TriangleMesh
+    simplified: TriangleMesh
+    association: NDArray[np.int64]
+    model: GNG2D
+    n_isolated: int
+
+    @property
+    def nodes(self) -> NDArray[np.float64]:
+        """Trained node positions, (M, 2)."""
+        return self.simplified.points
+
+    @property
+    def node_stats(self) -> pd.DataFrame:
+        """Per node: ``n_vertices`` associated, their summed ``weight`` (their
+        number when the original mesh is unweighted) and the ``local_counter``
+        of wins in the last training epoch. Indexed by ``node_id``."""
+        m = len(self.nodes)
+        w = self.original.weights if self.original.weights is not None else np.ones(self.original.n_vertices)
+        return pd.DataFrame(
+            {
+                "n_vertices": np.bincount(self.association, minlength=m),
+                "weight": np.bincount(self.association, weights=w, minlength=m),
+                "local_counter": self.model.local_counter_,
+            },
+            index=pd.RangeIndex(m, name="node_id"),
+        )
+
+    def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
+        """Layers ``nodes`` (Point), ``edges`` (LineString) and ``triangles`` (Polygon).
+
+        ``nodes``: ``node_id``, ``n_vertices``, ``weight``, ``local_counter``;
+        ``edges``: ``u``, ``v`` (node ids), ``length_m``; ``triangles``: ``a``,
+        ``b``, ``c`` (node ids, counter-clockwise), ``area_m2``. All in the
+        mesh's CRS.
+        """
+        import geopandas as gpd
+
+        stats = self.node_stats.reset_index()
+        nodes = gpd.GeoDataFrame(stats, geometry=shapely.points(self.nodes), crs=self.simplified.crs)
+        return {"nodes": nodes, **self.simplified._edge_and_triangle_gdfs()}
+
+    def to_file(
+        self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False
+    ) -> list[str]:
+        """Write the layers of :meth:`to_gdfs` (see :func:`urbangng.export.write_layers`).
+
+        Returns the paths written.
+        """
+        from urbangng.export import write_layers
+
+        return write_layers(self.to_gdfs(), path, driver=driver, overwrite=overwrite)
+
+    def plot(self, ax: "Axes | None" = None, **kwargs: Any) -> "Axes":
+        """Original mesh (faint) under the simplified mesh and its nodes."""
+        from urbangng.plot import plot_simplification
+
+        return plot_simplification(self, ax=ax, **kwargs)
+
+    def __repr__(self) -> str:
+        return (
+            f"Simplification({self.original.n_vertices} vertices -> {len(self.nodes)} nodes, "
+            f"{self.simplified.n_triangles} triangles)"
+        )
+
+
+def simplify(
+    mesh: TriangleMesh,
+    n_nodes: int,
+    *,
+    random_state: int | np.random.Generator | None = None,
+    progress: bool = False,
+    **gng_params: Any,
+) -> Simplification:
+    """Simplify ``mesh`` to ``n_nodes`` nodes with GNG2D.
+
+    Trains :class:`urbangng.GNG2D` on the mesh vertices (weighted signals when
+    the mesh has weights), then rebuilds the mesh over the nodes with
+    :func:`urbangng.reconstruct.reconstruct`.
+
+    Parameters
+    ----------
+    mesh : TriangleMesh
+        The mesh to simplify.
+    n_nodes : int
+        Number of nodes ``M``, 3 <= M < number of vertices.
+    random_state : int, Generator or None
+        Seed; the same seed gives bit-identical results.
+    progress : bool
+        Show a progress bar during training.
+    **gng_params
+        Any other :class:`GNG2D` parameter (``eps_winner``, ``n_iter``, ...).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from urbangng import TriangleMesh, simplify
+    >>> pts = np.random.default_rng(0).random((2000, 2)) * 1000
+    >>> result = simplify(TriangleMesh.from_points(pts, crs=32633), 50, random_state=0)
+    >>> result.nodes.shape
+    (50, 2)
+    """
+    if not isinstance(mesh, TriangleMesh):
+        raise DataError(
+            f"simplify needs a TriangleMesh, got {type(mesh).__name__}; build one with "
+            "TriangleMesh.from_points(...) or TriangleMesh.from_geometries(layer)"
+        )
+    model = GNG2D(n_nodes, random_state=random_state, progress=progress, **gng_params)
+    model.fit(mesh.points, mesh.weights)
+    rec = reconstruct(mesh, model.nodes_)
+    log.info(
+        "simplified %d vertices / %d triangles to %d nodes / %d triangles (%d isolated nodes joined)",
+        mesh.n_vertices, mesh.n_triangles, len(model.nodes_), rec.mesh.n_triangles, rec.n_isolated,
+    )
+    return Simplification(mesh, rec.mesh, rec.association, model, rec.n_isolated)
