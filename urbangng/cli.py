@@ -57,10 +57,11 @@ def build_parser() -> argparse.ArgumentParser:
         description="Simplify city layers into a handful of meaningful nodes with GNG2D.",
     )
     parser.add_argument("--version", action="version", version=f"urbangng {__version__}")
-    parser.add_argument("-q", "--quiet", action="store_true", help="print only the summary and errors")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-q", "--quiet", action="store_true", help="print only the summary and errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    s = sub.add_parser("simplify", help="simplify the mesh of a vector layer's vertices")
+    s = sub.add_parser("simplify", parents=[common], help="simplify the mesh of a vector layer's vertices")
     s.add_argument("input", metavar="INPUT", help="vector file GDAL reads (GeoPackage, GeoJSON, Shapefile, GeoParquet)")
     s.add_argument("-n", "--nodes", type=_whole_number, required=True, metavar="M", help="number of nodes")
     s.add_argument("-o", "--output", required=True, metavar="OUTPUT", help=".gpkg file, or GeoJSON base name")
@@ -73,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--progress", action="store_true", help="show a progress bar during training")
     _add_gng_options(s)
 
-    d = sub.add_parser("demo", help="simplify the bundled Bubeneč (Prague) parcels and plot the result")
+    d = sub.add_parser("demo", parents=[common], help="simplify the bundled Bubeneč (Prague) parcels and plot the result")
     d.add_argument("--out", default="urbangng-demo", metavar="DIR", help="output folder (default: urbangng-demo)")
     d.add_argument("-n", "--nodes", type=_whole_number, default=300, metavar="M", help="number of nodes (default 300)")
     d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -145,10 +146,11 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     if png.exists() and not args.overwrite:
         raise UrbanGNGError(f"{str(png)!r} exists already; pass --overwrite to replace the demo outputs")
     out.mkdir(parents=True, exist_ok=True)
-    # Parcels tile the district; 40 m keeps the courtyards and the park edge concave.
+    # Parcel vertices lie on parcel borders only; 80 m spans the larger parcels
+    # while the district's concave edge and the gaps between its blocks stay open.
     result, paths, seconds = _simplify_file(
         str(datasets.get_path("bubenec")), str(gpkg), args.nodes,
-        layer="plots", driver=None, max_edge=40.0, assume_crs=None,
+        layer="plots", driver=None, max_edge=80.0, assume_crs=None,
         seed=args.seed, overwrite=args.overwrite, progress=True, gng_params={},
     )
     _write_png(result, png)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import logging
 from dataclasses import dataclass
 from os import PathLike
@@ -12,7 +13,7 @@ import pandas as pd
 import shapely
 from numpy.typing import NDArray
 
-from urbangng._errors import DataError
+from urbangng._errors import DataError, ParameterError
 from urbangng.gng import GNG2D
 from urbangng.mesh import TriangleMesh
 from urbangng.reconstruct import reconstruct
@@ -149,6 +150,12 @@ def simplify(
         raise DataError(
             f"simplify needs a TriangleMesh, got {type(mesh).__name__}; build one with "
             "TriangleMesh.from_points(...) or TriangleMesh.from_geometries(layer)"
+        )
+    allowed = set(inspect.signature(GNG2D).parameters) - {"n_nodes", "random_state", "progress"}
+    unknown = sorted(set(gng_params) - allowed)
+    if unknown:
+        raise ParameterError(
+            f"unknown GNG2D parameter {unknown[0]!r}; the parameters are: {', '.join(sorted(allowed))}"
         )
     model = GNG2D(n_nodes, random_state=random_state, progress=progress, **gng_params)
     model.fit(mesh.points, mesh.weights)

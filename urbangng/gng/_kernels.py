@@ -250,7 +250,9 @@ def nearest_three(qx, qy, nodes, x0, y0, inv_cell, gx, gy, skin, start, cx, cy, 
             # factor covers the key resolution, so no unseen node can tie with it.
             need = (ex * ex + ey * ey) * inv_cell * inv_cell * (1.0 + 1e-8)
             guaranteed = rr * (1.0 - 1e-9)
-            if need < guaranteed * guaranteed:
+            # The scanned square is closed, so "<=" is exact; it also ends the
+            # search when several nodes sit exactly on the signal (need == 0).
+            if need <= guaranteed * guaranteed:
                 break
         if fa <= 0.0 and fc <= 0.0 and fb >= gx and fd >= gy:
             break  # the square covers the whole grid: every node has been seen

@@ -1,0 +1,139 @@
+"""The command line end to end on the bundled sample, and every bad input it can meet."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+
+import geopandas as gpd
+import numpy as np
+import pyogrio
+import pytest
+import shapely
+
+from urbangng.cli import main
+
+
+def run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "urbangng.cli", *args], capture_output=True, text=True)
+
+
+def test_version():
+    proc = run("--version")
+    assert proc.returncode == 0
+    assert proc.stdout.strip().startswith("urbangng ")
+
+
+def test_simplify_bundled_parcels_end_to_end(bubenec_path, tmp_path, capsys):
+    out = tmp_path / "bubenec.gpkg"
+    rc = main(["simplify", str(bubenec_path), "--layer", "plots", "-n", "120", "-o", str(out), "--seed", "1",
+               "--max-edge", "60"])
+    assert rc == 0
+    summary = capsys.readouterr().out
+    assert "120 nodes" in summary and "EPSG:32633" in summary and str(out) in summary
+    layers = dict(pyogrio.list_layers(out))
+    assert set(layers) == {"nodes", "edges", "triangles"}
+    nodes = gpd.read_file(out, layer="nodes")
+    # Web Mercator input is reprojected to UTM 33N, where Prague is.
+    assert nodes.crs.to_epsg() == 32633
+    assert len(nodes) == 120
+    x, y = shapely.get_coordinates(nodes.geometry).mean(axis=0)
+    assert 450_000 < x < 465_000 and 5_540_000 < y < 5_560_000
+
+    again = tmp_path / "again.gpkg"
+    assert main(["simplify", str(bubenec_path), "--layer", "plots", "-n", "120", "-o", str(again),
+                 "--seed", "1", "--max-edge", "60", "-q"]) == 0
+    same = gpd.read_file(again, layer="nodes")
+    np.testing.assert_array_equal(shapely.get_coordinates(same.geometry), shapely.get_coordinates(nodes.geometry))
+
+
+def test_simplify_to_geojson(bubenec_path, tmp_path):
+    rc = main(["simplify", str(bubenec_path), "--layer", "buildings", "-n", "50", "-o", str(tmp_path / "b"),
+               "--format", "geojson", "--seed", "0", "-q"])
+    assert rc == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b_edges.geojson", "b_nodes.geojson", "b_triangles.geojson"]
+
+
+def test_demo_writes_geopackage_and_plot(tmp_path):
+    proc = run("demo", "--out", str(tmp_path / "demo"), "-n", "150")
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "demo" / "bubenec_simplified.gpkg").stat().st_size > 0
+    png = (tmp_path / "demo" / "bubenec_simplified.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    again = run("demo", "--out", str(tmp_path / "demo"), "-n", "150")
+    assert again.returncode == 2 and "--overwrite" in again.stderr
+
+
+@pytest.fixture
+def bad_inputs(tmp_path):
+    """Files that a planner could hand us by mistake."""
+    no_crs = tmp_path / "no_crs.shp"
+    pts = shapely.points(np.random.default_rng(0).random((50, 2)) * 1000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "crs was not provided": that is the point
+        gpd.GeoDataFrame(geometry=pts).to_file(no_crs)
+    empty = tmp_path / "empty.gpkg"
+    pyogrio.write_dataframe(gpd.GeoDataFrame(geometry=gpd.GeoSeries([], crs=32633)), empty,
+                            layer="nothing", geometry_type="Point")
+    corrupt = tmp_path / "corrupt.gpkg"
+    corrupt.write_bytes(b"SQLite format 3\x00" + bytes(range(256)) * 4)
+    collinear = tmp_path / "line.gpkg"
+    gpd.GeoDataFrame(geometry=[shapely.LineString([(0, 0), (10, 10), (20, 20), (30, 30)])],
+                     crs=32633).to_file(collinear)
+    return {"no_crs": no_crs, "empty": empty, "corrupt": corrupt, "collinear": collinear}
+
+
+@pytest.mark.parametrize(
+    ("case", "extra", "message"),
+    [
+        ("missing", ["-n", "10"], "does not exist"),
+        ("multi", ["-n", "10"], "has 4 vector layers (tessellation, buildings, streets, plots); choose one"),
+        ("multi", ["-n", "10", "--layer", "roads"], "has no vector layer 'roads'"),
+        ("plots", ["-n", "2"], "n_nodes must be an integer >= 3, got 2"),
+        ("plots", ["-n", "1000000"], "n_nodes must be smaller than the number of distinct points"),
+        ("plots", ["-n", "10", "--eps-winner", "0"], "eps_winner must be a number in (0, 1], got 0.0"),
+        ("plots", ["-n", "10", "--n-iter", "-3"], "n_iter must be a positive integer"),
+        ("plots", ["-n", "ten"], "expected a whole number, got 'ten'"),
+        ("plots", [], "the following arguments are required: -n/--nodes"),
+        ("no_crs", ["-n", "10"], "the layer has no CRS"),
+        ("empty", ["-n", "10"], "has no feature with a geometry"),
+        ("corrupt", ["-n", "10"], "cannot read"),
+        ("collinear", ["-n", "3"], "collinear"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_nothing_written(case, extra, message, bubenec_path, bad_inputs, tmp_path):
+    source = {"missing": tmp_path / "nowhere.gpkg", "multi": bubenec_path}.get(case) or bad_inputs.get(case)
+    layer = ["--layer", "plots"] if case == "plots" else []
+    if case == "plots":
+        source = bubenec_path
+    out = tmp_path / "out.gpkg"
+    proc = run("simplify", str(source), *layer, "-o", str(out), *extra)
+    assert proc.returncode == 2
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("urbangng: error:")]
+    assert len(errors) == 1 and message in errors[0], proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not out.exists()
+
+
+def test_no_crs_can_be_assumed(bad_inputs, tmp_path):
+    out = tmp_path / "out.gpkg"
+    proc = run("simplify", str(bad_inputs["no_crs"]), "-n", "10", "-o", str(out), "--assume-crs", "EPSG:25830")
+    assert proc.returncode == 0, proc.stderr
+    assert gpd.read_file(out, layer="nodes").crs.to_epsg() == 25830
+
+
+def test_existing_output_is_never_overwritten_without_flag(bubenec_path, tmp_path):
+    out = tmp_path / "out.gpkg"
+    args = ["simplify", str(bubenec_path), "--layer", "buildings", "-n", "20", "-o", str(out), "-q"]
+    assert run(*args).returncode == 0
+    before = out.read_bytes()
+    proc = run(*args)
+    assert proc.returncode == 2 and "already has layer(s)" in proc.stderr and "--overwrite" in proc.stderr
+    assert out.read_bytes() == before
+    assert run(*args, "--overwrite").returncode == 0
+
+
+def test_missing_output_folder(bubenec_path, tmp_path):
+    proc = run("simplify", str(bubenec_path), "--layer", "plots", "-n", "10", "-o", str(tmp_path / "no" / "o.gpkg"))
+    assert proc.returncode == 2 and "does not exist" in proc.stderr

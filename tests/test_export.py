@@ -1,0 +1,109 @@
+"""Writing layers: GeoPackage and GeoJSON, atomic, never destroying what is there."""
+
+from __future__ import annotations
+
+import geopandas as gpd
+import numpy as np
+import pyogrio
+import pytest
+import shapely
+from conftest import UTM33N
+
+from urbangng import OutputExistsError, ParameterError, UrbanGNGError, simplify, write_layers
+
+
+@pytest.fixture
+def result(uniform_mesh):
+    return simplify(uniform_mesh, 60, random_state=0)
+
+
+def _layers(path):
+    return {str(name): str(kind) for name, kind in pyogrio.list_layers(path)}
+
+
+def test_geopackage_layers_fields_and_crs(result, tmp_path):
+    out = tmp_path / "out.gpkg"
+    assert result.to_file(out) == [str(out)]
+    assert _layers(out) == {"nodes": "Point", "edges": "LineString", "triangles": "Polygon"}
+    nodes = gpd.read_file(out, layer="nodes")
+    assert list(nodes.columns) == ["node_id", "n_vertices", "weight", "local_counter", "geometry"]
+    assert nodes.crs.to_epsg() == UTM33N
+    assert nodes["n_vertices"].sum() == result.original.n_vertices
+    np.testing.assert_allclose(shapely.get_coordinates(nodes.geometry), result.nodes)
+    edges = gpd.read_file(out, layer="edges")
+    assert list(edges.columns) == ["u", "v", "length_m", "geometry"]
+    tri = gpd.read_file(out, layer="triangles")
+    assert list(tri.columns) == ["a", "b", "c", "area_m2", "geometry"]
+    assert len(tri) == result.simplified.n_triangles
+    assert not list(tmp_path.glob(".*tmp*")), "no temporary file may remain"
+
+
+def test_other_layers_of_an_existing_geopackage_are_kept(result, tmp_path):
+    out = tmp_path / "city.gpkg"
+    parks = gpd.GeoDataFrame({"name": ["park"]}, geometry=[shapely.box(0, 0, 50, 50)], crs=UTM33N)
+    parks.to_file(out, layer="parks")
+    result.to_file(out)
+    assert set(_layers(out)) == {"parks", "nodes", "edges", "triangles"}
+    assert gpd.read_file(out, layer="parks")["name"].tolist() == ["park"]
+
+
+def test_existing_layer_is_refused_then_replaced_on_request(result, tmp_path, uniform_mesh):
+    out = tmp_path / "out.gpkg"
+    result.to_file(out)
+    before = out.read_bytes()
+    with pytest.raises(OutputExistsError, match="already has layer\\(s\\) edges, nodes, triangles"):
+        result.to_file(out)
+    assert out.read_bytes() == before
+    other = simplify(uniform_mesh, 30, random_state=1)
+    other.to_file(out, overwrite=True)
+    assert len(gpd.read_file(out, layer="nodes")) == 30
+
+
+def test_geojson_writes_one_file_per_layer(result, tmp_path):
+    paths = result.to_file(tmp_path / "out.geojson")
+    assert sorted(p.rsplit("/", 1)[1] for p in paths) == [
+        "out_edges.geojson", "out_nodes.geojson", "out_triangles.geojson"]
+    nodes = gpd.read_file(tmp_path / "out_nodes.geojson")
+    assert nodes.crs.to_epsg() == UTM33N
+    with pytest.raises(OutputExistsError, match="out_nodes.geojson"):
+        result.to_file(tmp_path / "out.geojson")
+    result.to_file(tmp_path / "out.geojson", overwrite=True)
+
+
+def test_a_file_that_is_not_a_geopackage_is_left_alone(result, tmp_path):
+    out = tmp_path / "notes.gpkg"
+    out.write_text("my notes")
+    with pytest.raises(OutputExistsError, match="not a GeoPackage"):
+        result.to_file(out, overwrite=True)
+    assert out.read_text() == "my notes"
+
+
+def test_failed_write_leaves_the_original_and_no_temporary_file(tmp_path, monkeypatch):
+    out = tmp_path / "out.gpkg"
+    good = gpd.GeoDataFrame({"x": [1]}, geometry=[shapely.Point(0, 0)], crs=UTM33N)
+    write_layers({"keep": good}, out)
+    before = out.read_bytes()
+    real_write = pyogrio.write_dataframe
+
+    def disk_full_on_second_layer(df, path, layer=None, **kwargs):
+        if layer == "second" or "_second" in str(path):
+            raise OSError("No space left on device")
+        return real_write(df, path, layer=layer, **kwargs)
+
+    monkeypatch.setattr(pyogrio, "write_dataframe", disk_full_on_second_layer)
+    with pytest.raises(UrbanGNGError, match="could not write .*No space left on device"):
+        write_layers({"first": good, "second": good}, out)
+    assert out.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.gpkg"]
+    with pytest.raises(UrbanGNGError, match="could not write GeoJSON"):
+        write_layers({"first": good, "second": good}, tmp_path / "out.geojson")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.gpkg"]
+
+
+def test_unknown_format_and_missing_folder(result, tmp_path):
+    with pytest.raises(ParameterError, match="suffix '.shp'"):
+        result.to_file(tmp_path / "out.shp")
+    with pytest.raises(ParameterError, match="does not exist"):
+        result.to_file(tmp_path / "missing" / "out.gpkg")
+    with pytest.raises(ParameterError, match="driver must be"):
+        result.to_file(tmp_path / "out.gpkg", driver="KML")
