@@ -40,8 +40,8 @@ def _add_gng_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("GNG2D training (defaults: see GNG2D's documentation)")
     g.add_argument("--n-iter", type=_whole_number, help="total signals It (default 1000 x nodes)")
     g.add_argument("--epoch-length", type=_whole_number, help="signals per epoch λ (default 100 x nodes)")
-    g.add_argument("--eps-winner", type=float, help="winner step (default 0.05)")
-    g.add_argument("--eps-neighbor", type=float, help="step of 2nd and 3rd nearest (default 0.005)")
+    g.add_argument("--eps-winner", type=float, help="winner step (default 0.1)")
+    g.add_argument("--eps-neighbor", type=float, help="step of 2nd and 3rd nearest (default 0.01)")
     g.add_argument("--init", choices=["sample", "uniform"], help="initial node positions (default sample)")
     g.add_argument("--schedule", choices=["constant", "exponential"], help="step schedule (default constant)")
 

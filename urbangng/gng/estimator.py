@@ -66,17 +66,20 @@ class GNG2D:
     n_nodes : int
         Number of nodes ``M`` to learn; at least 3 and fewer than the number of
         distinct input points.
-    eps_winner : float, default 0.05
+    eps_winner : float, default 0.1
         Step of the winner, in (0, 1].
-    eps_neighbor : float, default 0.005
+    eps_neighbor : float, default 0.01
         Step of the second and third nearest nodes, in (0, eps_winner]. The paper
         asks for ``eps_winner`` much larger than ``eps_neighbor``; a large
-        neighbour step pulls nodes together and blurs the shape.
+        neighbour step pulls nodes together and blurs the shape. The default
+        pair gave the lowest quantization error per signal of those measured
+        (docs/parameters.md).
     epoch_length : int or None, default None
         λ, signals per epoch; ``None`` means ``100 * n_nodes``.
     n_iter : int or None, default None
         It, total signals; ``None`` means ``1000 * n_nodes`` (ten epochs of the
-        default length; about a thousand wins per node).
+        default length; about a thousand wins per node). Measured: within 2-4%
+        of the best quantization error seen; ``3000 * n_nodes`` reaches it.
     init : {"sample", "uniform"}, default "sample"
         Initial node positions: ``"sample"`` draws ``n_nodes`` distinct input
         points (by weight when weights are given); ``"uniform"`` draws them
@@ -130,8 +133,8 @@ class GNG2D:
         self,
         n_nodes: int,
         *,
-        eps_winner: float = 0.05,
-        eps_neighbor: float = 0.005,
+        eps_winner: float = 0.1,
+        eps_neighbor: float = 0.01,
         epoch_length: int | None = None,
         n_iter: int | None = None,
         init: Literal["sample", "uniform"] = "sample",
