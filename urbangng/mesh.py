@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from pyproj import CRS
 from scipy.spatial import Delaunay, QhullError
 
-from urbangng._errors import DataError, ParameterError
+from urbangng._errors import CRSError, DataError, ParameterError
 from urbangng._validation import as_points, as_weights
 from urbangng.projection import require_metric_crs
 
@@ -178,9 +178,7 @@ class TriangleMesh:
         """
         geoms = layer.geometry if hasattr(layer, "geometry") else layer
         if layer.crs is None:
-            from urbangng._errors import CRSError
-
-            raise CRSError("the layer has no CRS: set one with layer.set_crs('EPSG:XXXX') first")
+            raise CRSError("the layer has no CRS: say which CRS its coordinates are in, e.g. layer.set_crs('EPSG:25830')")
         geoms = geoms[~(geoms.isna() | geoms.is_empty)]
         if len(geoms) == 0:
             raise DataError("the layer has no non-empty geometry to take vertices from")

@@ -33,7 +33,7 @@ def _as_crs(crs: Any) -> CRS:
     if crs is None:
         raise CRSError(
             "no CRS given: the data must say where it is; set one with "
-            "GeoDataFrame.set_crs('EPSG:XXXX') (or --assume-crs EPSG:XXXX on the command line)"
+            "GeoDataFrame.set_crs('EPSG:25830') (or --assume-crs EPSG:25830 on the command line)"
         )
     try:
         return CRS.from_user_input(crs)
@@ -84,8 +84,8 @@ def to_metric(layer: "gpd.GeoDataFrame", *, assume_crs: Any = None) -> "gpd.GeoD
         if assume_crs is None:
             raise CRSError(
                 "the layer has no CRS; say which one its coordinates are in with "
-                "assume_crs='EPSG:XXXX' (--assume-crs on the command line), "
-                "or fix the file, e.g. ogr2ogr -a_srs EPSG:XXXX"
+                "assume_crs, e.g. assume_crs='EPSG:25830' (--assume-crs on the command line), "
+                "or fix the file, e.g. ogr2ogr -a_srs EPSG:25830"
             )
         layer = layer.set_crs(_as_crs(assume_crs))
     if not needs_reprojection(layer.crs):

@@ -26,7 +26,7 @@ from scipy.spatial import cKDTree
 
 from urbangng._errors import DataError
 from urbangng._validation import as_points
-from urbangng.mesh import TriangleMesh, unique_edges
+from urbangng.mesh import TriangleMesh
 
 __all__ = ["Reconstruction", "reconstruct"]
 

@@ -11,9 +11,13 @@ Three pieces make one signal cheap:
 * Walker/Vose alias tables, so a weighted draw is O(1) instead of a binary search
   over the cumulative weights;
 * a cell list with a skin over the nodes (contiguous per grid row, refiled only
-  when a node drifts out of its cell's skin) and an exact expanding-square search
-  for the three nearest nodes. Ties in distance are broken by the smaller node index, so the
-  result never depends on the grid: the grid resolution only changes speed.
+  when a node drifts out of its cell's skin) and an exact expanding-square
+  search for the three nearest nodes, started from a per-cell radius hint.
+  Ties in distance go to the smaller node index, so the result never depends on
+  the grid: the grid resolution only changes speed.
+
+Numba passes arrays into a non-inlined call with reference counting that costs
+about 150 ns per call here, so the search is inlined into the training loop.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from urbangng._errors import DataError, ParameterError
+from urbangng._errors import ParameterError
 from urbangng._validation import as_points, as_weights, count_distinct
 from urbangng.gng import _kernels
 
@@ -29,7 +29,7 @@ _SEGMENT = 1 << 20
 _CELLS_PER_NODE = (0.5, 1.0, 2.0, 4.0, 8.0)
 #: How far (in cell sides) a node may drift outside its cell before the grid is refiled.
 _SKIN = 0.25
-#: Upper bound on grid cells (the head array is int64: 32 MiB at this size).
+#: Upper bound on grid cells (start, count and hint arrays: 96 MiB at this size).
 _MAX_CELLS = 1 << 22
 #: Signals used to measure the cost of a candidate grid.
 _PROBE_QUERIES = 2048
@@ -309,11 +309,11 @@ class GNG2D:
 
 
 class _SearchGrid:
-    """The uniform grid of the three-nearest search, resized to the nodes it holds.
+    """The cell list of the three-nearest search, resized to the nodes it holds.
 
     The resolution is chosen by measurement: for each candidate size the search is
-    run on a fixed sample of signals and the cheapest grid (fewest cells plus
-    nodes examined) wins. Clustered cities get the resolution their dense centre
+    run on a fixed sample of signals and the cheapest grid (fewest rows swept and
+    slots examined) wins. Clustered cities get the resolution their dense centre
     needs without a hand-tuned constant. The grid never changes which nodes are
     found, only how fast.
     """
@@ -328,13 +328,10 @@ class _SearchGrid:
         # Fixed probe signals (seeded apart from the user's stream: the grid only
         # affects speed, never results).
         probe_rng = np.random.default_rng(0x5EED)
-        if prob.shape[0]:
-            p = prob  # alias tables are not a distribution; use weights via alias draw
-            idx = probe_rng.integers(0, len(points), _PROBE_QUERIES)
+        idx = probe_rng.integers(0, len(points), _PROBE_QUERIES)
+        if prob.shape[0]:  # weighted: the same alias draw as the signals
             coin = probe_rng.random(_PROBE_QUERIES)
-            idx = np.where(coin < p[idx], idx, alias[idx])
-        else:
-            idx = probe_rng.integers(0, len(points), _PROBE_QUERIES)
+            idx = np.where(coin < prob[idx], idx, alias[idx])
         self._probe = np.ascontiguousarray(points[idx])
 
     def _geometry(self, n_cells: float) -> tuple[float, int, int]:
