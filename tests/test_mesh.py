@@ -123,3 +123,14 @@ def test_unknown_crs_is_named():
 def test_arrays_are_read_only(uniform_mesh):
     with pytest.raises(ValueError):
         uniform_mesh.points[0, 0] = 1.0
+
+
+def test_merge_coincident_matches_numpy_unique():
+    from urbangng._validation import merge_coincident
+
+    rng = np.random.default_rng(1)
+    pts = rng.integers(0, 20, (3000, 2)).astype(float)  # many exact duplicates
+    unique, inverse = merge_coincident(pts)
+    ref_unique, ref_inverse = np.unique(pts, axis=0, return_inverse=True)
+    np.testing.assert_array_equal(unique, ref_unique)
+    np.testing.assert_array_equal(inverse, ref_inverse.reshape(-1))

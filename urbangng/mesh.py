@@ -19,7 +19,7 @@ from pyproj import CRS
 from scipy.spatial import Delaunay, QhullError
 
 from urbangng._errors import CRSError, DataError, ParameterError
-from urbangng._validation import as_points, as_weights
+from urbangng._validation import as_points, as_weights, merge_coincident
 from urbangng.projection import require_metric_crs
 
 if TYPE_CHECKING:
@@ -127,8 +127,7 @@ class TriangleMesh:
         w = as_weights(weights, len(pts))
         if max_edge is not None and not (np.isfinite(max_edge) and max_edge > 0):
             raise ParameterError(f"max_edge must be a positive length in metres, got {max_edge!r}")
-        unique, inverse = np.unique(pts, axis=0, return_inverse=True)
-        inverse = inverse.reshape(-1)
+        unique, inverse = merge_coincident(pts)
         if len(unique) < 3:
             raise DataError(
                 f"need at least 3 distinct points to triangulate, got {len(unique)} "
@@ -153,7 +152,7 @@ class TriangleMesh:
                 raise DataError(
                     f"no triangle has all edges <= max_edge={max_edge} m; use a larger max_edge"
                 )
-        return cls(unique, tri, crs, merged_w, inverse.astype(np.int64))
+        return cls(unique, tri, crs, merged_w, inverse)
 
     @classmethod
     def from_geometries(
