@@ -26,6 +26,10 @@ import numpy as np
 from numba import njit
 
 _INV_2_53 = 1.0 / 9007199254740992.0
+#: Cost of sweeping one grid row, in slots examined, in the cost model that
+#: chooses the grid resolution. Weights 4, 8 and 12 gave the same throughput
+#: within noise (benchmarks/README.md).
+ROW_COST = 4
 _U5 = np.uint64(5)
 _U9 = np.uint64(9)
 _U7 = np.uint64(7)
@@ -229,11 +233,11 @@ def nearest_three(qx, qy, nodes, x0, y0, inv_cell, gx, gy, skin, start, cx, cy, 
             for p in range(a, b):
                 dx = cx[p] - qx
                 dy = cy[p] - qy
-                bufd[nb + p - a] = dx * dx + dy * dy
-            for p in range(a, b):
-                bufi[nb + p - a] = (bufi[nb + p - a] & ~id_mask) | ck[p]
+                slot = nb + p - a
+                bufd[slot] = dx * dx + dy * dy
+                bufi[slot] = (bufi[slot] & ~id_mask) | ck[p]
             nb += b - a
-            work += 4 + (b - a)
+            work += ROW_COST + (b - a)
         k1 = big
         k2 = big
         k3 = big
