@@ -94,6 +94,7 @@ def bad_inputs(tmp_path):
         ("plots", ["-n", "1000000"], "n_nodes must be smaller than the number of distinct points"),
         ("plots", ["-n", "10", "--eps-winner", "0"], "eps_winner must be a number in (0, 1], got 0.0"),
         ("plots", ["-n", "10", "--n-iter", "-3"], "n_iter must be a positive integer"),
+        ("plots", ["-n", "10", "--seed", "-1"], "argument --seed: a seed is a non-negative whole number, got '-1'"),
         ("plots", ["-n", "ten"], "expected a whole number, got 'ten'"),
         ("plots", [], "the following arguments are required: -n/--nodes"),
         ("no_crs", ["-n", "10"], "the layer has no CRS"),
@@ -132,6 +133,14 @@ def test_existing_output_is_never_overwritten_without_flag(bubenec_path, tmp_pat
     assert proc.returncode == 2 and "already has layer(s)" in proc.stderr and "--overwrite" in proc.stderr
     assert out.read_bytes() == before
     assert run(*args, "--overwrite").returncode == 0
+
+
+def test_demo_out_must_be_a_folder(tmp_path):
+    target = tmp_path / "a_file"
+    target.write_text("keep me")
+    proc = run("demo", "--out", str(target))
+    assert proc.returncode == 2 and "is a file" in proc.stderr and "Traceback" not in proc.stderr
+    assert target.read_text() == "keep me"
 
 
 def test_missing_output_folder(bubenec_path, tmp_path):

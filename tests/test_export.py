@@ -107,3 +107,31 @@ def test_unknown_format_and_missing_folder(result, tmp_path):
         result.to_file(tmp_path / "missing" / "out.gpkg")
     with pytest.raises(ParameterError, match="driver must be"):
         result.to_file(tmp_path / "out.gpkg", driver="KML")
+
+
+def test_a_gdal_readable_file_that_is_not_a_geopackage_is_never_replaced(result, tmp_path):
+    out = tmp_path / "roads.gpkg"  # really GeoJSON under a .gpkg name
+    gpd.GeoDataFrame({"x": [1]}, geometry=[shapely.Point(0, 0)], crs=4326).to_file(out, driver="GeoJSON")
+    before = out.read_bytes()
+    with pytest.raises(OutputExistsError, match="not a GeoPackage"):
+        result.to_file(out, overwrite=True)
+    assert out.read_bytes() == before
+
+
+def test_layer_names_clash_without_regard_to_case(result, tmp_path):
+    out = tmp_path / "city.gpkg"
+    other = gpd.GeoDataFrame({"x": [1]}, geometry=[shapely.Point(0, 0)], crs=UTM33N)
+    write_layers({"Nodes": other, "parks": other}, out)
+    with pytest.raises(OutputExistsError, match="already has layer\\(s\\) Nodes"):
+        result.to_file(out)
+    result.to_file(out, overwrite=True)
+    assert {name.casefold() for name in _layers(out)} == {"nodes", "edges", "triangles", "parks"}
+    assert len(gpd.read_file(out, layer="nodes")) == len(result.nodes)
+
+
+def test_a_geopackage_open_elsewhere_is_left_alone(result, tmp_path):
+    out = tmp_path / "open.gpkg"
+    result.to_file(out)
+    (tmp_path / "open.gpkg-wal").write_bytes(b"")
+    with pytest.raises(OutputExistsError, match="open in another program"):
+        result.to_file(out, overwrite=True)

@@ -156,6 +156,10 @@ def test_matches_reference_with_many_nodes_on_clustered_points():
         (dict(n_nodes=10, init="grid"), "init must be 'sample' or 'uniform'"),
         (dict(n_nodes=10, schedule="linear"), "schedule must be"),
         (dict(n_nodes=10, final_step_ratio=0.0), "final_step_ratio"),
+        (dict(n_nodes=10, n_iter=10**12, epoch_length=1), "more than 1,000,000"),
+        (dict(n_nodes=10, n_iter=2**64), "up to 2\\*\\*62"),
+        (dict(n_nodes=10, random_state=-1), "random_state must be a non-negative integer"),
+        (dict(n_nodes=2**26), "n_nodes must be at most"),
     ],
 )
 def test_bad_parameters_are_named(params, match):

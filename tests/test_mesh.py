@@ -134,3 +134,14 @@ def test_merge_coincident_matches_numpy_unique():
     ref_unique, ref_inverse = np.unique(pts, axis=0, return_inverse=True)
     np.testing.assert_array_equal(unique, ref_unique)
     np.testing.assert_array_equal(inverse, ref_inverse.reshape(-1))
+
+
+def test_from_geometries_weights_follow_positions_not_a_repeated_index():
+    import pandas as pd
+
+    a = gpd.GeoDataFrame({"w": [1.0, 2.0]}, geometry=[shapely.box(0, 0, 1, 1), shapely.box(5, 0, 6, 1)], crs=UTM33N)
+    b = gpd.GeoDataFrame({"w": [3.0]}, geometry=[shapely.box(10, 0, 11, 1)], crs=UTM33N)
+    layer = pd.concat([a, b])  # index 0, 1, 0
+    mesh = TriangleMesh.from_geometries(layer, weight="w")
+    third = mesh.points[:, 0] >= 10
+    assert mesh.weights[third].sum() == pytest.approx(3.0 * 5)

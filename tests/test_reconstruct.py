@@ -73,14 +73,33 @@ def test_paper_rule_keeps_each_distinct_triple_once():
     np.testing.assert_array_equal(np.sort(rec.mesh.triangles[0]), [0, 1, 2])
 
 
-def test_isolated_node_is_joined_to_its_adjacent_nodes():
+def test_isolated_node_without_vertices_is_joined_to_its_nearest_nodes():
     rng = np.random.default_rng(0)
     pts = rng.random((400, 2)) * 100
     mesh = TriangleMesh.from_points(pts, crs=UTM33N)
-    nodes = np.array([[25, 25], [75, 25], [25, 75], [75, 75], [50, 50], [300, 300.0]])
+    nodes = np.array([[25, 25], [75, 25], [25, 75], [75, 75], [50, 50], [300, 280.0]])
     rec = reconstruct(mesh, nodes)
-    # The far node owns no vertex: it is joined with its two nearest nodes.
+    # The far node owns no vertex: it is joined with its two nearest nodes
+    # (off the diagonal, so that they are not collinear with it).
     far = rec.mesh.triangles[(rec.mesh.triangles == 5).any(axis=1)]
     assert len(far) == 1
     assert set(far[0]) == {5, 3, 4}
     assert rec.n_isolated == 1
+
+
+def test_isolated_node_joins_make_no_degenerate_triangle():
+    # Two nodes on the same spot: one owns every vertex near it, its twin none.
+    # A twin joined to itself-in-all-but-id would make a zero-area triangle.
+    rng = np.random.default_rng(1)
+    mesh = TriangleMesh.from_points(rng.random((500, 2)) * 100, crs=UTM33N)
+    nodes = np.array([[20, 20], [80, 20], [20, 80], [80, 80], [50, 50], [50, 50.0]])
+    rec = reconstruct(mesh, nodes)
+    assert rec.n_isolated == 1
+    assert (rec.mesh.triangle_areas > 0).all()
+    # Nodes along a straight street: the isolated end must not be joined in a
+    # line. (The paper's steps 2-3 may still keep collinear triples of mapped
+    # triangles; only the triangle step 4 adds is at stake here.)
+    nodes = np.array([[10, 10], [30, 10], [50, 10], [70, 10], [90, 10], [50, 90], [200, 10.0]])
+    rec = reconstruct(mesh, nodes)
+    joined = (rec.mesh.triangles == 6).any(axis=1)
+    assert joined.sum() == 1 and rec.mesh.triangle_areas[joined][0] > 0

@@ -36,6 +36,13 @@ def _whole_number(text: str) -> int:
     return value
 
 
+def _seed(text: str) -> int:
+    value = _whole_number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"a seed is a non-negative whole number, got {text!r}")
+    return value
+
+
 def _add_gng_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("GNG2D training (defaults: see GNG2D's documentation)")
     g.add_argument("--n-iter", type=_whole_number, help="total signals It (default 1000 x nodes)")
@@ -69,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--format", choices=["gpkg", "geojson"], help="output format (default: from OUTPUT's suffix)")
     s.add_argument("--max-edge", type=float, metavar="METRES", help="drop mesh triangles with a longer edge")
     s.add_argument("--assume-crs", metavar="CRS", help="CRS of an INPUT that has none, e.g. EPSG:25830")
-    s.add_argument("--seed", type=int, help="random seed (same seed, same output)")
+    s.add_argument("--seed", type=_seed, help="random seed (same seed, same output)")
     s.add_argument("--overwrite", action="store_true", help="replace existing output layers or files")
     s.add_argument("--progress", action="store_true", help="show a progress bar during training")
     _add_gng_options(s)
@@ -77,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", parents=[common], help="simplify the bundled Bubeneč (Prague) parcels and plot the result")
     d.add_argument("--out", default="urbangng-demo", metavar="DIR", help="output folder (default: urbangng-demo)")
     d.add_argument("-n", "--nodes", type=_whole_number, default=300, metavar="M", help="number of nodes (default 300)")
-    d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    d.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
     d.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier demo")
     return parser
 
@@ -143,9 +150,14 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     gpkg = out / "bubenec_simplified.gpkg"
     png = out / "bubenec_simplified.png"
+    if out.exists() and not out.is_dir():
+        raise UrbanGNGError(f"--out {str(out)!r} is a file; give a folder for the demo outputs")
     if png.exists() and not args.overwrite:
         raise UrbanGNGError(f"{str(png)!r} exists already; pass --overwrite to replace the demo outputs")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UrbanGNGError(f"cannot create the output folder {str(out)!r}: {exc.strerror}") from None
     # Parcel vertices lie on parcel borders only; 80 m spans the larger parcels
     # while the district's concave edge and the gaps between its blocks stay open.
     result, paths, seconds = _simplify_file(
@@ -175,9 +187,14 @@ def _write_png(result, png: Path) -> None:
     result.plot(ax=axes[1], show_original=True)
     fig.tight_layout()
     tmp = png.with_name(f".{png.stem}.tmp.png")
-    fig.savefig(tmp, dpi=130)
-    plt.close(fig)
-    os.replace(tmp, png)
+    try:
+        fig.savefig(tmp, dpi=130)
+        os.replace(tmp, png)
+    except OSError as exc:
+        raise UrbanGNGError(f"could not write {str(png)!r}: {exc}") from None
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

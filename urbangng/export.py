@@ -7,7 +7,9 @@ Rules every writer in urbangng follows:
 * writing layers into an existing GeoPackage keeps its other layers (the file is
   copied, the layers are added to the copy, the copy replaces the original);
 * an existing file (GeoJSON) or layer (GeoPackage) is never replaced unless
-  ``overwrite=True``.
+  ``overwrite=True``; an existing file that is not a GeoPackage, or one that
+  another program has open (a ``-wal``/``-journal`` file beside it), is never
+  touched.
 """
 
 from __future__ import annotations
@@ -110,18 +112,7 @@ def check_writable(
         if path.is_dir():
             raise OutputExistsError(f"{str(path)!r} is a folder; give a .gpkg file path")
         if path.exists():
-            try:
-                existing = {str(name) for name, _ in pyogrio.list_layers(path)}
-            except DataSourceError:
-                raise OutputExistsError(
-                    f"{str(path)!r} exists and is not a GeoPackage GDAL can open; choose another output path"
-                ) from None
-            clash = sorted(existing & set(layer_names))
-            if clash and not overwrite:
-                raise OutputExistsError(
-                    f"{str(path)!r} already has layer(s) {', '.join(clash)}; "
-                    "pass overwrite=True (--overwrite) to replace them (other layers are kept)"
-                )
+            _check_existing_geopackage(path, layer_names, overwrite)
     else:
         existing = [str(t) for t in _geojson_targets(layer_names, path).values() if t.exists()]
         if existing and not overwrite:
@@ -130,6 +121,30 @@ def check_writable(
                 "pass overwrite=True (--overwrite) to replace them"
             )
     return fmt
+
+
+def _check_existing_geopackage(path: Path, layer_names: list[str], overwrite: bool) -> None:
+    try:
+        existing = [str(name) for name, _ in pyogrio.list_layers(path)]
+        driver = pyogrio.read_info(path, layer=existing[0])["driver"] if existing else None
+    except (DataSourceError, OSError, IndexError):
+        driver = None
+    if driver != "GPKG":
+        raise OutputExistsError(f"{str(path)!r} exists and is not a GeoPackage; choose another output path")
+    for suffix in ("-wal", "-journal"):
+        if Path(f"{path}{suffix}").exists():
+            raise OutputExistsError(
+                f"{str(path)!r} is open in another program (its {suffix} file exists); "
+                "close it there (e.g. in QGIS) and try again"
+            )
+    # GeoPackage layer names are case-insensitive: 'Nodes' and 'nodes' clash.
+    wanted = {name.casefold() for name in layer_names}
+    clash = sorted(name for name in existing if name.casefold() in wanted)
+    if clash and not overwrite:
+        raise OutputExistsError(
+            f"{str(path)!r} already has layer(s) {', '.join(clash)}; "
+            "pass overwrite=True (--overwrite) to replace them (other layers are kept)"
+        )
 
 
 def _geojson_targets(layer_names: list[str], path: Path) -> dict[str, Path]:
@@ -143,11 +158,12 @@ def _temporary_sibling(path: Path) -> Path:
 
 def _write_geopackage(layers: Mapping[str, "gpd.GeoDataFrame"], path: Path) -> str:
     tmp = _temporary_sibling(path)
-    if path.exists():
-        shutil.copy2(path, tmp)
     try:
+        if path.exists():
+            shutil.copy2(path, tmp)
         for name, gdf in layers.items():
-            pyogrio.write_dataframe(gdf, tmp, layer=name, driver="GPKG")
+            # OVERWRITE also replaces a layer whose name differs only in case.
+            pyogrio.write_dataframe(gdf, tmp, layer=name, driver="GPKG", layer_options={"OVERWRITE": "YES"})
         os.replace(tmp, path)
     except BaseException as exc:  # leave no temporary file behind, whatever happened
         tmp.unlink(missing_ok=True)

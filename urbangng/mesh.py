@@ -31,7 +31,7 @@ log = logging.getLogger(__name__)
 
 #: A triangle whose doubled area is below this fraction of the squared extent of
 #: the mesh is degenerate (collinear up to rounding) and is dropped.
-_DEGENERATE_RELATIVE_AREA = 1e-12
+DEGENERATE_RELATIVE_AREA = 1e-12
 
 
 @dataclass(frozen=True, eq=False)
@@ -178,19 +178,20 @@ class TriangleMesh:
         geoms = layer.geometry if hasattr(layer, "geometry") else layer
         if layer.crs is None:
             raise CRSError("the layer has no CRS: say which CRS its coordinates are in, e.g. layer.set_crs('EPSG:25830')")
-        geoms = geoms[~(geoms.isna() | geoms.is_empty)]
-        if len(geoms) == 0:
+        # Positions, not index labels: a layer's index may repeat (after concat).
+        present = np.asarray(~(geoms.isna() | geoms.is_empty))
+        if not present.any():
             raise DataError("the layer has no non-empty geometry to take vertices from")
-        coords, owner = shapely.get_coordinates(np.asarray(geoms.values), return_index=True)
+        coords, owner = shapely.get_coordinates(np.asarray(geoms.values)[present], return_index=True)
         weights = None
         if weight is not None:
             if weight not in layer.columns:
                 raise ParameterError(f"weight column {weight!r} not in the layer; columns: {list(layer.columns)}")
-            values = layer.loc[geoms.index, weight].to_numpy()
             try:
-                weights = np.asarray(values, dtype=np.float64)[owner]
+                values = np.asarray(layer[weight].to_numpy(), dtype=np.float64)
             except (TypeError, ValueError):
                 raise DataError(f"weight column {weight!r} is not numeric") from None
+            weights = values[present][owner]
         return cls.from_points(coords, crs=layer.crs, weights=weights, max_edge=max_edge)
 
     # -------------------------------------------------------------- properties
@@ -304,7 +305,7 @@ def _counter_clockwise(points: NDArray[np.float64], tri: NDArray[np.int64]) -> N
 
 def _drop_degenerate(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.int64]:
     extent = float(np.ptp(points, axis=0).max())
-    keep = np.abs(_doubled_signed_areas(points, tri)) > _DEGENERATE_RELATIVE_AREA * extent * extent
+    keep = np.abs(_doubled_signed_areas(points, tri)) > DEGENERATE_RELATIVE_AREA * extent * extent
     return tri[keep]
 
 

@@ -26,7 +26,7 @@ from scipy.spatial import cKDTree
 
 from urbangng._errors import DataError
 from urbangng._validation import as_points
-from urbangng.mesh import TriangleMesh
+from urbangng.mesh import DEGENERATE_RELATIVE_AREA, TriangleMesh
 
 __all__ = ["Reconstruction", "reconstruct"]
 
@@ -113,7 +113,49 @@ def _join_isolated(
 
     Adjacent nodes come from the original edges whose ends belong to different
     nodes; when a node has fewer than two, its nearest other nodes fill in.
+    Candidates that would make a degenerate triangle (a partner on the node
+    itself, or both partners collinear with it) are passed over for the next
+    one; only when none is left is a degenerate triangle kept.
     """
+    m = len(node_xy)
+    adjacent = _nearest_adjacent(isolated, assoc, edges, node_xy, per_node=4)
+    _, near = tree.query(node_xy[isolated], k=min(m, 8))
+    cand = np.column_stack([adjacent, np.atleast_2d(near)])  # in order of preference
+    own = isolated[:, None]
+    usable = (cand >= 0) & (cand != own)
+    for col in range(1, cand.shape[1]):  # a candidate listed twice counts once
+        usable[:, col] &= ~(cand[:, :col] == cand[:, [col]]).any(axis=1)
+    rows = np.arange(len(isolated))
+    origin = node_xy[isolated][:, None, :]
+    offset = node_xy[np.where(cand >= 0, cand, 0)] - origin
+    extent = float(np.ptp(node_xy, axis=0).max())
+    tiny = DEGENERATE_RELATIVE_AREA * extent * extent
+
+    first_ok = usable & (np.abs(offset).sum(axis=2) > 0)  # not on the node itself
+    first = _first_true(first_ok, fallback=usable)
+    u = offset[rows, first][:, None, :]
+    doubled_area = np.abs(u[..., 0] * offset[..., 1] - u[..., 1] * offset[..., 0])
+    second_usable = usable.copy()
+    second_usable[rows, first] = False
+    second = _first_true(second_usable & (doubled_area > tiny), fallback=second_usable)
+    return np.column_stack([isolated, cand[rows, first], cand[rows, second]])
+
+
+def _first_true(mask: NDArray[np.bool_], *, fallback: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """Column of the first True of each row of ``mask``, else of ``fallback``."""
+    pick = np.where(mask.any(axis=1), np.argmax(mask, axis=1), np.argmax(fallback, axis=1))
+    return pick.astype(np.int64)
+
+
+def _nearest_adjacent(
+    isolated: NDArray[np.int64],
+    assoc: NDArray[np.int64],
+    edges: NDArray[np.int64],
+    node_xy: NDArray[np.float64],
+    *,
+    per_node: int,
+) -> NDArray[np.int64]:
+    """For each isolated node, up to ``per_node`` adjacent nodes, nearest first (-1 pads)."""
     m = len(node_xy)
     is_isolated = np.zeros(m, bool)
     is_isolated[isolated] = True
@@ -124,32 +166,15 @@ def _join_isolated(
     src = np.concatenate([a[cross], b[cross]])
     dst = np.concatenate([b[cross], a[cross]])
     keep = is_isolated[src]
-    src, dst = src[keep], dst[keep]
-    pairs = np.unique(np.stack([src, dst], axis=1), axis=0) if len(src) else np.empty((0, 2), np.int64)
+    pairs = np.unique(np.stack([src[keep], dst[keep]], axis=1), axis=0)
     src, dst = pairs[:, 0], pairs[:, 1]
     dist = np.hypot(*(node_xy[dst] - node_xy[src]).T)
     order = np.lexsort((dst, dist, src))  # by node, then distance, then id
     src, dst = src[order], dst[order]
-    # Rank of each pair within its isolated node; keep the first two.
-    first = np.r_[0, np.flatnonzero(src[1:] != src[:-1]) + 1]
+    # Rank of each pair within its isolated node.
+    first = np.r_[0, np.flatnonzero(src[1:] != src[:-1]) + 1] if len(src) else np.empty(0, np.int64)
     rank = np.arange(len(src)) - np.repeat(first, np.diff(np.r_[first, len(src)]))
-    partner = np.full((m, 2), -1, np.int64)
-    sel = rank < 2
-    partner[src[sel], rank[sel]] = dst[sel]
-
-    rows = partner[isolated]
-    short = np.flatnonzero((rows < 0).any(axis=1))
-    if len(short):
-        # Candidates in order of preference: the adjacent nodes found, then the
-        # nearest nodes. Four nearest always leave two after dropping the node
-        # itself and an adjacent node already chosen.
-        _, near = tree.query(node_xy[isolated[short]], k=min(m, 4))
-        cand = np.column_stack([rows[short], np.atleast_2d(near)])
-        own = isolated[short][:, None]
-        valid = (cand >= 0) & (cand != own)
-        for col in range(1, cand.shape[1]):
-            valid[:, col] &= ~(cand[:, :col] == cand[:, [col]]).any(axis=1)
-        # The first two valid candidates of each row.
-        order = np.argsort(~valid, axis=1, kind="stable")[:, :2]
-        rows[short] = np.take_along_axis(cand, order, axis=1)
-    return np.column_stack([isolated, rows])
+    table = np.full((m, per_node), -1, np.int64)
+    sel = rank < per_node
+    table[src[sel], rank[sel]] = dst[sel]
+    return table[isolated]

@@ -31,6 +31,13 @@ _CELLS_PER_NODE = (0.5, 1.0, 2.0, 4.0, 8.0)
 _SKIN = 0.25
 #: Upper bound on grid cells (start, count and hint arrays: 96 MiB at this size).
 _MAX_CELLS = 1 << 22
+#: Most epochs one fit may have (per-epoch statistics are kept in memory).
+_MAX_EPOCHS = 1_000_000
+#: Largest budget: the kernels count signals in int64.
+_MAX_SIGNALS = 1 << 62
+#: Most nodes: the search packs node ids into the low 25 mantissa bits of a
+#: squared distance, and its exactness margin (1e-8) covers no more bits.
+_MAX_NODES = 1 << 25
 #: Signals used to measure the cost of a candidate grid.
 _PROBE_QUERIES = 2048
 
@@ -104,7 +111,8 @@ class GNG2D:
     nodes_ : ndarray of shape (n_nodes, 2)
         Learned node positions, in the units of the input.
     local_counter_ : ndarray of shape (n_nodes,)
-        Wins of each node during the last epoch.
+        Wins of each node during the last epoch (which is shorter than
+        ``epoch_length`` when ``n_iter`` is not a multiple of it).
     n_relocated_ : ndarray of shape (n_epochs_ - 1,)
         Number of dead nodes relocated at the end of each epoch. The last epoch
         has no relocation step (training ends), so it has no entry.
@@ -166,6 +174,8 @@ class GNG2D:
         m = self.n_nodes
         if isinstance(m, bool) or not isinstance(m, numbers.Integral) or m < 3:
             raise ParameterError(f"n_nodes must be an integer >= 3, got {m!r}")
+        if m > _MAX_NODES:
+            raise ParameterError(f"n_nodes must be at most {_MAX_NODES:,}, got {m:,}")
         for name in ("eps_winner", "eps_neighbor"):
             value = getattr(self, name)
             if not isinstance(value, numbers.Real) or not (0.0 < value <= 1.0):
@@ -179,8 +189,10 @@ class GNG2D:
             value = getattr(self, name)
             if value is None:
                 continue
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-                raise ParameterError(f"{name} must be a positive integer (signals) or None, got {value!r}")
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not 1 <= value <= _MAX_SIGNALS:
+                raise ParameterError(
+                    f"{name} must be a positive integer (signals) up to 2**62, or None, got {value!r}"
+                )
         if self.init not in ("sample", "uniform"):
             raise ParameterError(f"init must be 'sample' or 'uniform', got {self.init!r}")
         if self.schedule not in ("constant", "exponential"):
@@ -188,6 +200,15 @@ class GNG2D:
         r = self.final_step_ratio
         if not isinstance(r, numbers.Real) or not (0.0 < r <= 1.0):
             raise ParameterError(f"final_step_ratio must be a number in (0, 1], got {r!r}")
+        seed = self.random_state
+        if not (
+            seed is None
+            or isinstance(seed, np.random.Generator)
+            or (isinstance(seed, numbers.Integral) and not isinstance(seed, bool) and seed >= 0)
+        ):
+            raise ParameterError(
+                f"random_state must be a non-negative integer, a numpy Generator or None, got {seed!r}"
+            )
 
     # --------------------------------------------------------------------- fit
     def fit(self, points: ArrayLike, weights: ArrayLike | None = None) -> "GNG2D":
@@ -221,11 +242,17 @@ class GNG2D:
         n_iter = int(self.n_iter) if self.n_iter is not None else 1000 * m
         epoch_length = int(self.epoch_length) if self.epoch_length is not None else 100 * m
         n_epochs = math.ceil(n_iter / epoch_length)
+        if n_epochs > _MAX_EPOCHS:
+            raise ParameterError(
+                f"n_iter / epoch_length gives {n_epochs:,} epochs, more than {_MAX_EPOCHS:,}; "
+                f"use a longer epoch_length (each epoch ends with an O(n_nodes) dead-node check)"
+            )
 
         if w is None:
             prob = np.empty(0, np.float64)
             alias = np.empty(0, np.int64)
         else:
+            w = w / w.max()  # the sums below cannot overflow, whatever the weights' scale
             prob, alias = _kernels.build_alias_table(w)
 
         if self.init == "sample":
