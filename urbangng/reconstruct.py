@@ -84,8 +84,9 @@ def reconstruct(mesh: TriangleMesh, nodes: ArrayLike) -> Reconstruction:
         triples = _canonical_unique(np.concatenate([triples, extra]))
 
     w = mesh.weights if mesh.weights is not None else np.ones(mesh.n_vertices)
+    # Positive in total: a mesh's weights never all vanish (as_weights refuses that).
     node_weight = np.bincount(assoc, weights=w, minlength=m)
-    simplified = TriangleMesh(node_xy, triples, mesh.crs, node_weight if node_weight.any() else None)
+    simplified = TriangleMesh(node_xy, triples, mesh.crs, node_weight)
     return Reconstruction(simplified, assoc, int(len(isolated)))
 
 

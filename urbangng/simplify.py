@@ -62,11 +62,11 @@ class Simplification:
         number when the original mesh is unweighted) and the ``local_counter``
         of wins in the last training epoch. Indexed by ``node_id``."""
         m = len(self.nodes)
-        w = self.original.weights if self.original.weights is not None else np.ones(self.original.n_vertices)
         return pd.DataFrame(
             {
                 "n_vertices": np.bincount(self.association, minlength=m),
-                "weight": np.bincount(self.association, weights=w, minlength=m),
+                # The reconstruction weighs each node by its vertices' summed weight.
+                "weight": self.simplified.weights,
                 "local_counter": self.model.local_counter_,
             },
             index=pd.RangeIndex(m, name="node_id"),
