@@ -81,6 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--progress", action="store_true", help="show a progress bar during training")
     _add_gng_options(s)
 
+    sub.add_parser("datasets", parents=[common], help="list the bundled city samples and where they are")
+
     d = sub.add_parser("demo", parents=[common], help="simplify the bundled Bubeneč (Prague) parcels and plot the result")
     d.add_argument("--out", default="urbangng-demo", metavar="DIR", help="output folder (default: urbangng-demo)")
     d.add_argument("-n", "--nodes", type=_whole_number, default=300, metavar="M", help="number of nodes (default 300)")
@@ -171,6 +173,14 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_datasets(args: argparse.Namespace) -> int:
+    from urbangng import datasets
+
+    for name in datasets.names():
+        print(f"{name}\n  {datasets.describe(name)}\n  {datasets.get_path(name)}")
+    return 0
+
+
 def _write_png(result, png: Path) -> None:
     import os
 
@@ -208,7 +218,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     logger = logging.getLogger("urbangng")
     logger.addHandler(handler)
     logger.setLevel(logging.WARNING if args.quiet else logging.INFO)
-    commands = {"simplify": _cmd_simplify, "demo": _cmd_demo}
+    commands = {"simplify": _cmd_simplify, "demo": _cmd_demo, "datasets": _cmd_datasets}
     try:
         return commands[args.command](args)
     except UrbanGNGError as exc:
