@@ -2,7 +2,7 @@
 
 The pipeline, one stage per module::
 
-    read_layer / to_metric      -> a projected GeoDataFrame
+    load_buildings / load_parcels / read_layer + to_metric -> a projected GeoDataFrame
     TriangleMesh                -> Delaunay mesh of its points
     GNG2D                       -> trained nodes
     reconstruct                 -> simplified mesh over the nodes
@@ -23,7 +23,7 @@ from urbangng._errors import (
 )
 from urbangng.export import write_layers
 from urbangng.gng import GNG2D
-from urbangng.loaders import read_layer
+from urbangng.loaders import load_buildings, load_parcels, read_layer
 from urbangng.mesh import TriangleMesh
 from urbangng.projection import to_metric
 from urbangng.reconstruct import Reconstruction, reconstruct
@@ -42,6 +42,8 @@ __all__ = [
     "reconstruct",
     "simplify",
     "read_layer",
+    "load_buildings",
+    "load_parcels",
     "to_metric",
     "write_layers",
     "datasets",
