@@ -3,7 +3,7 @@
 The pipeline, one stage per module::
 
     load_buildings / load_parcels / read_layer + to_metric -> a projected GeoDataFrame
-    TriangleMesh                -> Delaunay mesh of its points
+    mesh_from / TriangleMesh    -> Delaunay mesh of its points, weighted and clipped
     GNG2D                       -> trained nodes
     reconstruct                 -> simplified mesh over the nodes
     simplify                    -> GNG2D + reconstruct in one call, a Simplification
@@ -23,6 +23,7 @@ from urbangng._errors import (
 )
 from urbangng.export import write_layers
 from urbangng.gng import GNG2D
+from urbangng.layers import mesh_from
 from urbangng.loaders import load_buildings, load_parcels, read_layer
 from urbangng.mesh import TriangleMesh
 from urbangng.projection import to_metric
@@ -37,6 +38,7 @@ logging.getLogger(__name__).addHandler(logging.NullHandler())
 __all__ = [
     "GNG2D",
     "TriangleMesh",
+    "mesh_from",
     "Reconstruction",
     "Simplification",
     "reconstruct",

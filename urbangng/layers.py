@@ -1,0 +1,147 @@
+"""Meshes from planners' layers: points, building footprints, parcels.
+
+:func:`mesh_from` is the one call from a projected layer to a weighted,
+clipped :class:`~urbangng.mesh.TriangleMesh`.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+import shapely
+from scipy.spatial import cKDTree
+
+from urbangng._errors import DataError, ParameterError
+from urbangng.mesh import TriangleMesh
+from urbangng.projection import to_metric
+
+if TYPE_CHECKING:
+    import geopandas as gpd
+
+__all__ = ["mesh_from", "AUTO_CLIP_FACTOR", "AUTO_CLIP_NEIGHBOUR"]
+
+log = logging.getLogger(__name__)
+
+#: clip="auto" drops a triangle whose longest edge exceeds AUTO_CLIP_FACTOR times
+#: the local point spacing of its corners: the largest of their distances to
+#: their AUTO_CLIP_NEIGHBOUR-th nearest point. Measured on random points in an
+#: annulus (the hole must stay, nothing else may open) and on synthetic_city's
+#: 120 m river: the nearest neighbour alone is too noisy (209 spurious holes in
+#: the annulus at factor 3); the 8th neighbour at factor 2 leaves just the true
+#: hole, covers 97% of the annulus and keeps the river open from 40,000 points.
+AUTO_CLIP_FACTOR = 2.0
+AUTO_CLIP_NEIGHBOUR = 8
+
+
+def mesh_from(
+    layer: "gpd.GeoDataFrame",
+    *,
+    points: Literal["centroid", "vertices"] = "centroid",
+    weight: str | None = None,
+    clip: Any = "auto",
+    max_edge: float | None = None,
+) -> TriangleMesh:
+    """Delaunay mesh of a layer's features, weighted and clipped to where they are.
+
+    Parameters
+    ----------
+    layer : GeoDataFrame
+        Points or polygons (buildings, parcels), e.g. from
+        :func:`urbangng.load_buildings`. A layer that is not in a metric CRS is
+        reprojected to its local UTM zone (logged).
+    points : {"centroid", "vertices"}
+        Mesh points: one per feature (its centroid; a point feature is itself),
+        or every vertex of every feature.
+    weight : str, optional
+        Numeric, non-negative column (e.g. ``floor_area_m2``, ``dwellings``).
+        With ``points="vertices"`` a feature's weight is shared equally by its
+        vertices, so the total weight stays that of the layer.
+    clip : "auto", polygon or None
+        ``"auto"`` drops every triangle whose longest edge is more than
+        ``AUTO_CLIP_FACTOR`` (2) times the local point spacing of its corners:
+        the largest distance from one of them to its ``AUTO_CLIP_NEIGHBOUR``-th
+        (8th) nearest point. A gap narrower than the points' own spacing is
+        not a hole and stays meshed.
+        Parks, water and the town edge then stay empty, and the mesh keeps its
+        holes and concavities while sparse outskirts stay meshed. A shapely
+        (Multi)Polygon keeps only the triangles whose centroid lies in it (in
+        the layer's CRS after reprojection). ``None`` keeps the whole Delaunay
+        triangulation (the convex hull).
+    max_edge : float, optional
+        Also drop triangles with an edge longer than this, in metres.
+
+    Returns
+    -------
+    TriangleMesh
+
+    Examples
+    --------
+    >>> from urbangng import datasets, mesh_from
+    >>> mesh = mesh_from(datasets.synthetic_city(5_000, seed=0), weight="floor_area_m2")
+    >>> mesh.weights is not None
+    True
+    """
+    if points not in ("centroid", "vertices"):
+        raise ParameterError(f"points must be 'centroid' or 'vertices', got {points!r}")
+    layer = to_metric(layer)
+    geoms = np.asarray(layer.geometry.values)
+    present = ~(shapely.is_missing(geoms) | shapely.is_empty(geoms))
+    if not present.any():
+        raise DataError("the layer has no feature with a geometry to mesh")
+    values = _weights(layer, weight, present)
+    if points == "centroid":
+        xy = shapely.get_coordinates(shapely.centroid(geoms[present]))
+        w = values
+    else:
+        xy, owner = shapely.get_coordinates(geoms[present], return_index=True)
+        w = None if values is None else (values / np.bincount(owner))[owner]
+    mesh = TriangleMesh.from_points(xy, crs=layer.crs, weights=w, max_edge=max_edge)
+    keep = _clip_mask(mesh, clip)
+    if not keep.all():
+        if not keep.any():
+            raise DataError("clipping removed every triangle: the study area misses the layer")
+        log.info("clip=%s dropped %d of %d triangles", "auto" if isinstance(clip, str) else "polygon",
+                 int((~keep).sum()), len(keep))
+        mesh = TriangleMesh(mesh.points, mesh.triangles[keep], mesh.crs, mesh.weights, mesh.input_vertex)
+    return mesh
+
+
+def _weights(layer: "gpd.GeoDataFrame", weight: str | None, present: np.ndarray) -> np.ndarray | None:
+    if weight is None:
+        return None
+    if weight not in layer.columns:
+        raise ParameterError(f"weight column {weight!r} not in the layer; columns: {list(layer.columns)}")
+    try:
+        values = np.asarray(layer[weight].to_numpy(), dtype=np.float64)[present]
+    except (TypeError, ValueError):
+        raise DataError(f"weight column {weight!r} is not numeric") from None
+    if np.isnan(values).any():
+        log.info("weight column %r: %d missing values count as 0", weight, int(np.isnan(values).sum()))
+        values = np.nan_to_num(values, nan=0.0)
+    if (values < 0).any():
+        raise DataError(f"weight column {weight!r} has negative values (e.g. {values[values < 0][0]!r})")
+    if not (values > 0).any():
+        raise DataError(f"weight column {weight!r} is zero everywhere: nothing to weigh by")
+    return values
+
+
+def _clip_mask(mesh: TriangleMesh, clip: Any) -> np.ndarray:
+    tri = mesh.triangles
+    if clip is None:
+        return np.ones(len(tri), bool)
+    if isinstance(clip, str):
+        if clip != "auto":
+            raise ParameterError(f"clip must be 'auto', a polygon or None, got {clip!r}")
+        k = min(AUTO_CLIP_NEIGHBOUR, mesh.n_vertices - 1)
+        spacing, _ = cKDTree(mesh.points).query(mesh.points, k=k + 1)
+        local = spacing[:, k][tri].max(axis=1)
+        p = mesh.points[tri]
+        edges = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]], axis=1)
+        longest = np.sqrt((edges * edges).sum(axis=2)).max(axis=1)
+        return longest <= AUTO_CLIP_FACTOR * local
+    if isinstance(clip, shapely.Geometry) and shapely.get_type_id(clip) in (3, 6):
+        c = mesh.points[tri].mean(axis=1)
+        return shapely.contains_xy(clip, c[:, 0], c[:, 1])
+    raise ParameterError(f"clip must be 'auto', a shapely (Multi)Polygon or None, got {type(clip).__name__}")
