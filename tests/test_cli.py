@@ -12,6 +12,7 @@ import pyogrio
 import pytest
 import shapely
 
+from urbangng import datasets, load_buildings
 from urbangng.cli import main
 
 
@@ -146,3 +147,41 @@ def test_demo_out_must_be_a_folder(tmp_path):
 def test_missing_output_folder(bubenec_path, tmp_path):
     proc = run("simplify", str(bubenec_path), "--layer", "plots", "-n", "10", "-o", str(tmp_path / "no" / "o.gpkg"))
     assert proc.returncode == 2 and "does not exist" in proc.stderr
+
+
+def test_mesh_command_writes_a_weighted_mesh_of_catastro_buildings(tmp_path, capsys):
+    out = tmp_path / "mesh.gpkg"
+    cons = str(datasets.get_path("catastro-tenerife"))
+    assert main(["mesh", cons, "--kind", "buildings", "--weight", "dwellings", "-o", str(out), "-q"]) == 0
+    assert "weighted (EPSG:32628)" in capsys.readouterr().out
+    assert {str(n) for n, _ in pyogrio.list_layers(out)} == {"vertices", "edges", "triangles"}
+    vertices = gpd.read_file(out, layer="vertices")
+    raw = gpd.read_file(cons)
+    assert vertices["weight"].sum() == pytest.approx(raw["dwellings"].fillna(0).sum())
+
+
+def test_simplify_osm_buildings_by_floor_area(tmp_path):
+    helsinki = str(datasets.get_path("helsinki"))
+    out = tmp_path / "h.gpkg"
+    assert main(["simplify", helsinki, "--kind", "buildings", "--weight", "floor_area_m2", "-n", "40",
+                 "-o", str(out), "--seed", "0", "-q"]) == 0
+    nodes = gpd.read_file(out, layer="nodes")
+    assert nodes.crs.to_epsg() == 32635 and len(nodes) == 40
+    buildings = load_buildings(helsinki)
+    assert nodes["weight"].sum() == pytest.approx(buildings["floor_area_m2"].sum())
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--weight", "dwellings"], "--weight needs --kind"),
+        (["--kind", "buildings", "--weight", "height"], "weight column 'height' not in the layer"),
+        (["--kind", "points", "--weight", "currentUse"], "weight column 'currentUse' is not numeric"),
+    ],
+)
+def test_mesh_command_bad_input(args, message, tmp_path):
+    cons = str(datasets.get_path("catastro-tenerife"))
+    out = tmp_path / "m.gpkg"
+    proc = run("mesh", cons, *args, "-o", str(out))
+    assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
+    assert not out.exists()

@@ -58,6 +58,29 @@ def _gng_params(args: argparse.Namespace) -> dict:
     return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
 
 
+def _add_input_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("input", metavar="INPUT",
+                   help="vector file GDAL reads (GeoPackage, GeoJSON, Shapefile, GML, GeoParquet) or an OSM extract")
+    p.add_argument("--layer", help="layer of INPUT to read (needed when it has several)")
+    p.add_argument("--assume-crs", metavar="CRS", help="CRS of an INPUT that has none, e.g. EPSG:25830")
+    g = p.add_argument_group("mesh (without --kind: every vertex of every feature is a mesh point)")
+    g.add_argument("--kind", choices=["buildings", "parcels", "points"],
+                   help="read INPUT as buildings (floor areas, dwellings), parcels or any features, and mesh "
+                        "one point per feature (see --points)")
+    g.add_argument("--weight", metavar="COLUMN", help="numeric column to weight the mesh by (needs --kind)")
+    g.add_argument("--points", choices=["centroid", "vertices"], default="centroid",
+                   help="with --kind: one point per feature, or every vertex (default centroid)")
+    g.add_argument("--clip", choices=["auto", "none"], default="auto",
+                   help="with --kind: drop triangles spanning gaps (default auto) or keep the convex hull")
+    g.add_argument("--max-edge", type=float, metavar="METRES", help="drop mesh triangles with a longer edge")
+
+
+def _add_output_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("-o", "--output", required=True, metavar="OUTPUT", help=".gpkg file, or GeoJSON base name")
+    p.add_argument("--format", choices=["gpkg", "geojson"], help="output format (default: from OUTPUT's suffix)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing output layers or files")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="urbangng",
@@ -68,18 +91,17 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument("-q", "--quiet", action="store_true", help="print only the summary and errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    s = sub.add_parser("simplify", parents=[common], help="simplify the mesh of a vector layer's vertices")
-    s.add_argument("input", metavar="INPUT", help="vector file GDAL reads (GeoPackage, GeoJSON, Shapefile, GeoParquet)")
+    s = sub.add_parser("simplify", parents=[common], help="simplify the mesh of a layer with GNG2D")
+    _add_input_options(s)
     s.add_argument("-n", "--nodes", type=_whole_number, required=True, metavar="M", help="number of nodes")
-    s.add_argument("-o", "--output", required=True, metavar="OUTPUT", help=".gpkg file, or GeoJSON base name")
-    s.add_argument("--layer", help="layer of INPUT to read (needed when it has several)")
-    s.add_argument("--format", choices=["gpkg", "geojson"], help="output format (default: from OUTPUT's suffix)")
-    s.add_argument("--max-edge", type=float, metavar="METRES", help="drop mesh triangles with a longer edge")
-    s.add_argument("--assume-crs", metavar="CRS", help="CRS of an INPUT that has none, e.g. EPSG:25830")
+    _add_output_options(s)
     s.add_argument("--seed", type=_seed, help="random seed (same seed, same output)")
-    s.add_argument("--overwrite", action="store_true", help="replace existing output layers or files")
     s.add_argument("--progress", action="store_true", help="show a progress bar during training")
     _add_gng_options(s)
+
+    m = sub.add_parser("mesh", parents=[common], help="write the triangle mesh of a layer (vertices, edges, triangles)")
+    _add_input_options(m)
+    _add_output_options(m)
 
     sub.add_parser("datasets", parents=[common], help="list the bundled city samples and where they are")
 
@@ -91,34 +113,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _simplify_file(
-    input_path: str,
-    output: str,
-    n_nodes: int,
-    *,
-    layer: str | None,
-    driver: str | None,
-    max_edge: float | None,
-    assume_crs: str | None,
-    seed: int | None,
-    overwrite: bool,
-    progress: bool,
-    gng_params: dict,
-):
-    """read -> project -> mesh -> simplify -> write; returns (result, paths, seconds)."""
-    from urbangng.export import check_writable
-    from urbangng.loaders import read_layer
+def _build_mesh(args: argparse.Namespace):
+    """The mesh of INPUT as the input options describe it."""
+    from urbangng.layers import mesh_from
+    from urbangng.loaders import load_buildings, load_parcels, read_layer
     from urbangng.mesh import TriangleMesh
     from urbangng.projection import to_metric
+
+    if args.kind is None:
+        if args.weight is not None:
+            raise UrbanGNGError("--weight needs --kind (buildings, parcels or points)")
+        layer = to_metric(read_layer(args.input, layer=args.layer), assume_crs=args.assume_crs)
+        return TriangleMesh.from_geometries(layer, max_edge=args.max_edge)
+    if args.kind == "buildings":
+        layer = load_buildings(args.input, layer=args.layer, assume_crs=args.assume_crs)
+    elif args.kind == "parcels":
+        layer = load_parcels(args.input, layer=args.layer, assume_crs=args.assume_crs)
+    else:
+        layer = to_metric(read_layer(args.input, layer=args.layer), assume_crs=args.assume_crs)
+    clip = None if args.clip == "none" else "auto"
+    return mesh_from(layer, points=args.points, weight=args.weight, clip=clip, max_edge=args.max_edge)
+
+
+def _simplify_file(args: argparse.Namespace, *, progress: bool, gng_params: dict):
+    """mesh -> simplify -> write; returns (result, paths, seconds)."""
+    from urbangng.export import check_writable
     from urbangng.simplify import simplify
 
-    layer_names = ["nodes", "edges", "triangles"]
-    check_writable(layer_names, output, driver=driver, overwrite=overwrite)  # fail before the work
+    check_writable(["nodes", "edges", "triangles"], args.output, driver=args.format,
+                   overwrite=args.overwrite)  # fail before the work
     start = time.perf_counter()
-    gdf = to_metric(read_layer(input_path, layer=layer), assume_crs=assume_crs)
-    mesh = TriangleMesh.from_geometries(gdf, max_edge=max_edge)
-    result = simplify(mesh, n_nodes, random_state=seed, progress=progress, **gng_params)
-    paths = result.to_file(output, driver=driver, overwrite=overwrite)
+    mesh = _build_mesh(args)
+    result = simplify(mesh, args.nodes, random_state=args.seed, progress=progress, **gng_params)
+    paths = result.to_file(args.output, driver=args.format, overwrite=args.overwrite)
     return result, paths, time.perf_counter() - start
 
 
@@ -137,12 +164,23 @@ def _summary(result, paths: list[str], seconds: float) -> str:
 
 
 def _cmd_simplify(args: argparse.Namespace) -> int:
-    result, paths, seconds = _simplify_file(
-        args.input, args.output, args.nodes,
-        layer=args.layer, driver=args.format, max_edge=args.max_edge, assume_crs=args.assume_crs,
-        seed=args.seed, overwrite=args.overwrite, progress=args.progress, gng_params=_gng_params(args),
-    )
+    result, paths, seconds = _simplify_file(args, progress=args.progress, gng_params=_gng_params(args))
     print(_summary(result, paths, seconds))
+    return 0
+
+
+def _cmd_mesh(args: argparse.Namespace) -> int:
+    from urbangng.export import check_writable, write_layers
+
+    check_writable(["vertices", "edges", "triangles"], args.output, driver=args.format, overwrite=args.overwrite)
+    start = time.perf_counter()
+    mesh = _build_mesh(args)
+    paths = write_layers(mesh.to_gdfs(), args.output, driver=args.format, overwrite=args.overwrite)
+    weighted = ", weighted" if mesh.weights is not None else ""
+    print(f"mesh:     {mesh.n_vertices:,} vertices, {mesh.n_triangles:,} triangles{weighted} "
+          f"({mesh.crs.to_string()}), {mesh.area / 1e6:.3f} km²")
+    print(f"time:     {time.perf_counter() - start:.2f} s")
+    print("written:  " + ", ".join(paths))
     return 0
 
 
@@ -162,11 +200,12 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         raise UrbanGNGError(f"cannot create the output folder {str(out)!r}: {exc.strerror}") from None
     # Parcel vertices lie on parcel borders only; 80 m spans the larger parcels
     # while the district's concave edge and the gaps between its blocks stay open.
-    result, paths, seconds = _simplify_file(
-        str(datasets.get_path("bubenec")), str(gpkg), args.nodes,
-        layer="plots", driver=None, max_edge=80.0, assume_crs=None,
-        seed=args.seed, overwrite=args.overwrite, progress=True, gng_params={},
+    job = argparse.Namespace(
+        input=str(datasets.get_path("bubenec")), layer="plots", assume_crs=None, kind=None, weight=None,
+        points="centroid", clip="auto", max_edge=80.0, output=str(gpkg), format=None, overwrite=args.overwrite,
+        nodes=args.nodes, seed=args.seed,
     )
+    result, paths, seconds = _simplify_file(job, progress=True, gng_params={})
     _write_png(result, png)
     print("demo: Bubeneč (Prague) cadastral parcels, every parcel vertex a mesh point")
     print(_summary(result, paths + [str(png)], seconds))
@@ -218,7 +257,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     logger = logging.getLogger("urbangng")
     logger.addHandler(handler)
     logger.setLevel(logging.WARNING if args.quiet else logging.INFO)
-    commands = {"simplify": _cmd_simplify, "demo": _cmd_demo, "datasets": _cmd_datasets}
+    commands = {"simplify": _cmd_simplify, "mesh": _cmd_mesh, "demo": _cmd_demo, "datasets": _cmd_datasets}
     try:
         return commands[args.command](args)
     except UrbanGNGError as exc:
