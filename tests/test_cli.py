@@ -185,3 +185,15 @@ def test_mesh_command_bad_input(args, message, tmp_path):
     proc = run("mesh", cons, *args, "-o", str(out))
     assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
     assert not out.exists()
+
+
+def test_bike_network_nodes_from_an_osm_extract(tmp_path):
+    out = tmp_path / "bike.gpkg"
+    proc = run("simplify", str(datasets.get_path("helsinki")), "--kind", "roads", "--network-type", "bike",
+               "--weight", "road_class", "--densify", "50", "-n", "80", "-o", str(out), "--seed", "0")
+    assert proc.returncode == 0, proc.stderr
+    nodes = gpd.read_file(out, layer="nodes")
+    assert len(nodes) == 80 and nodes.crs.to_epsg() == 32635
+    wrong = run("mesh", str(datasets.get_path("helsinki")), "--kind", "roads", "--points", "vertices",
+                "-o", str(tmp_path / "m.gpkg"))
+    assert wrong.returncode == 2 and "--points does not apply to --kind roads" in wrong.stderr

@@ -95,3 +95,30 @@ def test_bad_arguments(kwargs, error, match):
     )
     with pytest.raises(error, match=match):
         mesh_from(layer, **kwargs)
+
+
+def test_road_mesh_weights_junctions_and_main_roads():
+    from urbangng import load_roads
+    from urbangng.layers import ROAD_CLASS_WEIGHTS
+
+    roads = load_roads(datasets.get_path("leeds"))
+    plain = mesh_from(roads)
+    assert plain.n_vertices == roads.graph.number_of_nodes() and plain.weights is None
+    weighted = mesh_from(roads, weight="road_class")
+    import osmnx as ox
+
+    undirected = ox.convert.to_undirected(roads.graph)
+    edges = ox.graph_to_gdfs(undirected, nodes=False)
+    classes = [max(ROAD_CLASS_WEIGHTS.get(str(c).removesuffix("_link"), 1.0) for c in (h if isinstance(h, list)
+               else [h])) for h in edges["highway"]]
+    # Every street's weight is shared by its two ends: the total is conserved.
+    assert weighted.weights.sum() == pytest.approx(sum(classes))
+    dense = mesh_from(roads, weight="road_class", densify=20.0)
+    assert dense.n_vertices > 2 * plain.n_vertices
+    assert dense.weights.sum() > weighted.weights.sum()
+    with pytest.raises(ParameterError, match="points must be 'nodes'"):
+        mesh_from(roads, points="centroid")
+    with pytest.raises(ParameterError, match="densify must be a positive"):
+        mesh_from(roads, densify=-5)
+    with pytest.raises(ParameterError, match="densify applies to road networks only"):
+        mesh_from(datasets.synthetic_city(100, seed=0), densify=10)

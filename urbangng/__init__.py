@@ -24,7 +24,7 @@ from urbangng._errors import (
 from urbangng.export import write_layers
 from urbangng.gng import GNG2D
 from urbangng.layers import mesh_from
-from urbangng.loaders import load_buildings, load_parcels, read_layer
+from urbangng.loaders import RoadNetwork, load_buildings, load_parcels, load_roads, read_layer
 from urbangng.mesh import TriangleMesh
 from urbangng.projection import to_metric
 from urbangng.reconstruct import Reconstruction, reconstruct
@@ -46,6 +46,8 @@ __all__ = [
     "read_layer",
     "load_buildings",
     "load_parcels",
+    "load_roads",
+    "RoadNetwork",
     "to_metric",
     "write_layers",
     "datasets",

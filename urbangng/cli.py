@@ -64,12 +64,17 @@ def _add_input_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--layer", help="layer of INPUT to read (needed when it has several)")
     p.add_argument("--assume-crs", metavar="CRS", help="CRS of an INPUT that has none, e.g. EPSG:25830")
     g = p.add_argument_group("mesh (without --kind: every vertex of every feature is a mesh point)")
-    g.add_argument("--kind", choices=["buildings", "parcels", "points"],
-                   help="read INPUT as buildings (floor areas, dwellings), parcels or any features, and mesh "
-                        "one point per feature (see --points)")
-    g.add_argument("--weight", metavar="COLUMN", help="numeric column to weight the mesh by (needs --kind)")
-    g.add_argument("--points", choices=["centroid", "vertices"], default="centroid",
-                   help="with --kind: one point per feature, or every vertex (default centroid)")
+    g.add_argument("--kind", choices=["roads", "buildings", "parcels", "points"],
+                   help="read INPUT as a street network (OSM extract; mesh at its nodes), buildings (floor "
+                        "areas, dwellings), parcels or any features (one point per feature, see --points)")
+    g.add_argument("--weight", metavar="COLUMN",
+                   help="numeric column to weight the mesh by, or road_class for --kind roads (needs --kind)")
+    g.add_argument("--points", choices=["centroid", "vertices"],
+                   help="with --kind buildings|parcels|points: one point per feature (default) or every vertex")
+    g.add_argument("--network-type", choices=["all", "drive", "bike", "walk"], default="all",
+                   help="with --kind roads: which ways are streets, as osmnx filters them (default all)")
+    g.add_argument("--densify", type=float, metavar="METRES",
+                   help="with --kind roads: also a mesh point every METRES along each street")
     g.add_argument("--clip", choices=["auto", "none"], default="auto",
                    help="with --kind: drop triangles spanning gaps (default auto) or keep the convex hull")
     g.add_argument("--max-edge", type=float, metavar="METRES", help="drop mesh triangles with a longer edge")
@@ -116,7 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _build_mesh(args: argparse.Namespace):
     """The mesh of INPUT as the input options describe it."""
     from urbangng.layers import mesh_from
-    from urbangng.loaders import load_buildings, load_parcels, read_layer
+    from urbangng.loaders import load_buildings, load_parcels, load_roads, read_layer
     from urbangng.mesh import TriangleMesh
     from urbangng.projection import to_metric
 
@@ -125,14 +130,22 @@ def _build_mesh(args: argparse.Namespace):
             raise UrbanGNGError("--weight needs --kind (buildings, parcels or points)")
         layer = to_metric(read_layer(args.input, layer=args.layer), assume_crs=args.assume_crs)
         return TriangleMesh.from_geometries(layer, max_edge=args.max_edge)
+    clip = None if args.clip == "none" else "auto"
+    if args.kind == "roads":
+        if args.points is not None:
+            raise UrbanGNGError("--points does not apply to --kind roads (a street network is meshed at its nodes)")
+        roads = load_roads(args.input, network_type=args.network_type)
+        return mesh_from(roads, weight=args.weight, clip=clip, max_edge=args.max_edge, densify=args.densify)
+    if args.densify is not None:
+        raise UrbanGNGError("--densify applies to --kind roads only")
     if args.kind == "buildings":
         layer = load_buildings(args.input, layer=args.layer, assume_crs=args.assume_crs)
     elif args.kind == "parcels":
         layer = load_parcels(args.input, layer=args.layer, assume_crs=args.assume_crs)
     else:
         layer = to_metric(read_layer(args.input, layer=args.layer), assume_crs=args.assume_crs)
-    clip = None if args.clip == "none" else "auto"
-    return mesh_from(layer, points=args.points, weight=args.weight, clip=clip, max_edge=args.max_edge)
+    return mesh_from(layer, points=args.points or "centroid", weight=args.weight, clip=clip,
+                     max_edge=args.max_edge)
 
 
 def _simplify_file(args: argparse.Namespace, *, progress: bool, gng_params: dict):
@@ -202,7 +215,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     # while the district's concave edge and the gaps between its blocks stay open.
     job = argparse.Namespace(
         input=str(datasets.get_path("bubenec")), layer="plots", assume_crs=None, kind=None, weight=None,
-        points="centroid", clip="auto", max_edge=80.0, output=str(gpkg), format=None, overwrite=args.overwrite,
+        points=None, clip="auto", max_edge=80.0, densify=None, network_type="all",
+        output=str(gpkg), format=None, overwrite=args.overwrite,
         nodes=args.nodes, seed=args.seed,
     )
     result, paths, seconds = _simplify_file(job, progress=True, gng_params={})

@@ -20,7 +20,18 @@ from urbangng.projection import to_metric
 if TYPE_CHECKING:
     import geopandas as gpd
 
-__all__ = ["mesh_from", "AUTO_CLIP_FACTOR", "AUTO_CLIP_NEIGHBOUR"]
+    from urbangng.loaders.roads import RoadNetwork
+
+__all__ = ["mesh_from", "AUTO_CLIP_FACTOR", "AUTO_CLIP_NEIGHBOUR", "ROAD_CLASS_WEIGHTS"]
+
+#: Importance of a street by its OSM highway class (``weight="road_class"``);
+#: ``*_link`` ramps weigh as their road, unknown classes 1.
+ROAD_CLASS_WEIGHTS = {
+    "motorway": 6.0, "trunk": 5.0, "primary": 4.0, "secondary": 3.0, "tertiary": 2.0,
+    "unclassified": 1.0, "residential": 1.0, "living_street": 1.0, "road": 1.0, "busway": 1.0,
+    "service": 0.5, "track": 0.5, "pedestrian": 0.5, "footway": 0.5, "path": 0.5, "cycleway": 0.5,
+    "bridleway": 0.5, "steps": 0.5, "corridor": 0.5, "trail": 0.5,
+}
 
 log = logging.getLogger(__name__)
 
@@ -36,28 +47,36 @@ AUTO_CLIP_NEIGHBOUR = 8
 
 
 def mesh_from(
-    layer: "gpd.GeoDataFrame",
+    layer: "gpd.GeoDataFrame | RoadNetwork",
     *,
-    points: Literal["centroid", "vertices"] = "centroid",
+    points: Literal["centroid", "vertices", "nodes"] | None = None,
     weight: str | None = None,
     clip: Any = "auto",
     max_edge: float | None = None,
+    densify: float | None = None,
 ) -> TriangleMesh:
     """Delaunay mesh of a layer's features, weighted and clipped to where they are.
 
     Parameters
     ----------
-    layer : GeoDataFrame
+    layer : GeoDataFrame or RoadNetwork
         Points or polygons (buildings, parcels), e.g. from
-        :func:`urbangng.load_buildings`. A layer that is not in a metric CRS is
+        :func:`urbangng.load_buildings`, or a street network from
+        :func:`urbangng.load_roads`. A layer that is not in a metric CRS is
         reprojected to its local UTM zone (logged).
-    points : {"centroid", "vertices"}
-        Mesh points: one per feature (its centroid; a point feature is itself),
-        or every vertex of every feature.
+    points : {"centroid", "vertices", "nodes"}, optional
+        Mesh points. Layers: one per feature (``"centroid"``, the default; a
+        point feature is itself) or every vertex of every feature. Roads:
+        ``"nodes"`` (the default and only choice), the street graph's junctions
+        and dead ends, plus points every ``densify`` metres along the streets.
     weight : str, optional
-        Numeric, non-negative column (e.g. ``floor_area_m2``, ``dwellings``).
-        With ``points="vertices"`` a feature's weight is shared equally by its
-        vertices, so the total weight stays that of the layer.
+        Layers: a numeric, non-negative column (e.g. ``floor_area_m2``,
+        ``dwellings``); with ``points="vertices"`` a feature's weight is shared
+        equally by its vertices, so the total weight stays that of the layer.
+        Roads: ``"road_class"`` (:data:`ROAD_CLASS_WEIGHTS`) or a numeric edge
+        attribute; each street segment's weight is shared by its two end nodes,
+        so junctions of main roads weigh the most, and a densified point
+        carries the weight of its street.
     clip : "auto", polygon or None
         ``"auto"`` drops every triangle whose longest edge is more than
         ``AUTO_CLIP_FACTOR`` (2) times the local point spacing of its corners:
@@ -71,6 +90,9 @@ def mesh_from(
         triangulation (the convex hull).
     max_edge : float, optional
         Also drop triangles with an edge longer than this, in metres.
+    densify : float, optional
+        Roads only: also put a mesh point every ``densify`` metres along each
+        street.
 
     Returns
     -------
@@ -83,21 +105,21 @@ def mesh_from(
     >>> mesh.weights is not None
     True
     """
-    if points not in ("centroid", "vertices"):
-        raise ParameterError(f"points must be 'centroid' or 'vertices', got {points!r}")
-    layer = to_metric(layer)
-    geoms = np.asarray(layer.geometry.values)
-    present = ~(shapely.is_missing(geoms) | shapely.is_empty(geoms))
-    if not present.any():
-        raise DataError("the layer has no feature with a geometry to mesh")
-    values = _weights(layer, weight, present)
-    if points == "centroid":
-        xy = shapely.get_coordinates(shapely.centroid(geoms[present]))
-        w = values
+    from urbangng.loaders.roads import RoadNetwork
+
+    if isinstance(layer, RoadNetwork):
+        if points not in (None, "nodes"):
+            raise ParameterError(f"a road network is meshed at its nodes: points must be 'nodes', got {points!r}")
+        xy, w, crs = _road_points(layer, weight, densify)
     else:
-        xy, owner = shapely.get_coordinates(geoms[present], return_index=True)
-        w = None if values is None else (values / np.bincount(owner))[owner]
-    mesh = TriangleMesh.from_points(xy, crs=layer.crs, weights=w, max_edge=max_edge)
+        if points is None:
+            points = "centroid"
+        if points not in ("centroid", "vertices"):
+            raise ParameterError(f"points must be 'centroid' or 'vertices' for a layer, got {points!r}")
+        if densify is not None:
+            raise ParameterError("densify applies to road networks only")
+        xy, w, crs = _layer_points(to_metric(layer), points, weight)
+    mesh = TriangleMesh.from_points(xy, crs=crs, weights=w, max_edge=max_edge)
     keep = _clip_mask(mesh, clip)
     if not keep.all():
         if not keep.any():
@@ -106,6 +128,62 @@ def mesh_from(
                  int((~keep).sum()), len(keep))
         mesh = TriangleMesh(mesh.points, mesh.triangles[keep], mesh.crs, mesh.weights, mesh.input_vertex)
     return mesh
+
+
+def _layer_points(layer: "gpd.GeoDataFrame", points: str, weight: str | None):
+    geoms = np.asarray(layer.geometry.values)
+    present = ~(shapely.is_missing(geoms) | shapely.is_empty(geoms))
+    if not present.any():
+        raise DataError("the layer has no feature with a geometry to mesh")
+    values = _weights(layer, weight, present)
+    if points == "centroid":
+        return shapely.get_coordinates(shapely.centroid(geoms[present])), values, layer.crs
+    xy, owner = shapely.get_coordinates(geoms[present], return_index=True)
+    return xy, None if values is None else (values / np.bincount(owner))[owner], layer.crs
+
+
+def _road_points(roads: "RoadNetwork", weight: str | None, densify: float | None):
+    """Street-graph nodes (and densified street points) with their weights."""
+    import osmnx as ox
+
+    if densify is not None and not (np.isfinite(densify) and densify > 0):
+        raise ParameterError(f"densify must be a positive spacing in metres, got {densify!r}")
+    undirected = ox.convert.to_undirected(roads.graph)  # a two-way street counts once
+    nodes, edges = ox.graph_to_gdfs(undirected)
+    xy = nodes[["x", "y"]].to_numpy(dtype=np.float64)
+    street_w = _street_weights(edges, weight)
+    w = None
+    if street_w is not None:
+        u = nodes.index.get_indexer(edges.index.get_level_values("u"))
+        v = nodes.index.get_indexer(edges.index.get_level_values("v"))
+        w = np.bincount(u, weights=street_w / 2, minlength=len(xy)) + np.bincount(v, weights=street_w / 2,
+                                                                                   minlength=len(xy))
+    if densify is not None:
+        geoms = np.asarray(edges.geometry.values)
+        lengths = shapely.length(geoms)
+        count = np.maximum(np.ceil(lengths / densify).astype(np.int64) - 1, 0)  # interior points
+        owner = np.repeat(np.arange(len(geoms)), count)
+        step = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count) + 1
+        extra = shapely.get_coordinates(shapely.line_interpolate_point(geoms[owner], step * densify))
+        xy = np.concatenate([xy, extra])
+        if w is not None:
+            w = np.concatenate([w, street_w[owner]])
+    return xy, w, roads.crs
+
+
+def _street_weights(edges: "gpd.GeoDataFrame", weight: str | None) -> np.ndarray | None:
+    if weight is None:
+        return None
+    if weight == "road_class":
+        highway = edges["highway"]
+        merged = highway.map(lambda h: isinstance(h, list)).to_numpy(bool)
+        base = highway.where(~merged, "").astype(str).str.removesuffix("_link")
+        values = np.array(base.map(ROAD_CLASS_WEIGHTS).fillna(1.0), dtype=np.float64)  # a writable copy
+        # Simplification can merge streets of several classes into one edge: the highest counts.
+        values[merged] = [max(ROAD_CLASS_WEIGHTS.get(str(c).removesuffix("_link"), 1.0) for c in h)
+                          for h in highway[merged]]
+        return values
+    return _weights(edges, weight, np.ones(len(edges), bool))
 
 
 def _weights(layer: "gpd.GeoDataFrame", weight: str | None, present: np.ndarray) -> np.ndarray | None:

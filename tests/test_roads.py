@@ -1,0 +1,69 @@
+"""Street networks from the bundled OpenStreetMap extracts."""
+
+from __future__ import annotations
+
+import bz2
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from urbangng import DataError, InputFileError, ParameterError, RoadNetwork, datasets, load_roads
+
+
+@pytest.fixture(scope="module")
+def helsinki():
+    return load_roads(datasets.get_path("helsinki"))
+
+
+@pytest.mark.parametrize(("name", "epsg"), [("helsinki", 32635), ("leeds", 32630), ("west-oakland", 32610)])
+def test_extracts_load_projected_to_their_utm_zone(name, epsg):
+    roads = load_roads(datasets.get_path(name))
+    assert isinstance(roads, RoadNetwork) and roads.crs.to_epsg() == epsg
+    edges = roads.edges
+    assert len(edges) > 50 and edges["highway"].notna().all()
+    # Edge geometries are in metres and match osmnx's length attribute.
+    np.testing.assert_allclose(edges.geometry.length, edges["length"], rtol=0.01)
+
+
+def test_clipped_extract_is_trimmed_not_fatal(helsinki):
+    assert helsinki.graph.number_of_nodes() > 2000
+    nodes = helsinki.nodes
+    assert nodes.crs.to_epsg() == 32635 and "street_count" in nodes.columns
+
+
+def test_network_types_filter_like_osmnx(helsinki):
+    drive = load_roads(datasets.get_path("helsinki"), network_type="drive")
+    walk = load_roads(datasets.get_path("helsinki"), network_type="walk")
+    assert drive.graph.number_of_edges() < walk.graph.number_of_edges() <= helsinki.graph.number_of_edges()
+    kinds = {h for v in drive.edges["highway"] for h in (v if isinstance(v, list) else [v])}
+    assert not kinds & {"footway", "cycleway", "steps", "pedestrian", "service"}
+
+
+def test_graph_input_and_crs_choice(helsinki):
+    again = load_roads(helsinki.graph)
+    assert again.graph is helsinki.graph  # already metric and counted: used as it is
+    other = load_roads(helsinki.graph, crs="EPSG:3067")  # ETRS-TM35FIN
+    assert other.crs.to_epsg() == 3067
+
+
+def test_bad_sources(tmp_path):
+    with pytest.raises(ParameterError, match="network_type must be one of"):
+        load_roads(datasets.get_path("leeds"), network_type="tram")
+    with pytest.raises(InputFileError, match="not an OpenStreetMap extract"):
+        load_roads(datasets.get_path("bubenec"))
+    cut = tmp_path / "cut.osm.pbf"
+    cut.write_bytes(datasets.get_path("leeds").read_bytes()[:3000])
+    with pytest.raises(InputFileError, match="cannot read"):
+        load_roads(cut)
+    no_streets = tmp_path / "houses.osm.bz2"
+    xml = (b"<?xml version='1.0'?><osm version='0.6'><node id='1' lat='0' lon='0'/><node id='2' lat='0' "
+           b"lon='0.001'/><node id='3' lat='0.001' lon='0'/><way id='9'><nd ref='1'/><nd ref='2'/><nd ref='3'/>"
+           b"<nd ref='1'/><tag k='building' v='house'/></way></osm>")
+    no_streets.write_bytes(bz2.compress(xml))
+    with pytest.raises(DataError, match="has no street"):
+        load_roads(no_streets)
+    with pytest.raises(InputFileError, match="does not exist"):
+        load_roads(tmp_path / "missing.osm.pbf")
+    with pytest.raises(ParameterError, match="OSM extract path or an osmnx graph"):
+        load_roads(nx.Graph())

@@ -1,0 +1,255 @@
+"""Street networks from OpenStreetMap extracts and osmnx graphs, projected.
+
+OSM extracts are read here (PBF through pyosmium, XML through the standard
+library), filtered to the ``highway`` ways that osmnx's own ``network_type``
+filter would keep, trimmed where a clipped extract lacks a way's nodes, and
+handed to osmnx (``graph_from_xml``) to build and simplify the street graph.
+"""
+
+from __future__ import annotations
+
+import bz2
+import gzip
+import logging
+import re
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+from xml.sax.saxutils import quoteattr
+
+from urbangng._errors import DataError, InputFileError, ParameterError
+from urbangng.loaders.osm import is_osm_file
+from urbangng.projection import needs_reprojection, require_metric_crs
+
+if TYPE_CHECKING:
+    import geopandas as gpd
+    import networkx as nx
+
+__all__ = ["RoadNetwork", "load_roads"]
+
+log = logging.getLogger(__name__)
+
+NETWORK_TYPES = ("all", "drive", "bike", "walk")
+_CONDITION = re.compile(r'\["([^"]+)"(?:(!?~)"([^"]*)")?\]')
+
+
+@dataclass(frozen=True, eq=False)
+class RoadNetwork:
+    """A projected street graph (osmnx MultiDiGraph) and its layers.
+
+    Attributes
+    ----------
+    graph : networkx.MultiDiGraph
+        osmnx graph in a metric CRS (``graph.graph["crs"]``); edges carry
+        ``highway``, ``length`` (m), ``geometry`` where simplified, ``oneway``.
+    """
+
+    graph: "nx.MultiDiGraph"
+
+    @property
+    def crs(self):
+        return self.graph.graph["crs"]
+
+    @property
+    def nodes(self) -> "gpd.GeoDataFrame":
+        """Junctions and dead ends, indexed by OSM node id, with ``street_count``."""
+        import osmnx as ox
+
+        return ox.graph_to_gdfs(self.graph, edges=False)
+
+    @property
+    def edges(self) -> "gpd.GeoDataFrame":
+        """Street segments between nodes, indexed by (u, v, key)."""
+        import osmnx as ox
+
+        return ox.graph_to_gdfs(self.graph, nodes=False)
+
+    def __repr__(self) -> str:
+        return (f"RoadNetwork({self.graph.number_of_nodes()} nodes, {self.graph.number_of_edges()} edges, "
+                f"crs={self.crs})")
+
+
+def load_roads(
+    source: Any,
+    *,
+    network_type: Literal["all", "drive", "bike", "walk"] = "all",
+    crs: Any = "auto",
+) -> RoadNetwork:
+    """The street network of an OpenStreetMap extract or osmnx graph, projected.
+
+    Parameters
+    ----------
+    source : path or networkx.MultiDiGraph
+        ``.osm.pbf``, ``.osm``, ``.osm.bz2`` or ``.osm.gz`` extract, or an
+        osmnx graph (any CRS).
+    network_type : {"all", "drive", "bike", "walk"}
+        Which ways are streets, exactly as osmnx filters them.
+    crs : "auto" or CRS-like
+        ``"auto"``: the local UTM zone; or the metric CRS to use.
+
+    Examples
+    --------
+    >>> from urbangng import datasets, load_roads
+    >>> roads = load_roads(datasets.get_path("leeds"))
+    >>> roads.crs.to_epsg()
+    32630
+    """
+    import networkx as nx
+    import osmnx as ox
+
+    if network_type not in NETWORK_TYPES:
+        raise ParameterError(f"network_type must be one of {', '.join(NETWORK_TYPES)}, got {network_type!r}")
+    if isinstance(source, nx.MultiDiGraph):
+        graph = source
+    elif isinstance(source, (str, PathLike)) and is_osm_file(source):
+        graph = _graph_from_extract(Path(source), network_type)
+    elif isinstance(source, (str, PathLike)):
+        raise InputFileError(
+            f"{str(source)!r} is not an OpenStreetMap extract (.osm.pbf, .osm, .osm.bz2, .osm.gz); "
+            "street networks from line layers are not supported yet"
+        )
+    else:
+        raise ParameterError(f"source must be an OSM extract path or an osmnx graph, got {type(source).__name__}")
+    if crs == "auto":
+        projected = graph if not needs_reprojection(graph.graph.get("crs")) else ox.project_graph(graph)
+    else:
+        projected = ox.project_graph(graph, to_crs=require_metric_crs(crs))
+    if projected.number_of_nodes() and "street_count" not in next(iter(projected.nodes.values())):
+        # Streets meeting at each node (junction size), as osmnx counts them.
+        if projected is graph:
+            projected = graph.copy()  # never change the caller's graph
+        nx.set_node_attributes(projected, ox.stats.count_streets_per_node(projected), name="street_count")
+    log.info("street network: %d nodes, %d edges in %s", projected.number_of_nodes(),
+             projected.number_of_edges(), projected.graph["crs"])
+    return RoadNetwork(projected)
+
+
+# ------------------------------------------------------------ OSM reading
+def _network_filter(network_type: str):
+    """osmnx's Overpass filter for ``network_type`` as a predicate on a tag dict."""
+    from osmnx._overpass import _get_network_filter
+
+    conditions = [(k, op, re.compile(v) if v is not None else None)
+                  for k, op, v in ((m.group(1), m.group(2), m.group(3))
+                                   for m in _CONDITION.finditer(_get_network_filter(network_type)))]
+
+    def keep(tags: dict[str, str]) -> bool:
+        for key, op, pattern in conditions:
+            value = tags.get(key)
+            if op is None:
+                if value is None:
+                    return False
+            elif op == "!~":
+                if value is not None and pattern.search(value):
+                    return False
+            elif value is None or not pattern.search(value):
+                return False
+        return True
+
+    return keep
+
+
+def _read_extract(path: Path) -> tuple[dict[int, tuple[float, float]], list[tuple[int, list[int], dict]]]:
+    """All node positions and every way with a highway tag."""
+    if not path.exists():
+        raise InputFileError(f"input file {str(path)!r} does not exist")
+    name = path.name.lower()
+    try:
+        if name.endswith(".pbf"):
+            return _read_pbf(path)
+        opener = bz2.open if name.endswith(".bz2") else gzip.open if name.endswith(".gz") else open
+        with opener(path, "rb") as fh:
+            return _read_xml(fh)
+    except (OSError, EOFError, ET.ParseError, RuntimeError, ValueError) as exc:
+        raise InputFileError(f"cannot read {str(path)!r} as an OpenStreetMap extract: {exc}") from None
+
+
+def _read_pbf(path: Path):
+    import osmium
+
+    nodes: dict[int, tuple[float, float]] = {}
+    ways: list[tuple[int, list[int], dict]] = []
+    for obj in osmium.FileProcessor(str(path), osmium.osm.NODE | osmium.osm.WAY):
+        if obj.is_node():
+            if obj.location.valid():
+                nodes[obj.id] = (obj.location.lon, obj.location.lat)
+        elif "highway" in obj.tags:
+            ways.append((obj.id, [n.ref for n in obj.nodes], dict(obj.tags)))
+    return nodes, ways
+
+
+def _read_xml(fh):
+    nodes: dict[int, tuple[float, float]] = {}
+    ways: list[tuple[int, list[int], dict]] = []
+    for _, elem in ET.iterparse(fh, events=("end",)):
+        if elem.tag == "node":
+            nodes[int(elem.get("id"))] = (float(elem.get("lon")), float(elem.get("lat")))
+            elem.clear()
+        elif elem.tag == "way":
+            tags = {t.get("k"): t.get("v") for t in elem.iter("tag")}
+            if "highway" in tags:
+                ways.append((int(elem.get("id")), [int(nd.get("ref")) for nd in elem.iter("nd")], tags))
+            elem.clear()
+    return nodes, ways
+
+
+def _graph_from_extract(path: Path, network_type: str):
+    import osmnx as ox
+
+    nodes, ways = _read_extract(path)
+    keep = _network_filter(network_type)
+    streets = [w for w in ways if keep(w[2])]
+    if not streets:
+        raise DataError(f"{str(path)!r} has no street for network_type={network_type!r} (no highway way kept)")
+    pieces, trimmed = [], 0
+    for way_id, refs, tags in streets:
+        # A clipped extract lacks the nodes beyond its border: keep the runs of
+        # nodes it has, each as its own piece of the way.
+        run: list[int] = []
+        for ref in refs + [None]:
+            if ref is not None and ref in nodes:
+                run.append(ref)
+                continue
+            if ref is not None:
+                trimmed += 1
+            if len(run) >= 2:
+                pieces.append((way_id, run, tags))
+            run = []
+    if trimmed:
+        log.info("trimmed %d way nodes missing from the extract", trimmed)
+    if not pieces:
+        raise DataError(f"{str(path)!r}: no street keeps two nodes inside the extract")
+    with tempfile.TemporaryDirectory() as tmp:
+        xml_path = Path(tmp) / "streets.osm"
+        _write_osm_xml(xml_path, nodes, pieces)
+        graph = ox.graph_from_xml(xml_path, simplify=True, retain_all=True)
+    log.info("read %d streets (%d pieces) from %s", len(streets), len(pieces), path.name)
+    return graph
+
+
+def _write_osm_xml(path: Path, nodes, pieces) -> None:
+    """A minimal OSM XML file of the kept ways and their nodes, for osmnx."""
+    used = sorted({ref for _, refs, _ in pieces for ref in refs})
+    with path.open("w", encoding="utf-8") as out:
+        out.write("<?xml version='1.0' encoding='UTF-8'?>\n<osm version='0.6' generator='urbangng'>\n")
+        for ref in used:
+            lon, lat = nodes[ref]
+            out.write(f'<node id="{ref}" lat="{lat!r}" lon="{lon!r}"/>\n')
+        # Pieces of one way get distinct negative ids so osmnx keeps them apart.
+        seen: dict[int, int] = {}
+        next_id = -1
+        for way_id, refs, tags in pieces:
+            if way_id in seen:
+                ident = next_id
+                next_id -= 1
+            else:
+                ident = way_id
+            seen[way_id] = ident
+            out.write(f'<way id="{ident}">')
+            out.write("".join(f'<nd ref="{r}"/>' for r in refs))
+            out.write("".join(f"<tag k={quoteattr(k)} v={quoteattr(v)}/>" for k, v in tags.items()))
+            out.write("</way>\n")
+        out.write("</osm>\n")
