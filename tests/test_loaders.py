@@ -115,3 +115,10 @@ def test_bad_sources(tmp_path):
         load_buildings(datasets.get_path("bubenec"), layer="roads")
     with pytest.raises(ParameterError, match="file path or a GeoDataFrame"):
         load_buildings(42)
+
+
+def test_unknown_file_type_is_named(tmp_path):
+    notes = tmp_path / "streets.xyz"
+    notes.write_text("not a vector file")
+    with pytest.raises(InputFileError, match="cannot read .*streets.xyz"):
+        load_buildings(notes)

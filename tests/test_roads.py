@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import bz2
 
+import geopandas as gpd
 import networkx as nx
 import numpy as np
 import pytest
+import shapely
 
-from urbangng import DataError, InputFileError, ParameterError, RoadNetwork, datasets, load_roads
+from urbangng import DataError, InputFileError, ParameterError, RoadNetwork, datasets, load_roads, mesh_from
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +52,7 @@ def test_graph_input_and_crs_choice(helsinki):
 def test_bad_sources(tmp_path):
     with pytest.raises(ParameterError, match="network_type must be one of"):
         load_roads(datasets.get_path("leeds"), network_type="tram")
-    with pytest.raises(InputFileError, match="not an OpenStreetMap extract"):
+    with pytest.raises(InputFileError, match="has 4 vector layers"):
         load_roads(datasets.get_path("bubenec"))
     cut = tmp_path / "cut.osm.pbf"
     cut.write_bytes(datasets.get_path("leeds").read_bytes()[:3000])
@@ -65,5 +67,32 @@ def test_bad_sources(tmp_path):
         load_roads(no_streets)
     with pytest.raises(InputFileError, match="does not exist"):
         load_roads(tmp_path / "missing.osm.pbf")
-    with pytest.raises(ParameterError, match="OSM extract path or an osmnx graph"):
+    with pytest.raises(ParameterError, match="an OSM extract, a line layer or an osmnx graph"):
         load_roads(nx.Graph())
+
+
+def test_line_layer_streets_meet_at_shared_end_points():
+    roads = load_roads(datasets.get_path("bubenec"), layer="streets")
+    assert roads.crs.to_epsg() == 32633  # Web Mercator lines, reprojected
+    streets = gpd.read_file(datasets.get_path("bubenec"), layer="streets")
+    assert roads.graph.number_of_edges() == 2 * len(streets)  # every line both ways
+    edges = roads.edges
+    np.testing.assert_allclose(edges.geometry.length, edges["length"])
+    # Lines sharing an end point share a node: fewer nodes than line ends.
+    assert roads.graph.number_of_nodes() < 2 * len(streets)
+    assert mesh_from(roads, densify=30.0).n_vertices > roads.graph.number_of_nodes()
+
+
+def test_line_layer_network_type_needs_highway_tags():
+    lines = gpd.GeoDataFrame(
+        {"highway": ["residential", "footway", "primary"]},
+        geometry=[shapely.LineString([(0, 0), (100, 0)]), shapely.LineString([(100, 0), (100, 100)]),
+                  shapely.LineString([(100, 100), (0, 0)])],
+        crs=32633,
+    )
+    drive = load_roads(lines, network_type="drive")
+    assert set(drive.edges["highway"]) == {"residential", "primary"}
+    with pytest.raises(ParameterError, match="needs a 'highway' column"):
+        load_roads(lines.drop(columns="highway"), network_type="drive")
+    with pytest.raises(DataError, match="no street for network_type='drive'"):
+        load_roads(lines[lines.highway == "footway"], network_type="drive")

@@ -65,7 +65,7 @@ def _add_input_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--assume-crs", metavar="CRS", help="CRS of an INPUT that has none, e.g. EPSG:25830")
     g = p.add_argument_group("mesh (without --kind: every vertex of every feature is a mesh point)")
     g.add_argument("--kind", choices=["roads", "buildings", "parcels", "points"],
-                   help="read INPUT as a street network (OSM extract; mesh at its nodes), buildings (floor "
+                   help="read INPUT as a street network (OSM extract or line layer; mesh at its nodes), buildings (floor "
                         "areas, dwellings), parcels or any features (one point per feature, see --points)")
     g.add_argument("--weight", metavar="COLUMN",
                    help="numeric column to weight the mesh by, or road_class for --kind roads (needs --kind)")
@@ -134,7 +134,8 @@ def _build_mesh(args: argparse.Namespace):
     if args.kind == "roads":
         if args.points is not None:
             raise UrbanGNGError("--points does not apply to --kind roads (a street network is meshed at its nodes)")
-        roads = load_roads(args.input, network_type=args.network_type)
+        roads = load_roads(args.input, network_type=args.network_type, layer=args.layer,
+                           assume_crs=args.assume_crs)
         return mesh_from(roads, weight=args.weight, clip=clip, max_edge=args.max_edge, densify=args.densify)
     if args.densify is not None:
         raise UrbanGNGError("--densify applies to --kind roads only")

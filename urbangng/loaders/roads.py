@@ -20,9 +20,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 from xml.sax.saxutils import quoteattr
 
+import pandas as pd
+
 from urbangng._errors import DataError, InputFileError, ParameterError
 from urbangng.loaders.osm import is_osm_file
-from urbangng.projection import needs_reprojection, require_metric_crs
+from urbangng.loaders.vector import read_layer
+from urbangng.projection import needs_reprojection, require_metric_crs, to_metric
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -77,18 +80,30 @@ def load_roads(
     *,
     network_type: Literal["all", "drive", "bike", "walk"] = "all",
     crs: Any = "auto",
+    layer: str | None = None,
+    assume_crs: Any = None,
 ) -> RoadNetwork:
-    """The street network of an OpenStreetMap extract or osmnx graph, projected.
+    """The street network of an OpenStreetMap extract, a line layer or an osmnx graph, projected.
 
     Parameters
     ----------
-    source : path or networkx.MultiDiGraph
-        ``.osm.pbf``, ``.osm``, ``.osm.bz2`` or ``.osm.gz`` extract, or an
-        osmnx graph (any CRS).
+    source : path, GeoDataFrame or networkx.MultiDiGraph
+        ``.osm.pbf``, ``.osm``, ``.osm.bz2`` or ``.osm.gz`` extract; a line
+        layer (any file GDAL reads, or a GeoDataFrame of (Multi)LineStrings);
+        or an osmnx graph (any CRS). In a line layer every line is a two-way
+        street between its end points. Lines that share an end point (to the
+        centimetre) meet at a node; lines that cross without a shared vertex
+        are not joined, as in the layer itself.
     network_type : {"all", "drive", "bike", "walk"}
-        Which ways are streets, exactly as osmnx filters them.
+        Which ways are streets, exactly as osmnx filters them. A line layer is
+        filtered by its ``highway`` column; without one only ``"all"`` applies.
     crs : "auto" or CRS-like
-        ``"auto"``: the local UTM zone; or the metric CRS to use.
+        ``"auto"``: the local UTM zone (or the layer's own metric CRS); or the
+        metric CRS to use.
+    layer : str, optional
+        Layer of a multi-layer line file.
+    assume_crs : CRS-like, optional
+        CRS of a line layer that has none.
 
     Examples
     --------
@@ -102,17 +117,19 @@ def load_roads(
 
     if network_type not in NETWORK_TYPES:
         raise ParameterError(f"network_type must be one of {', '.join(NETWORK_TYPES)}, got {network_type!r}")
+    import geopandas as gpd
+
     if isinstance(source, nx.MultiDiGraph):
         graph = source
     elif isinstance(source, (str, PathLike)) and is_osm_file(source):
         graph = _graph_from_extract(Path(source), network_type)
-    elif isinstance(source, (str, PathLike)):
-        raise InputFileError(
-            f"{str(source)!r} is not an OpenStreetMap extract (.osm.pbf, .osm, .osm.bz2, .osm.gz); "
-            "street networks from line layers are not supported yet"
-        )
+    elif isinstance(source, (str, PathLike, gpd.GeoDataFrame)):
+        lines = source if isinstance(source, gpd.GeoDataFrame) else read_layer(source, layer=layer)
+        graph = _graph_from_lines(lines, network_type, crs, assume_crs)
     else:
-        raise ParameterError(f"source must be an OSM extract path or an osmnx graph, got {type(source).__name__}")
+        raise ParameterError(
+            f"source must be an OSM extract, a line layer or an osmnx graph, got {type(source).__name__}"
+        )
     if crs == "auto":
         projected = graph if not needs_reprojection(graph.graph.get("crs")) else ox.project_graph(graph)
     else:
@@ -253,3 +270,54 @@ def _write_osm_xml(path: Path, nodes, pieces) -> None:
             out.write("".join(f"<tag k={quoteattr(k)} v={quoteattr(v)}/>" for k, v in tags.items()))
             out.write("</way>\n")
         out.write("</osm>\n")
+
+
+# ------------------------------------------------------------ line layers
+def _graph_from_lines(lines: "gpd.GeoDataFrame", network_type: str, crs: Any, assume_crs: Any):
+    """A two-way osmnx graph whose edges are the layer's lines."""
+    import geopandas as gpd
+    import numpy as np
+    import osmnx as ox
+    import shapely
+
+    lines = to_metric(lines, assume_crs=assume_crs) if crs == "auto" else (
+        to_metric(lines, assume_crs=assume_crs).to_crs(require_metric_crs(crs)))
+    lines = lines.explode(index_parts=False, ignore_index=True)
+    is_line = (lines.geometry.geom_type == "LineString") & ~lines.geometry.is_empty
+    if (~is_line).any():
+        log.info("skipped %d features of the line layer that are not lines", int((~is_line).sum()))
+    lines = lines[is_line.to_numpy()].reset_index(drop=True)
+    if network_type != "all":
+        if "highway" not in lines.columns:
+            raise ParameterError(
+                f"network_type={network_type!r} needs a 'highway' column; this layer has: {list(lines.columns)}"
+            )
+        keep = _network_filter(network_type)
+        tag_columns = [c for c in lines.columns if c != "geometry"]
+        mask = [keep({k: str(v) for k, v in zip(tag_columns, row) if v is not None and v == v})
+                for row in lines[tag_columns].itertuples(index=False)]
+        lines = lines[np.asarray(mask, bool)].reset_index(drop=True)
+    if lines.empty:
+        raise DataError(f"the line layer has no street for network_type={network_type!r}")
+    geoms = np.asarray(lines.geometry.values)
+    ends = np.column_stack([shapely.get_coordinates(shapely.get_point(geoms, 0)),
+                            shapely.get_coordinates(shapely.get_point(geoms, -1))]).reshape(-1, 2)
+    snapped = np.round(ends, 2)  # end points equal to the centimetre are one node
+    unique, node_of = np.unique(snapped, axis=0, return_inverse=True)
+    node_of = node_of.reshape(-1, 2)
+    nodes = gpd.GeoDataFrame({"x": unique[:, 0], "y": unique[:, 1]}, geometry=shapely.points(unique),
+                             crs=lines.crs)
+    nodes.index.name = "osmid"
+    # osmnx identifies a street by its osmid: here the line's row in the layer.
+    attrs = lines.drop(columns="geometry").assign(osmid=np.arange(len(lines)))
+    length = shapely.length(geoms)
+    forward = gpd.GeoDataFrame(attrs.assign(u=node_of[:, 0], v=node_of[:, 1], key=0, length=length,
+                                            oneway=False, reversed=False), geometry=geoms, crs=lines.crs)
+    backward = gpd.GeoDataFrame(attrs.assign(u=node_of[:, 1], v=node_of[:, 0], key=1, length=length,
+                                             oneway=False, reversed=True), geometry=shapely.reverse(geoms),
+                                crs=lines.crs)
+    edges = pd.concat([forward, backward]).set_index(["u", "v", "key"])
+    if "highway" not in edges.columns:
+        edges["highway"] = "unclassified"
+    log.info("street network from %d lines: %d nodes", len(lines), len(nodes))
+    return ox.graph_from_gdfs(nodes, edges, graph_attrs={"crs": lines.crs})
