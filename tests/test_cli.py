@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import warnings
@@ -197,3 +198,16 @@ def test_bike_network_nodes_from_an_osm_extract(tmp_path):
     wrong = run("mesh", str(datasets.get_path("helsinki")), "--kind", "roads", "--points", "vertices",
                 "-o", str(tmp_path / "m.gpkg"))
     assert wrong.returncode == 2 and "--points does not apply to --kind roads" in wrong.stderr
+
+
+def test_output_into_a_closed_pipe_is_quiet():
+    # A pipe whose reader is already gone: the first write fails with EPIPE.
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "urbangng.cli", "datasets"], stdout=write_end,
+                              stderr=subprocess.PIPE, text=True)
+    finally:
+        os.close(write_end)
+    assert proc.returncode == 0
+    assert "Traceback" not in proc.stderr and "BrokenPipeError" not in proc.stderr

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -236,8 +237,6 @@ def _cmd_datasets(args: argparse.Namespace) -> int:
 
 
 def _write_png(result, png: Path) -> None:
-    import os
-
     import matplotlib
 
     matplotlib.use("Agg")
@@ -281,6 +280,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("urbangng: interrupted\n")
         return 130
+    except BrokenPipeError:
+        # The reader went away (e.g. `urbangng datasets | head -1`): stop quietly.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
