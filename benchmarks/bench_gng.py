@@ -57,7 +57,8 @@ def throughput(points: np.ndarray, m: int, signals: int, repeat: int) -> list[fl
     rates = []
     for r in range(repeat):
         start = time.perf_counter()
-        GNG2D(m, n_iter=signals, random_state=r).fit(points)
+        # The density-proportional start: this measures the training loop, not the start.
+        GNG2D(m, n_iter=signals, init="sample", random_state=r).fit(points)
         rates.append(signals / (time.perf_counter() - start))
     return rates
 
@@ -102,6 +103,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="N = 100,000 and fewer signals")
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--end-to-end-only", action="store_true",
+                        help="rerun only the end-to-end part; keep the throughput figures of the last run")
     parser.add_argument("--child", nargs=2, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
@@ -118,7 +121,10 @@ def main() -> None:
         "n_points": n, "signals_per_run": signals, "repeat": args.repeat,
         "throughput": {}, "end_to_end": {},
     }
-    for layout, make in (("clustered", clustered_points), ("uniform", uniform_points)):
+    name = "bench_gng_quick.json" if args.quick else "bench_gng.json"
+    if args.end_to_end_only:
+        report["throughput"] = json.loads((RESULTS / name).read_text())["throughput"]
+    for layout, make in (() if args.end_to_end_only else (("clustered", clustered_points), ("uniform", uniform_points))):
         points = make(n)
         for m in (100, 1_000, 10_000):
             rates = throughput(points, m, signals, args.repeat)
@@ -133,7 +139,6 @@ def main() -> None:
           f"(mesh {summary['mesh_s']:.1f}, GNG2D + reconstruction {summary['gng_and_reconstruction_s']:.1f}, "
           f"write {summary['write_s']:.1f}), peak RSS {summary['peak_rss_mb']:.0f} MB")
     RESULTS.mkdir(exist_ok=True)
-    name = "bench_gng_quick.json" if args.quick else "bench_gng.json"
     (RESULTS / name).write_text(json.dumps(report, indent=2) + "\n")
 
 

@@ -9,6 +9,7 @@ Python integers, seeded exactly as GNG2D.fit seeds the kernel.
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from urbangng.gng import _kernels
 from urbangng.gng.estimator import _xoshiro_state
@@ -50,7 +51,7 @@ class Xoshiro256:
 
 
 def reference_fit(points, weights, *, n_nodes, eps_winner, eps_neighbor, epoch_length, n_iter,
-                  init="sample", final_step_ratio=1.0, random_state=0):
+                  init="spread", final_step_ratio=1.0, random_state=0):
     """Train like GNG2D(...).fit(points, weights); returns a dict of its outputs."""
     pts = np.asarray(points, dtype=np.float64)
     n, m = len(pts), n_nodes
@@ -63,6 +64,12 @@ def reference_fit(points, weights, *, n_nodes, eps_winner, eps_neighbor, epoch_l
     if init == "sample":
         p = None if weights is None else w / w.sum()
         nodes = pts[rng.choice(n, size=m, replace=False, p=p)].copy()
+    elif init == "spread":
+        # Distance to the 8th nearest other point, times sqrt(weight).
+        r = cKDTree(pts).query(pts, k=9)[0][:, -1]
+        r = np.where(r > 0, r, r[r > 0].min())
+        score = r if weights is None else r * np.sqrt(w / w.max())
+        nodes = pts[rng.choice(n, size=m, replace=False, p=score / score.sum())].copy()
     else:
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         nodes = lo + rng.random((m, 2)) * (hi - lo)

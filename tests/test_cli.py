@@ -211,3 +211,45 @@ def test_output_into_a_closed_pipe_is_quiet():
         os.close(write_end)
     assert proc.returncode == 0
     assert "Traceback" not in proc.stderr and "BrokenPipeError" not in proc.stderr
+
+
+def test_simplify_prints_quality_and_evaluate_reads_it_back(bubenec_path, tmp_path, capsys):
+    out = tmp_path / "planar.gpkg"
+    assert main(["simplify", str(bubenec_path), "--layer", "plots", "-n", "150", "-o", str(out), "--seed", "2",
+                 "--max-edge", "80", "--reconstruction", "planar", "--with-mesh", "-q"]) == 0
+    summary = capsys.readouterr().out
+    assert "planar reconstruction" in summary and "area IoU" in summary and "overlap 0.000%" in summary
+    assert set(dict(pyogrio.list_layers(out))) == {"nodes", "edges", "triangles", "mesh_vertices", "mesh_triangles"}
+    assert main(["evaluate", str(out)]) == 0
+    evaluated = capsys.readouterr().out
+    # The same measures, from the files, as printed at the end of the run.
+    for line in ("error:", "shape:", "topology:", "density:", "validity:"):
+        printed = next(t for t in summary.splitlines() if t.startswith(line))
+        assert printed in evaluated.splitlines()
+
+
+def test_evaluate_with_a_separate_mesh_file(bubenec_path, tmp_path, capsys):
+    mesh, result = tmp_path / "mesh.gpkg", tmp_path / "paper.gpkg"
+    common = [str(bubenec_path), "--layer", "buildings", "--kind", "buildings", "-q"]
+    assert main(["mesh", *common, "-o", str(mesh)]) == 0
+    assert main(["simplify", *common, "-n", "40", "-o", str(result), "--seed", "0"]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", str(result), "--original", str(mesh)]) == 0
+    report = capsys.readouterr().out
+    assert "40 nodes" in report and "inverted triangles" in report
+
+
+def test_evaluate_bad_input_is_one_line(bubenec_path, tmp_path):
+    result = tmp_path / "r.gpkg"
+    assert main(["simplify", str(bubenec_path), "--layer", "buildings", "-n", "30", "-o", str(result), "-q"]) == 0
+    missing = str(tmp_path / "nothing.gpkg")
+    for args, message in [
+        ([missing], "holds no input mesh"),
+        ([str(result)], "holds no input mesh"),  # written without --with-mesh
+        ([str(result), "--original", missing], "does not exist"),
+        ([str(result), "--original", str(result)], "has no vector layer 'vertices'"),
+    ]:
+        proc = run("evaluate", *args)
+        assert proc.returncode == 2, args
+        assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("urbangng: error:")
+        assert message in proc.stderr, proc.stderr

@@ -33,7 +33,7 @@ def test_geopackage_layers_fields_and_crs(result, tmp_path):
     edges = gpd.read_file(out, layer="edges")
     assert list(edges.columns) == ["u", "v", "length_m", "geometry"]
     tri = gpd.read_file(out, layer="triangles")
-    assert list(tri.columns) == ["a", "b", "c", "area_m2", "geometry"]
+    assert list(tri.columns) == ["a", "b", "c", "area_m2", "inverted", "geometry"]
     assert len(tri) == result.simplified.n_triangles
     assert not list(tmp_path.glob(".*tmp*")), "no temporary file may remain"
 

@@ -18,6 +18,9 @@ CASES = {
                          init="uniform"),
     "decay": dict(n_nodes=20, eps_winner=0.2, eps_neighbor=0.02, epoch_length=1000, n_iter=4000,
                   final_step_ratio=0.05),
+    # Start nodes drawn in proportion to the signal density (the default spreads them).
+    "sample-init": dict(n_nodes=25, eps_winner=0.05, eps_neighbor=0.005, epoch_length=400, n_iter=3000,
+                        init="sample"),
 }
 
 
@@ -97,12 +100,23 @@ def test_weights_pull_nodes_where_the_weight_is():
     assert left >= 65
 
 
-def test_training_lowers_the_quantization_error():
+@pytest.mark.parametrize("init", ["spread", "sample"])
+def test_training_lowers_the_quantization_error(init):
     points = np.random.default_rng(2).normal(size=(20_000, 2)) * [300.0, 100.0]
-    gng = GNG2D(200, random_state=0).fit(points)
+    gng = GNG2D(200, random_state=0, init=init).fit(points)
     assert gng.history_[-1] < gng.history_[0]
-    start = GNG2D(200, random_state=0, n_iter=1).fit(points)
-    assert gng.quantization_error(points) < 0.5 * start.quantization_error(points)
+    start = GNG2D(200, random_state=0, n_iter=1, init=init).fit(points)
+    assert gng.quantization_error(points) < 0.6 * start.quantization_error(points)
+
+
+def test_spread_start_ends_with_less_error_than_a_density_sample():
+    # Dense core, sparse outskirts: a density-proportional start puts too many
+    # nodes in the core, and local training does not move them out.
+    rng = np.random.default_rng(5)
+    points = np.concatenate([rng.normal(size=(15_000, 2)) * 50, rng.random((5_000, 2)) * 2000 - 1000])
+    qe = {init: GNG2D(300, random_state=1, init=init).fit(points).quantization_error(points)
+          for init in ("spread", "sample")}
+    assert qe["spread"] < 0.85 * qe["sample"]
 
 
 def test_fitted_attributes_and_budget_units():
@@ -115,7 +129,7 @@ def test_fitted_attributes_and_budget_units():
     assert gng.local_counter_.sum() == 1000  # wins of the last epoch only
     assert gng.n_dead_ == int((gng.local_counter_ == 0).sum())
     defaults = GNG2D(20, random_state=0).fit(points)
-    assert defaults.n_iter_ == 20_000 and defaults.epoch_length_ == 2000
+    assert defaults.n_iter_ == 60_000 and defaults.epoch_length_ == 2000
 
 
 def test_predict_is_the_nearest_node():
@@ -153,7 +167,7 @@ def test_matches_reference_with_many_nodes_on_clustered_points():
         (dict(n_nodes=10, eps_winner=0.01, eps_neighbor=0.1), "must not exceed eps_winner"),
         (dict(n_nodes=10, n_iter=0), "n_iter must be a positive integer"),
         (dict(n_nodes=10, epoch_length=-5), "epoch_length must be a positive integer"),
-        (dict(n_nodes=10, init="grid"), "init must be 'sample' or 'uniform'"),
+        (dict(n_nodes=10, init="grid"), "init must be 'sample', 'spread' or 'uniform'"),
         (dict(n_nodes=10, schedule="linear"), "schedule must be"),
         (dict(n_nodes=10, final_step_ratio=0.0), "final_step_ratio"),
         (dict(n_nodes=10, n_iter=10**12, epoch_length=1), "more than 1,000,000"),

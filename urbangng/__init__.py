@@ -7,12 +7,13 @@ The pipeline, one stage per module::
     GNG2D                       -> trained nodes
     reconstruct                 -> simplified mesh over the nodes
     simplify                    -> GNG2D + reconstruct in one call, a Simplification
+    evaluate                    -> quality measures (urbangng.metrics)
     write_layers                -> GeoPackage / GeoJSON layers
 """
 
 import logging
 
-from urbangng import datasets
+from urbangng import datasets, metrics
 from urbangng._errors import (
     CRSError,
     DataError,
@@ -26,6 +27,7 @@ from urbangng.gng import GNG2D
 from urbangng.layers import mesh_from
 from urbangng.loaders import RoadNetwork, load_buildings, load_parcels, load_roads, read_layer
 from urbangng.mesh import TriangleMesh
+from urbangng.metrics import evaluate, evaluate_meshes
 from urbangng.projection import to_metric
 from urbangng.reconstruct import Reconstruction, reconstruct
 from urbangng.simplify import Simplification, simplify
@@ -43,6 +45,9 @@ __all__ = [
     "Simplification",
     "reconstruct",
     "simplify",
+    "evaluate",
+    "evaluate_meshes",
+    "metrics",
     "read_layer",
     "load_buildings",
     "load_parcels",

@@ -46,11 +46,11 @@ def _seed(text: str) -> int:
 
 def _add_gng_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("GNG2D training (defaults: see GNG2D's documentation)")
-    g.add_argument("--n-iter", type=_whole_number, help="total signals It (default 1000 x nodes)")
+    g.add_argument("--n-iter", type=_whole_number, help="total signals It (default 3000 x nodes)")
     g.add_argument("--epoch-length", type=_whole_number, help="signals per epoch λ (default 100 x nodes)")
     g.add_argument("--eps-winner", type=float, help="winner step (default 0.1)")
-    g.add_argument("--eps-neighbor", type=float, help="step of 2nd and 3rd nearest (default 0.01)")
-    g.add_argument("--init", choices=["sample", "uniform"], help="initial node positions (default sample)")
+    g.add_argument("--eps-neighbor", type=float, help="step of 2nd and 3rd nearest (default 0.001)")
+    g.add_argument("--init", choices=["spread", "sample", "uniform"], help="initial node positions (default spread)")
     g.add_argument("--schedule", choices=["constant", "exponential"], help="step schedule (default constant)")
 
 
@@ -103,7 +103,20 @@ def build_parser() -> argparse.ArgumentParser:
     _add_output_options(s)
     s.add_argument("--seed", type=_seed, help="random seed (same seed, same output)")
     s.add_argument("--progress", action="store_true", help="show a progress bar during training")
+    s.add_argument("--reconstruction", choices=["paper", "planar"], default="paper",
+                   help="paper: the paper's triangulation, exactly (triangles can fold); planar: a valid, "
+                        "non-overlapping triangulation of the nodes over the input's region (default paper)")
+    s.add_argument("--with-mesh", action="store_true",
+                   help="also write the input mesh (layers mesh_vertices, mesh_triangles), so that "
+                        "`urbangng evaluate OUTPUT` can compare the two later")
     _add_gng_options(s)
+
+    e = sub.add_parser("evaluate", parents=[common],
+                       help="quality measures of a written simplification against its input mesh")
+    e.add_argument("result", metavar="RESULT", help="output of `urbangng simplify` (.gpkg or GeoJSON base name)")
+    e.add_argument("--original", metavar="MESH",
+                   help="the input mesh as `urbangng mesh` wrote it (default: the mesh_* layers of RESULT, "
+                        "written by `simplify --with-mesh`)")
 
     m = sub.add_parser("mesh", parents=[common], help="write the triangle mesh of a layer (vertices, edges, triangles)")
     _add_input_options(m)
@@ -152,30 +165,90 @@ def _build_mesh(args: argparse.Namespace):
 
 def _simplify_file(args: argparse.Namespace, *, progress: bool, gng_params: dict):
     """mesh -> simplify -> write; returns (result, paths, seconds)."""
-    from urbangng.export import check_writable
+    from urbangng.export import check_writable, write_layers
     from urbangng.simplify import simplify
 
-    check_writable(["nodes", "edges", "triangles"], args.output, driver=args.format,
-                   overwrite=args.overwrite)  # fail before the work
+    with_mesh = getattr(args, "with_mesh", False)
+    names = ["nodes", "edges", "triangles"] + (["mesh_vertices", "mesh_triangles"] if with_mesh else [])
+    check_writable(names, args.output, driver=args.format, overwrite=args.overwrite)  # fail before the work
     start = time.perf_counter()
     mesh = _build_mesh(args)
-    result = simplify(mesh, args.nodes, random_state=args.seed, progress=progress, **gng_params)
-    paths = result.to_file(args.output, driver=args.format, overwrite=args.overwrite)
+    result = simplify(mesh, args.nodes, random_state=args.seed, progress=progress,
+                      reconstruction=getattr(args, "reconstruction", "paper"), **gng_params)
+    layers = result.to_gdfs()
+    if with_mesh:
+        original = mesh.to_gdfs()
+        layers["mesh_vertices"], layers["mesh_triangles"] = original["vertices"], original["triangles"]
+    paths = write_layers(layers, args.output, driver=args.format, overwrite=args.overwrite)
     return result, paths, time.perf_counter() - start
 
 
 def _summary(result, paths: list[str], seconds: float) -> str:
     mesh, simple = result.original, result.simplified
+    isolated = "joined" if result.reconstruction == "paper" else "left in no triangle"
     lines = [
         f"input mesh:  {mesh.n_vertices:,} vertices, {mesh.n_triangles:,} triangles ({mesh.crs.to_string()})",
-        f"simplified:  {len(result.nodes):,} nodes, {simple.n_triangles:,} triangles "
-        f"({result.n_isolated} isolated nodes joined)",
+        f"simplified:  {len(result.nodes):,} nodes, {simple.n_triangles:,} triangles, "
+        f"{result.reconstruction} reconstruction ({result.n_isolated} isolated nodes {isolated})",
         f"training:    {result.model.n_iter_:,} signals in {result.model.n_epochs_} epochs, "
         f"last-epoch QE {result.model.history_[-1]:.4g} m²",
+        _metrics_text(result.evaluate()),
         f"time:        {seconds:.2f} s",
         "written:     " + ", ".join(paths),
     ]
     return "\n".join(lines)
+
+
+def _metrics_text(r: dict) -> str:
+    """The quality measures of :func:`urbangng.metrics.evaluate_meshes`, a few lines."""
+    weighted = (f", weighted RMS {r['quantization_rms_weighted_m']:.2f} m"
+                if "quantization_rms_weighted_m" in r else "")
+    inverted = "unknown" if r["n_inverted"] is None else f"{r['n_inverted']:,}"
+    return "\n".join([
+        f"error:       RMS distance vertex -> node {r['quantization_rms_m']:.2f} m "
+        f"(mean squared {r['quantization_mse_m2']:.4g} m²){weighted}",
+        f"shape:       area IoU {r['area_iou']:.4f}, Hausdorff {r['hausdorff_m']:.1f} m, "
+        f"area {r['area_simplified_m2'] / 1e6:.4f} of {r['area_original_m2'] / 1e6:.4f} km²",
+        f"topology:    components {r['components_simplified']} (input {r['components_original']}), "
+        f"holes {r['holes_simplified']} (input {r['holes_original']})",
+        f"density:     Spearman {r['density_spearman']:.3f} over {r['density_cells']} cells, "
+        f"exponent {r['density_exponent']:.3f} (0.5: least-error spacing)",
+        f"validity:    {r['n_degenerate']:,} degenerate, {inverted} inverted triangles, "
+        f"overlap {100 * r['overlap_fraction']:.3f}% of the covered area",
+    ])
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from urbangng.loaders.meshes import layer_source, read_mesh
+    from urbangng.metrics import evaluate_meshes
+
+    result_path = Path(args.result)
+    if args.original is None:
+        source, layer = layer_source(result_path, "mesh_vertices")
+        if not source.exists() or (layer is not None and not _has_layer(source, layer)):
+            raise UrbanGNGError(
+                f"{str(result_path)!r} holds no input mesh: pass the mesh with --original MESH "
+                "(from `urbangng mesh`), or write the result with `urbangng simplify --with-mesh`"
+            )
+        original, _ = read_mesh(result_path, vertices="mesh_vertices", triangles="mesh_triangles")
+    else:
+        original, _ = read_mesh(args.original)
+    simplified, inverted = read_mesh(result_path, vertices="nodes", triangles="triangles")
+    report = evaluate_meshes(original, simplified, inverted=inverted)
+    print(f"input mesh:  {original.n_vertices:,} vertices, {original.n_triangles:,} triangles "
+          f"({original.crs.to_string()})")
+    print(f"simplified:  {simplified.n_vertices:,} nodes, {simplified.n_triangles:,} triangles")
+    print(_metrics_text(report))
+    return 0
+
+
+def _has_layer(path: Path, layer: str) -> bool:
+    import pyogrio
+
+    try:
+        return layer in {str(name) for name, _ in pyogrio.list_layers(path)}
+    except Exception:  # not a readable GeoPackage: read_mesh reports that precisely
+        return True
 
 
 def _cmd_simplify(args: argparse.Namespace) -> int:
@@ -271,7 +344,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     logger = logging.getLogger("urbangng")
     logger.addHandler(handler)
     logger.setLevel(logging.WARNING if args.quiet else logging.INFO)
-    commands = {"simplify": _cmd_simplify, "mesh": _cmd_mesh, "demo": _cmd_demo, "datasets": _cmd_datasets}
+    commands = {"simplify": _cmd_simplify, "mesh": _cmd_mesh, "evaluate": _cmd_evaluate, "demo": _cmd_demo,
+                "datasets": _cmd_datasets}
     try:
         return commands[args.command](args)
     except UrbanGNGError as exc:
@@ -284,6 +358,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The reader went away (e.g. `urbangng datasets | head -1`): stop quietly.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    finally:
+        logger.removeHandler(handler)  # main() may run again in one process
 
 
 if __name__ == "__main__":  # pragma: no cover

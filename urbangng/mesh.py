@@ -25,7 +25,7 @@ from urbangng.projection import require_metric_crs
 if TYPE_CHECKING:
     import geopandas as gpd
 
-__all__ = ["TriangleMesh"]
+__all__ = ["TriangleMesh", "boundary_edges", "delaunay_simplices", "edge_uses", "unique_edges"]
 
 log = logging.getLogger(__name__)
 
@@ -137,7 +137,7 @@ class TriangleMesh:
         if len(unique) < len(pts):
             log.info("merged %d coincident points into %d vertices", len(pts), len(unique))
         try:
-            tri = Delaunay(unique).simplices.astype(np.int64)
+            tri = delaunay_simplices(unique)
         except QhullError:
             raise DataError(
                 f"the {len(unique)} distinct points are collinear (or nearly so): "
@@ -284,6 +284,62 @@ def unique_edges(triangles: NDArray[np.int64]) -> NDArray[np.int64]:
     e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
     e.sort(axis=1)
     return np.unique(e, axis=0)
+
+
+def delaunay_simplices(points: NDArray[np.float64]) -> NDArray[np.int64]:
+    """Delaunay triangles (vertex indices) of distinct points, by qhull.
+
+    The points are centred on the origin first. qhull lifts each point to
+    x² + y²; at projected coordinates (10^5..10^6 m) that squares away about
+    eight of the sixteen digits, and near-degenerate spots then come out as
+    overlapping slivers and points left out ("coplanar"). Measured on a
+    synthetic city of a million points: 45 folded edges and 789 points left out
+    uncentred, none centred, and a third faster.
+
+    Raises
+    ------
+    scipy.spatial.QhullError
+        When the points span no area.
+    """
+    centre = (points.min(axis=0) + points.max(axis=0)) / 2
+    return Delaunay(points - centre).simplices.astype(np.int64)
+
+
+def edge_uses(
+    triangles: NDArray[np.int64], *, return_inverse: bool = False
+) -> tuple[NDArray[np.int64], ...]:
+    """How the triangles use each undirected edge.
+
+    Returns the unique edges (as :func:`unique_edges`), and per edge the number
+    of triangles that run along it from ``u`` to ``v`` and from ``v`` to ``u``.
+    In a counter-clockwise mesh without folds, a boundary edge is used once and
+    an interior edge twice, once in each direction (its two triangles lie on
+    opposite sides of it). With ``return_inverse``, also the edge of each
+    half-edge: half-edge ``h`` is side ``h // L`` (0: a-b, 1: b-c, 2: c-a) of
+    triangle ``h % L``.
+    """
+    if len(triangles) == 0:
+        empty = np.empty(0, np.int64)
+        out = (np.empty((0, 2), np.int64), empty, empty)
+        return out + (empty,) if return_inverse else out
+    half = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    forward = half[:, 0] < half[:, 1]
+    half.sort(axis=1)
+    # One int64 key per edge: a 1-D unique is an order of magnitude faster than rows.
+    n = int(half.max()) + 1
+    keys, inverse = np.unique(half[:, 0] * n + half[:, 1], return_inverse=True)
+    edges = np.column_stack([keys // n, keys % n])
+    inverse = inverse.ravel().astype(np.int64)
+    n_forward = np.bincount(inverse, weights=forward, minlength=len(edges)).astype(np.int64)
+    n_total = np.bincount(inverse, minlength=len(edges)).astype(np.int64)
+    out = (edges, n_forward, n_total - n_forward)
+    return out + (inverse,) if return_inverse else out
+
+
+def boundary_edges(triangles: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Edges used by exactly one triangle: the outline of the mesh and of its holes."""
+    edges, n_forward, n_backward = edge_uses(triangles)
+    return edges[(n_forward + n_backward) == 1]
 
 
 def _doubled_signed_areas(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.float64]:

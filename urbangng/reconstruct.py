@@ -13,7 +13,22 @@ describes it:
    nearest nodes when it has fewer than two adjacent ones.
 
 The simplified mesh follows the holes, concavities and dense districts of the
-original; its triangles can fold over each other (reported, not repaired here).
+original; its triangles can fold over each other (``method="paper"``, kept
+exactly as the paper has it, folds flagged in :attr:`Reconstruction.inverted`).
+
+``method="planar"`` gives a valid planar mesh instead, for planners who need
+polygons that do not overlap:
+
+1. every node that owns original *boundary* vertices (on the outline of the
+   mesh or of a hole) moves onto the nearest of them, so the outline is not
+   pulled inwards by half a node spacing, as vertex clustering does;
+2. the nodes are Delaunay-triangulated, and a triangle is kept when its
+   centroid lies in the region the original triangles cover (so holes,
+   concavities and gaps between separate parts stay open);
+3. vertices are associated with the nearest node at its final position.
+
+Nodes in no kept triangle (in a strip narrower than the node spacing) stay
+isolated and are counted, not joined: joining them could fold the mesh.
 """
 
 from __future__ import annotations
@@ -21,12 +36,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
+from scipy.spatial import QhullError, cKDTree
 
-from urbangng._errors import DataError
+from urbangng._errors import DataError, ParameterError
 from urbangng._validation import as_points
-from urbangng.mesh import DEGENERATE_RELATIVE_AREA, TriangleMesh
+from urbangng.mesh import (
+    DEGENERATE_RELATIVE_AREA,
+    TriangleMesh,
+    _doubled_signed_areas,
+    _drop_degenerate,
+    boundary_edges,
+    delaunay_simplices,
+)
 
 __all__ = ["Reconstruction", "reconstruct"]
 
@@ -40,19 +63,34 @@ class Reconstruction:
     mesh : TriangleMesh
         The simplified mesh; its vertices are the nodes, in node order, weighted
         by the summed weight of their associated vertices (their number when the
-        original mesh is unweighted).
+        original mesh is unweighted). With ``method="planar"``, boundary nodes
+        sit on the original outline.
     association : ndarray of shape (N,)
         The node of each original vertex.
     n_isolated : int
-        Nodes that ended in no mapped triangle and were joined by step 4.
+        ``paper``: nodes that ended in no mapped triangle and were joined by
+        step 4. ``planar``: nodes left in no triangle.
+    inverted : ndarray of bool, shape (L,)
+        Per simplified triangle: the mapping turned it over (a fold). A
+        triangle is inverted when most of the original triangles mapped onto
+        it, taken in their own counter-clockwise vertex order, run clockwise
+        through its nodes. Always False for ``planar`` and for step-4 triangles.
+    method : str
+        ``"paper"`` or ``"planar"``.
     """
 
     mesh: TriangleMesh
     association: NDArray[np.int64]
     n_isolated: int
+    inverted: NDArray[np.bool_]
+    method: str = "paper"
 
 
-def reconstruct(mesh: TriangleMesh, nodes: ArrayLike) -> Reconstruction:
+#: The reconstruction methods.
+METHODS = ("paper", "planar")
+
+
+def reconstruct(mesh: TriangleMesh, nodes: ArrayLike, *, method: str = "paper") -> Reconstruction:
     """Triangulation phase of GNG2D: the simplified mesh over ``nodes``.
 
     Parameters
@@ -61,33 +99,81 @@ def reconstruct(mesh: TriangleMesh, nodes: ArrayLike) -> Reconstruction:
         The original mesh.
     nodes : array-like of shape (M, 2)
         Trained node positions, in the mesh's CRS; at least 3.
+    method : {"paper", "planar"}
+        ``paper``: the paper's four steps, folds and all. ``planar``: a valid,
+        non-overlapping triangulation of the nodes over the original's covered
+        region (see the module's documentation).
 
     Returns
     -------
     Reconstruction
-        Simplified mesh, vertex -> node association and the isolated-node count.
+        Simplified mesh, vertex -> node association, isolated-node count and
+        inverted-triangle flags.
     """
     if not isinstance(mesh, TriangleMesh):
         raise DataError(f"reconstruct needs a TriangleMesh, got {type(mesh).__name__}")
+    if method not in METHODS:
+        raise ParameterError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
     node_xy = as_points(nodes)
+    if method == "planar":
+        return _planar(mesh, node_xy)
     m = len(node_xy)
     tree = cKDTree(node_xy)
     _, assoc = tree.query(mesh.points)
     assoc = assoc.astype(np.int64)
 
-    triples = _distinct_triples(assoc[mesh.triangles])
+    triples, inverted = _distinct_triples(assoc[mesh.triangles], node_xy)
     in_triangle = np.zeros(m, bool)
     in_triangle[triples.ravel()] = True
     isolated = np.flatnonzero(~in_triangle)
     if len(isolated):
-        extra = _join_isolated(isolated, assoc, mesh.edges, node_xy, tree)
-        triples = _canonical_unique(np.concatenate([triples, extra]))
+        extra = _canonical_unique(_join_isolated(isolated, assoc, mesh.edges, node_xy, tree))
+        # A step-4 triangle can repeat a mapped one; keep the mapped one (and its flag).
+        new = ~_rows_in(extra, triples)
+        triples = np.concatenate([triples, extra[new]])
+        inverted = np.concatenate([inverted, np.zeros(int(new.sum()), bool)])
+        order = np.lexsort(triples.T[::-1])  # the sorted order of the triples alone
+        triples, inverted = triples[order], inverted[order]
+    simplified = TriangleMesh(node_xy, triples, mesh.crs, _node_weights(mesh, assoc, m))
+    return Reconstruction(simplified, assoc, int(len(isolated)), inverted, "paper")
 
+
+def _node_weights(mesh: TriangleMesh, assoc: NDArray[np.int64], m: int) -> NDArray[np.float64]:
     w = mesh.weights if mesh.weights is not None else np.ones(mesh.n_vertices)
     # Positive in total: a mesh's weights never all vanish (as_weights refuses that).
-    node_weight = np.bincount(assoc, weights=w, minlength=m)
-    simplified = TriangleMesh(node_xy, triples, mesh.crs, node_weight)
-    return Reconstruction(simplified, assoc, int(len(isolated)))
+    return np.bincount(assoc, weights=w, minlength=m)
+
+
+def _planar(mesh: TriangleMesh, node_xy: NDArray[np.float64]) -> Reconstruction:
+    from urbangng.metrics import covered_region
+
+    m = len(node_xy)
+    _, owner = cKDTree(node_xy).query(mesh.points)
+    # 1. Boundary nodes onto their nearest own boundary vertex.
+    on_outline = np.unique(boundary_edges(mesh.triangles))
+    own = owner[on_outline]
+    gap = ((mesh.points[on_outline] - node_xy[own]) ** 2).sum(axis=1)
+    order = np.lexsort((on_outline, gap, own))  # by node, nearest first
+    first = order[np.r_[True, own[order][1:] != own[order][:-1]]]
+    positions = node_xy.copy()
+    positions[own[first]] = mesh.points[on_outline[first]]
+    # 2. Delaunay of the nodes, restricted to the original's covered region.
+    try:
+        tri = delaunay_simplices(positions)
+    except QhullError:
+        raise DataError(f"the {m} nodes are collinear (or nearly so): they span no triangle") from None
+    tri = _drop_degenerate(positions, tri)
+    region = covered_region(mesh)
+    shapely.prepare(region)
+    centroid = positions[tri].mean(axis=1)
+    tri = tri[shapely.contains_xy(region, centroid[:, 0], centroid[:, 1])]
+    # 3. Association with the final positions.
+    _, assoc = cKDTree(positions).query(mesh.points)
+    assoc = assoc.astype(np.int64)
+    in_triangle = np.zeros(m, bool)
+    in_triangle[tri.ravel()] = True
+    simplified = TriangleMesh(positions, tri, mesh.crs, _node_weights(mesh, assoc, m))
+    return Reconstruction(simplified, assoc, int((~in_triangle).sum()), np.zeros(len(tri), bool), "planar")
 
 
 def _canonical_unique(triples: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -97,10 +183,34 @@ def _canonical_unique(triples: NDArray[np.int64]) -> NDArray[np.int64]:
     return np.unique(np.sort(triples, axis=1), axis=0)
 
 
-def _distinct_triples(mapped: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Steps 2-3: keep mapped triangles with three distinct nodes, each once."""
+def _rows_in(rows: NDArray[np.int64], table: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """Whether each row of ``rows`` is a row of ``table`` (both (n, 3) sorted triples)."""
+    if len(rows) == 0 or len(table) == 0:
+        return np.zeros(len(rows), bool)
+    both = np.concatenate([table, rows])
+    _, inverse = np.unique(both, axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    return np.isin(inverse[len(table):], inverse[: len(table)])
+
+
+def _distinct_triples(
+    mapped: NDArray[np.int64], node_xy: NDArray[np.float64]
+) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """Steps 2-3: mapped triangles with three distinct nodes, each once, and their fold flags.
+
+    ``mapped`` keeps each original triangle's counter-clockwise vertex order,
+    so a negative signed area over the nodes means the mapping turned it over.
+    """
     distinct = (mapped[:, 0] != mapped[:, 1]) & (mapped[:, 1] != mapped[:, 2]) & (mapped[:, 0] != mapped[:, 2])
-    return _canonical_unique(mapped[distinct])
+    mapped = mapped[distinct]
+    if len(mapped) == 0:
+        return np.empty((0, 3), np.int64), np.empty(0, bool)
+    flipped = _doubled_signed_areas(node_xy, mapped) < 0
+    triples, inverse = np.unique(np.sort(mapped, axis=1), axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    votes = np.bincount(inverse, weights=flipped, minlength=len(triples))
+    sources = np.bincount(inverse, minlength=len(triples))
+    return triples, votes > sources / 2
 
 
 def _join_isolated(

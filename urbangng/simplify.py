@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from urbangng._errors import DataError, ParameterError
 from urbangng.gng import GNG2D
 from urbangng.mesh import TriangleMesh
-from urbangng.reconstruct import reconstruct
+from urbangng.reconstruct import METHODS, reconstruct
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -42,7 +42,13 @@ class Simplification:
     model : GNG2D
         The fitted estimator (training history, counters, parameters).
     n_isolated : int
-        Nodes joined by the reconstruction's isolated-node step.
+        ``paper``: nodes joined by the reconstruction's isolated-node step;
+        ``planar``: nodes left in no triangle.
+    inverted : ndarray of bool, shape (L,)
+        Per simplified triangle, whether the reconstruction turned it over (a
+        fold; see :class:`urbangng.Reconstruction`).
+    reconstruction : str
+        ``"paper"`` or ``"planar"``.
     """
 
     original: TriangleMesh
@@ -50,10 +56,13 @@ class Simplification:
     association: NDArray[np.int64]
     model: GNG2D
     n_isolated: int
+    inverted: NDArray[np.bool_]
+    reconstruction: str = "paper"
 
     @property
     def nodes(self) -> NDArray[np.float64]:
-        """Trained node positions, (M, 2)."""
+        """Node positions, (M, 2): the trained ones, except that ``planar``
+        moves boundary nodes onto the original outline."""
         return self.simplified.points
 
     @property
@@ -77,14 +86,22 @@ class Simplification:
 
         ``nodes``: ``node_id``, ``n_vertices``, ``weight``, ``local_counter``;
         ``edges``: ``u``, ``v`` (node ids), ``length_m``; ``triangles``: ``a``,
-        ``b``, ``c`` (node ids, counter-clockwise), ``area_m2``. All in the
-        mesh's CRS.
+        ``b``, ``c`` (node ids, counter-clockwise), ``area_m2``, ``inverted``
+        (a fold of the paper's reconstruction). All in the mesh's CRS.
         """
         import geopandas as gpd
 
         stats = self.node_stats.reset_index()
         nodes = gpd.GeoDataFrame(stats, geometry=shapely.points(self.nodes), crs=self.simplified.crs)
-        return {"nodes": nodes, **self.simplified._edge_and_triangle_gdfs()}
+        layers = {"nodes": nodes, **self.simplified._edge_and_triangle_gdfs()}
+        layers["triangles"].insert(len(layers["triangles"].columns) - 1, "inverted", self.inverted)
+        return layers
+
+    def evaluate(self) -> dict[str, Any]:
+        """Every quality measure of this simplification (:func:`urbangng.metrics.evaluate`)."""
+        from urbangng.metrics import evaluate
+
+        return evaluate(self)
 
     def to_file(
         self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False
@@ -115,6 +132,7 @@ def simplify(
     n_nodes: int,
     *,
     random_state: int | np.random.Generator | None = None,
+    reconstruction: str = "paper",
     progress: bool = False,
     **gng_params: Any,
 ) -> Simplification:
@@ -132,6 +150,11 @@ def simplify(
         Number of nodes ``M``, 3 <= M < number of vertices.
     random_state : int, Generator or None
         Seed; the same seed gives bit-identical results.
+    reconstruction : {"paper", "planar"}
+        ``paper``: the paper's triangulation phase, exactly (triangles can
+        fold). ``planar``: a valid, non-overlapping triangulation of the nodes
+        over the original's covered region, boundary nodes on its outline (see
+        :func:`urbangng.reconstruct.reconstruct`).
     progress : bool
         Show a progress bar during training.
     **gng_params
@@ -151,6 +174,8 @@ def simplify(
             f"simplify needs a TriangleMesh, got {type(mesh).__name__}; build one with "
             "TriangleMesh.from_points(...) or TriangleMesh.from_geometries(layer)"
         )
+    if reconstruction not in METHODS:
+        raise ParameterError(f"reconstruction must be one of {', '.join(METHODS)}; got {reconstruction!r}")
     allowed = set(inspect.signature(GNG2D).parameters) - {"n_nodes", "random_state", "progress"}
     unknown = sorted(set(gng_params) - allowed)
     if unknown:
@@ -159,9 +184,9 @@ def simplify(
         )
     model = GNG2D(n_nodes, random_state=random_state, progress=progress, **gng_params)
     model.fit(mesh.points, mesh.weights)
-    rec = reconstruct(mesh, model.nodes_)
+    rec = reconstruct(mesh, model.nodes_, method=reconstruction)
     log.info(
-        "simplified %d vertices / %d triangles to %d nodes / %d triangles (%d isolated nodes joined)",
-        mesh.n_vertices, mesh.n_triangles, len(model.nodes_), rec.mesh.n_triangles, rec.n_isolated,
+        "simplified %d vertices / %d triangles to %d nodes / %d triangles (%s reconstruction, %d isolated nodes)",
+        mesh.n_vertices, mesh.n_triangles, len(model.nodes_), rec.mesh.n_triangles, reconstruction, rec.n_isolated,
     )
-    return Simplification(mesh, rec.mesh, rec.association, model, rec.n_isolated)
+    return Simplification(mesh, rec.mesh, rec.association, model, rec.n_isolated, rec.inverted, rec.method)

@@ -75,21 +75,30 @@ class GNG2D:
         distinct input points.
     eps_winner : float, default 0.1
         Step of the winner, in (0, 1].
-    eps_neighbor : float, default 0.01
+    eps_neighbor : float, default 0.001
         Step of the second and third nearest nodes, in (0, eps_winner]. The paper
         asks for ``eps_winner`` much larger than ``eps_neighbor``; a large
         neighbour step pulls nodes together and blurs the shape. The default
-        pair gave the lowest quantization error per signal of those measured
+        pair gave the lowest quantization error and the highest area IoU of
+        the pairs measured, on every input of the parameter study
         (docs/parameters.md).
     epoch_length : int or None, default None
         λ, signals per epoch; ``None`` means ``100 * n_nodes``.
     n_iter : int or None, default None
-        It, total signals; ``None`` means ``1000 * n_nodes`` (ten epochs of the
-        default length; about a thousand wins per node). Measured: within 2-4%
-        of the best quantization error seen; ``3000 * n_nodes`` reaches it.
-    init : {"sample", "uniform"}, default "sample"
-        Initial node positions: ``"sample"`` draws ``n_nodes`` distinct input
-        points (by weight when weights are given); ``"uniform"`` draws them
+        It, total signals; ``None`` means ``3000 * n_nodes`` (thirty epochs of
+        the default length; about three thousand wins per node). Measured:
+        within about 1% of the error each input converges to; ``1000 *
+        n_nodes`` is within 1-4% in a third of the time (docs/parameters.md).
+    init : {"spread", "sample", "uniform"}, default "spread"
+        Initial node positions. ``"spread"`` draws ``n_nodes`` distinct input
+        points with probability proportional to the distance to their 8th
+        nearest neighbour (times the square root of their weight), so that the
+        start nodes' density is the square root of the signal density, as for a
+        quantizer of least mean squared error. ``"sample"`` draws them in
+        proportion to the signal density (by weight when weights are given):
+        online training moves nodes only locally, and from there it settles
+        with too many nodes in dense districts, a third to a half more
+        quantization error (measured: docs/parameters.md). ``"uniform"`` draws them
         uniformly in the bounding box of the points (the paper's literal "random
         positions in R²"; nodes that start in empty space die and are relocated
         at the end of the first epoch).
@@ -142,10 +151,10 @@ class GNG2D:
         n_nodes: int,
         *,
         eps_winner: float = 0.1,
-        eps_neighbor: float = 0.01,
+        eps_neighbor: float = 0.001,
         epoch_length: int | None = None,
         n_iter: int | None = None,
-        init: Literal["sample", "uniform"] = "sample",
+        init: Literal["spread", "sample", "uniform"] = "spread",
         schedule: Literal["constant", "exponential"] = "constant",
         final_step_ratio: float = 0.01,
         random_state: int | np.random.Generator | None = None,
@@ -193,8 +202,8 @@ class GNG2D:
                 raise ParameterError(
                     f"{name} must be a positive integer (signals) up to 2**62, or None, got {value!r}"
                 )
-        if self.init not in ("sample", "uniform"):
-            raise ParameterError(f"init must be 'sample' or 'uniform', got {self.init!r}")
+        if self.init not in ("sample", "spread", "uniform"):
+            raise ParameterError(f"init must be 'sample', 'spread' or 'uniform', got {self.init!r}")
         if self.schedule not in ("constant", "exponential"):
             raise ParameterError(f"schedule must be 'constant' or 'exponential', got {self.schedule!r}")
         r = self.final_step_ratio
@@ -219,7 +228,7 @@ class GNG2D:
         points : array-like of shape (N, 2)
             Finite coordinates in a projected CRS (metres).
         weights : array-like of shape (N,), optional
-            Non-negative importance of each point; signals (and ``init="sample"``
+            Non-negative importance of each point; signals (and ``init``
             and relocations) draw points with probability proportional to it.
 
         Returns
@@ -239,7 +248,7 @@ class GNG2D:
                 "ask for fewer nodes"
             )
         rng = np.random.default_rng(self.random_state)
-        n_iter = int(self.n_iter) if self.n_iter is not None else 1000 * m
+        n_iter = int(self.n_iter) if self.n_iter is not None else 3000 * m
         epoch_length = int(self.epoch_length) if self.epoch_length is not None else 100 * m
         n_epochs = math.ceil(n_iter / epoch_length)
         if n_epochs > _MAX_EPOCHS:
@@ -255,8 +264,10 @@ class GNG2D:
             w = w / w.max()  # the sums below cannot overflow, whatever the weights' scale
             prob, alias = _kernels.build_alias_table(w)
 
-        if self.init == "sample":
+        if self.init in ("sample", "spread"):
             p = None if w is None else w / w.sum()
+            if self.init == "spread":
+                p = _spread_probabilities(pts, w)
             start = rng.choice(len(pts), size=m, replace=False, p=p)
             nodes = np.ascontiguousarray(pts[start], dtype=np.float64)
         else:
@@ -398,3 +409,29 @@ def _progress_bar(total: int, enabled: bool):
     from tqdm.auto import tqdm
 
     return tqdm(total=total, desc="GNG2D training", unit="signal", unit_scale=True)
+
+
+#: Neighbours counted for the local point density of ``init="spread"``.
+_SPREAD_NEIGHBOURS = 8
+
+
+def _spread_probabilities(pts: NDArray[np.float64], w: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """Start-node probabilities that give node density ~ sqrt(signal density).
+
+    The local density of points near point i is about k / (pi r_i^2), with r_i
+    the distance to its k-th nearest neighbour. Drawing i with probability
+    proportional to r_i * sqrt(w_i) therefore places start nodes with density
+    proportional to the square root of the signal density: the density of a
+    quantizer with the least mean squared error in the plane (Zador/Gersho).
+    Online training moves nodes only locally, so starting there rather than at
+    density-proportional samples avoids a local optimum with too many nodes in
+    the dense districts.
+    """
+    from scipy.spatial import cKDTree
+
+    k = min(_SPREAD_NEIGHBOURS, len(pts) - 1)
+    dist, _ = cKDTree(pts).query(pts, k=k + 1)
+    r = dist[:, -1]
+    r = np.where(r > 0, r, r[r > 0].min() if (r > 0).any() else 1.0)
+    score = r if w is None else r * np.sqrt(w)
+    return score / score.sum()

@@ -1,0 +1,324 @@
+"""GNG2D against the usual ways of simplifying a planar mesh, at the same number of nodes.
+
+For each input mesh and each M (N/20 and N/100), every method below gives M
+points (or a mesh of about M vertices), and urbangng.metrics.evaluate_meshes
+measures the result against the original:
+
+- gng-paper, gng-planar: GNG2D (defaults) and both reconstructions;
+- kmeans-paper/-planar: full k-means (scikit-learn KMeans, k-means++, one
+  start) centres through the same reconstructions; skipped when N * M > 2e9
+  (one Lloyd pass then costs more than the whole GNG2D run);
+- minibatch-paper/-planar: MiniBatchKMeans centres (batch 4096, one start);
+  skipped when N * M > 1e10 (its k-means++ start alone is O(3 M^2));
+- grid-paper/-planar: uniform-grid vertex clustering, the cell size chosen so
+  that M cells are occupied, each cell's centroid a node;
+- random-paper/-planar: M vertices drawn at random;
+- quadric: quadric edge collapse (pyfqmr, z = 0, borders preserved) to 2M
+  triangles; on a flat mesh every interior collapse costs nothing, so it
+  keeps the outline and thins the interior arbitrarily.
+
+Meshes are unweighted, so every method optimises the same thing. Each method
+runs in a forked child process, which reports its wall time (training plus
+reconstruction) and its peak resident memory above the parent's. Competitors
+whose package is missing (the ``bench`` extra) are skipped with a message.
+Every run uses one thread (OMP_NUM_THREADS=1), as GNG2D does.
+
+    OMP_NUM_THREADS=1 python benchmarks/compare.py            # everything, up to N = 1,000,000
+    OMP_NUM_THREADS=1 python benchmarks/compare.py --max-n 100000
+    python benchmarks/compare.py --report                      # table + figure from the CSV
+
+Writes benchmarks/results/compare.csv and compare.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import importlib.util
+import math
+import multiprocessing as mp
+import os
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import urbangng as ug
+from urbangng import datasets
+from urbangng.metrics import covered_region, evaluate_meshes
+
+RESULTS = Path(__file__).resolve().parent / "results"
+CSV = RESULTS / "compare.csv"
+PNG = RESULTS / "compare.png"
+SEED = 0
+KMEANS_MAX_WORK = 2e9  # N * M
+MINIBATCH_MAX_WORK = 1e10  # N * M: k-means++ on 3M points and M-wide batches beyond that take too long
+
+
+def inputs(max_n: int) -> dict[str, ug.TriangleMesh]:
+    """The bundled samples, meshed as the loaders benchmark does, unweighted; synthetic cities."""
+    get = datasets.get_path
+    cases = {
+        "helsinki roads": lambda: ug.mesh_from(ug.load_roads(get("helsinki"))),
+        "helsinki buildings": lambda: ug.mesh_from(ug.load_buildings(get("helsinki"))),
+        "leeds roads (25 m)": lambda: ug.mesh_from(ug.load_roads(get("leeds"), network_type="drive"), densify=25.0),
+        "bubenec plots": lambda: ug.mesh_from(ug.load_parcels(get("bubenec"), layer="plots"), points="vertices"),
+        "catastro buildings": lambda: ug.mesh_from(ug.load_buildings(get("catastro-tenerife"))),
+    }
+    for n in (10_000, 100_000, 1_000_000):
+        if n <= max_n:
+            cases[f"synthetic {n:,}"] = lambda n=n: ug.mesh_from(datasets.synthetic_city(n, seed=0))
+    return cases
+
+
+# ------------------------------------------------------------------ methods
+def _reconstructed(mesh, centres, method):
+    rec = ug.reconstruct(mesh, centres, method=method)
+    return rec.mesh, rec.inverted
+
+
+def run_gng(mesh, m, method):
+    result = ug.simplify(mesh, m, random_state=SEED, reconstruction=method)
+    return result.simplified, result.inverted
+
+
+def run_kmeans(mesh, m, method):
+    from sklearn.cluster import KMeans
+
+    centres = KMeans(m, n_init=1, random_state=SEED).fit(mesh.points).cluster_centers_
+    return _reconstructed(mesh, centres, method)
+
+
+def run_minibatch(mesh, m, method):
+    from sklearn.cluster import MiniBatchKMeans
+
+    centres = MiniBatchKMeans(m, n_init=1, batch_size=4096, random_state=SEED).fit(mesh.points).cluster_centers_
+    return _reconstructed(mesh, centres, method)
+
+
+def grid_centres(points: np.ndarray, m: int) -> np.ndarray:
+    """Centroids of the vertices in each cell of the square grid with about ``m`` occupied cells."""
+    lo = points.min(axis=0)
+    extent = float(np.ptp(points, axis=0).max())
+
+    def cells(side):
+        ij = np.floor((points - lo) / side).astype(np.int64)
+        return np.unique(ij[:, 0] * (int(extent / side) + 2) + ij[:, 1], return_inverse=True)
+
+    small, large = extent / (4 * math.sqrt(m)) / 100, extent  # many cells .. one cell
+    for _ in range(60):  # bisection on the cell side (occupied cells fall as it grows)
+        side = math.sqrt(small * large)
+        if len(cells(side)[0]) > m:
+            small = side
+        else:
+            large = side
+    keys, inverse = cells(large)
+    inverse = inverse.ravel()
+    count = np.bincount(inverse)
+    return np.column_stack([np.bincount(inverse, weights=points[:, k]) / count for k in (0, 1)])
+
+
+def run_grid(mesh, m, method):
+    return _reconstructed(mesh, grid_centres(mesh.points, m), method)
+
+
+def run_random(mesh, m, method):
+    pick = np.random.default_rng(SEED).choice(mesh.n_vertices, m, replace=False)
+    return _reconstructed(mesh, mesh.points[pick], method)
+
+
+def run_quadric(mesh, m, method):
+    import pyfqmr
+
+    simplifier = pyfqmr.Simplify()
+    simplifier.setMesh(np.column_stack([mesh.points, np.zeros(mesh.n_vertices)]), mesh.triangles.astype(np.int32))
+    simplifier.simplify_mesh(target_count=2 * m, aggressiveness=7, preserve_border=True, verbose=False)
+    verts, faces, _ = simplifier.getMesh()
+    xy = np.ascontiguousarray(verts[:, :2], dtype=np.float64)
+    faces = faces.astype(np.int64)
+    a, b, c = xy[faces[:, 0]], xy[faces[:, 1]], xy[faces[:, 2]]
+    signed = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    return ug.TriangleMesh(xy, faces, mesh.crs), signed < 0  # collapsed past a neighbour: folded
+
+
+METHODS = {
+    "gng-paper": (run_gng, "paper", None),
+    "gng-planar": (run_gng, "planar", None),
+    "kmeans-paper": (run_kmeans, "paper", "sklearn"),
+    "kmeans-planar": (run_kmeans, "planar", "sklearn"),
+    "minibatch-paper": (run_minibatch, "paper", "sklearn"),
+    "minibatch-planar": (run_minibatch, "planar", "sklearn"),
+    "grid-paper": (run_grid, "paper", None),
+    "grid-planar": (run_grid, "planar", None),
+    "random-paper": (run_random, "paper", None),
+    "random-planar": (run_random, "planar", None),
+    "quadric": (run_quadric, None, "pyfqmr"),
+}
+
+
+# ----------------------------------------------------------------- harness
+def _rss_mb() -> float:
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def _child(conn, mesh, m, name):
+    func, method, _ = METHODS[name]
+    base = _rss_mb()
+    start = time.perf_counter()
+    simplified, inverted = func(mesh, m, method)
+    seconds = time.perf_counter() - start
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    row = evaluate_meshes(mesh, simplified, inverted=inverted)
+    conn.send({"seconds": seconds, "peak_mb": max(peak - base, 0.0), **row})
+    conn.close()
+
+
+def measure(mesh, m, name):
+    ctx = mp.get_context("fork")
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_child, args=(child, mesh, m, name))
+    proc.start()
+    child.close()
+    try:
+        row = parent.recv()
+    except EOFError:
+        row = None
+    proc.join()
+    if proc.exitcode != 0 or row is None:
+        raise RuntimeError(f"{name} failed (exit code {proc.exitcode})")
+    return row
+
+
+def _warm_up(missing: set[str]) -> None:
+    """Compile GNG2D's kernels and import the competitors once, before forking,
+    so that no child's time or memory includes a JIT compile or an import."""
+    pts = np.random.default_rng(0).random((500, 2)) * 1000
+    ug.simplify(ug.TriangleMesh.from_points(pts, crs=32633), 20, random_state=0)
+    for mod in ("sklearn.cluster", "pyfqmr"):
+        if mod.split(".")[0] not in missing:
+            importlib.import_module(mod)
+
+
+def run(max_n: int, only: list[str] | None) -> None:
+    """Measure every method (or those in ``only``, replacing their rows of an existing CSV)."""
+    missing = {mod for _, _, mod in METHODS.values() if mod and importlib.util.find_spec(mod) is None}
+    for mod in sorted(missing):
+        print(f"skipping the competitors that need {mod!r}: install it (pip install -e '.[bench]')", flush=True)
+    _warm_up(missing)
+    if only and CSV.exists():  # keep the other methods' rows
+        import pandas as pd
+
+        kept = pd.read_csv(CSV)
+        kept[~kept.method.isin(only)].to_csv(CSV, index=False)
+        rows = [None]  # append below, after the kept rows
+    else:
+        rows = []
+    for label, build in inputs(max_n).items():
+        mesh = build()
+        covered_region(mesh)  # cached, shared with the forked children
+        for divisor in (20, 100):
+            m = mesh.n_vertices // divisor
+            if m < 10:
+                continue
+            for name, (_, _, mod) in METHODS.items():
+                if mod in missing or (only and name not in only):
+                    continue
+                cap = {"kmeans": KMEANS_MAX_WORK, "minibatch": MINIBATCH_MAX_WORK}.get(name.split("-")[0])
+                if cap is not None and mesh.n_vertices * m > cap:
+                    print(f"{label} M=N/{divisor}: {name} skipped (N*M > {cap:.0e})", flush=True)
+                    continue
+                row = {"input": label, "n": mesh.n_vertices, "divisor": divisor, "m": m, "method": name,
+                       **measure(mesh, m, name)}
+                _append(row, first=not rows)  # (a kept CSV counts as written)
+                rows.append(row)
+                print(f"{label} M=N/{divisor} {name}: QE {row['quantization_mse_m2']:.4g} m², "
+                      f"IoU {row['area_iou']:.3f}, Hausdorff {row['hausdorff_m']:.1f} m, "
+                      f"{row['seconds']:.2f} s, {row['peak_mb']:.0f} MB", flush=True)
+    report()
+
+
+def _append(row: dict, *, first: bool) -> None:
+    """Write each row as it comes, so that a long run keeps what it measured."""
+    RESULTS.mkdir(exist_ok=True)
+    with CSV.open("w" if first else "a", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(row))
+        if first:
+            writer.writeheader()
+        writer.writerow(row)
+
+
+# ------------------------------------------------------------------ report
+def report() -> None:
+    """Markdown table (stdout) and figure from compare.csv."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    df = pd.read_csv(CSV)
+    order = {name: i for i, name in enumerate(dict.fromkeys(df.input))}
+    df = df.assign(_i=df.input.map(order), _m=df.method.map({m: i for i, m in enumerate(METHODS)}))
+    df = df.sort_values(["_i", "divisor", "_m"]).drop(columns=["_i", "_m"]).reset_index(drop=True)
+    ref = df[df.method == "kmeans-paper"].set_index(["input", "divisor"])["quantization_mse_m2"]
+    grid_ref = df[df.method == "grid-paper"].set_index(["input", "divisor"])["quantization_mse_m2"]
+    key = list(zip(df.input, df.divisor))
+    df["qe_vs_kmeans"] = [df.quantization_mse_m2.iloc[i] / ref.get(k, np.nan) for i, k in enumerate(key)]
+    df["qe_vs_grid"] = [df.quantization_mse_m2.iloc[i] / grid_ref.get(k, np.nan) for i, k in enumerate(key)]
+    cols = ["input", "divisor", "method", "n_nodes", "quantization_rms_m", "qe_vs_kmeans", "qe_vs_grid", "area_iou",
+            "hausdorff_m", "holes_original", "holes_simplified", "components_original", "components_simplified",
+            "density_exponent", "overlap_fraction", "n_inverted", "seconds", "peak_mb"]
+    print("| " + " | ".join(cols) + " |")
+    print("|" + "---|" * len(cols))
+    for _, r in df[cols].iterrows():
+        cells = []
+        for c in cols:
+            v = r[c]
+            if isinstance(v, float):
+                cells.append("" if np.isnan(v) else (f"{v:.3f}" if abs(v) < 100 else f"{v:.0f}"))
+            else:
+                cells.append(str(v))
+        print("| " + " | ".join(cells) + " |")
+
+    inputs_ = list(dict.fromkeys(df.input))
+    methods = list(dict.fromkeys(df.method))
+    fig, axes = plt.subplots(1, 3, figsize=(17, 6), sharey=True)
+    colours = plt.cm.tab20(np.linspace(0, 1, len(methods)))
+    sub = df[df.divisor == 20]
+    ypos = {name: i for i, name in enumerate(inputs_)}
+    for j, method in enumerate(methods):
+        part = sub[sub.method == method]
+        y = [ypos[i] + (j - len(methods) / 2) * 0.07 for i in part.input]
+        for ax, col in zip(axes, ["qe_vs_grid", "area_iou", "seconds"]):
+            ax.scatter(part[col], y, color=colours[j], s=28, label=method if col == "qe_vs_grid" else None,
+                       marker="o" if method.startswith("gng") else "x")
+    axes[0].set_yticks(range(len(inputs_)), inputs_)
+    axes[0].set_xlabel("quantization error / grid clustering's (lower is better)")
+    axes[0].axvline(1.0, color="grey", lw=0.5)
+    axes[1].set_xlabel("area IoU with the original (higher is better)")
+    axes[2].set_xlabel("wall time, s (log)")
+    axes[2].set_xscale("log")
+    axes[0].legend(fontsize=7, loc="lower left", ncol=2)
+    fig.suptitle("GNG2D against competitors at M = N/20 (benchmarks/compare.py)")
+    fig.tight_layout()
+    fig.savefig(PNG, dpi=110)
+    print(f"figure: {PNG}")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--max-n", type=int, default=1_000_000, help="largest synthetic city")
+    p.add_argument("--only", nargs="*", help="methods to run (default all)")
+    p.add_argument("--report", action="store_true", help="only rebuild the table and figure from the CSV")
+    args = p.parse_args()
+    if args.report:
+        report()
+    else:
+        run(args.max_n, args.only)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
