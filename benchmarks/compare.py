@@ -5,6 +5,8 @@ points (or a mesh of about M vertices), and urbangng.metrics.evaluate_meshes
 measures the result against the original:
 
 - gng-paper, gng-planar: GNG2D (defaults) and both reconstructions;
+  gng-paper-1000: a third of the default budget (n_iter = 1000 * M), for
+  the time at the error MiniBatchKMeans reaches;
 - kmeans-paper/-planar: full k-means (scikit-learn KMeans, k-means++, one
   start) centres through the same reconstructions; skipped when N * M > 2e9
   (one Lloyd pass then costs more than the whole GNG2D run);
@@ -18,10 +20,13 @@ measures the result against the original:
   keeps the outline and thins the interior arbitrarily.
 
 Meshes are unweighted, so every method optimises the same thing. Each method
-runs in a forked child process, which reports its wall time (training plus
-reconstruction) and its peak resident memory above the parent's. Competitors
-whose package is missing (the ``bench`` extra) are skipped with a message.
-Every run uses one thread (OMP_NUM_THREADS=1), as GNG2D does.
+runs in a fresh process on the saved mesh, after its imports and JIT
+warm-up, and reports its wall time (training or clustering plus
+reconstruction) and its peak resident memory: of the whole process (Python,
+libraries and the mesh included) and above the process's size when the method
+started. Competitors whose package is missing (the ``bench`` extra) are
+skipped with a message. Every run uses one thread (OMP_NUM_THREADS=1), as
+GNG2D does.
 
     OMP_NUM_THREADS=1 python benchmarks/compare.py            # everything, up to N = 1,000,000
     OMP_NUM_THREADS=1 python benchmarks/compare.py --max-n 100000
@@ -36,9 +41,8 @@ import argparse
 import csv
 import importlib.util
 import math
-import multiprocessing as mp
-import os
-import resource
+import subprocess
+import tempfile
 import sys
 import time
 from pathlib import Path
@@ -81,6 +85,11 @@ def _reconstructed(mesh, centres, method):
 
 def run_gng(mesh, m, method):
     result = ug.simplify(mesh, m, random_state=SEED, reconstruction=method)
+    return result.simplified, result.inverted
+
+
+def run_gng_short(mesh, m, method):
+    result = ug.simplify(mesh, m, random_state=SEED, reconstruction=method, n_iter=1000 * m)
     return result.simplified, result.inverted
 
 
@@ -146,6 +155,7 @@ def run_quadric(mesh, m, method):
 METHODS = {
     "gng-paper": (run_gng, "paper", None),
     "gng-planar": (run_gng, "planar", None),
+    "gng-paper-1000": (run_gng_short, "paper", None),
     "kmeans-paper": (run_kmeans, "paper", "sklearn"),
     "kmeans-planar": (run_kmeans, "planar", "sklearn"),
     "minibatch-paper": (run_minibatch, "paper", "sklearn"),
@@ -159,47 +169,47 @@ METHODS = {
 
 
 # ----------------------------------------------------------------- harness
-def _rss_mb() -> float:
-    with open("/proc/self/statm") as fh:
-        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+def _status_mb(field: str) -> float:
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith(field + ":"):
+                return int(line.split()[1]) / 1024  # kB
+    raise RuntimeError(f"no {field} in /proc/self/status")
 
 
-def _child(conn, mesh, m, name):
+def child_main(name: str, m: int, mesh_file: str, out_file: str) -> None:
+    """Run one method in this fresh process on a mesh saved by the parent; save its result."""
+    data = np.load(mesh_file)
+    mesh = ug.TriangleMesh(data["points"], data["triangles"], int(data["epsg"]))
+    _warm_up(name)
     func, method, _ = METHODS[name]
-    base = _rss_mb()
+    start_mb = _status_mb("VmRSS")
     start = time.perf_counter()
     simplified, inverted = func(mesh, m, method)
     seconds = time.perf_counter() - start
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    row = evaluate_meshes(mesh, simplified, inverted=inverted)
-    conn.send({"seconds": seconds, "peak_mb": max(peak - base, 0.0), **row})
-    conn.close()
+    np.savez(out_file, points=simplified.points, triangles=simplified.triangles, inverted=inverted,
+             seconds=seconds, peak_mb=_status_mb("VmHWM"), start_mb=start_mb)
 
 
-def measure(mesh, m, name):
-    ctx = mp.get_context("fork")
-    parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(child, mesh, m, name))
-    proc.start()
-    child.close()
-    try:
-        row = parent.recv()
-    except EOFError:
-        row = None
-    proc.join()
-    if proc.exitcode != 0 or row is None:
-        raise RuntimeError(f"{name} failed (exit code {proc.exitcode})")
-    return row
+def _warm_up(name: str) -> None:
+    """Compile (or load) GNG2D's kernels and import the competitor before the clock starts."""
+    if name.startswith("gng"):
+        pts = np.random.default_rng(0).random((500, 2)) * 1000
+        ug.simplify(ug.TriangleMesh.from_points(pts, crs=32633), 20, random_state=0)
+    mod = METHODS[name][2]
+    if mod:
+        importlib.import_module({"sklearn": "sklearn.cluster"}.get(mod, mod))
 
 
-def _warm_up(missing: set[str]) -> None:
-    """Compile GNG2D's kernels and import the competitors once, before forking,
-    so that no child's time or memory includes a JIT compile or an import."""
-    pts = np.random.default_rng(0).random((500, 2)) * 1000
-    ug.simplify(ug.TriangleMesh.from_points(pts, crs=32633), 20, random_state=0)
-    for mod in ("sklearn.cluster", "pyfqmr"):
-        if mod.split(".")[0] not in missing:
-            importlib.import_module(mod)
+def measure(mesh: ug.TriangleMesh, mesh_file: Path, m: int, name: str) -> dict:
+    """One method in a fresh process (so its peak memory is its own), measured here."""
+    out_file = mesh_file.with_name(f"{name}.npz")
+    subprocess.run([sys.executable, __file__, "--child", name, str(m), str(mesh_file), str(out_file)], check=True)
+    res = np.load(out_file)
+    simplified = ug.TriangleMesh(res["points"], res["triangles"], mesh.crs)
+    row = evaluate_meshes(mesh, simplified, inverted=res["inverted"])
+    return {"seconds": float(res["seconds"]), "peak_mb": float(res["peak_mb"]),
+            "peak_above_start_mb": float(res["peak_mb"] - res["start_mb"]), **row}
 
 
 def run(max_n: int, only: list[str] | None) -> None:
@@ -207,7 +217,6 @@ def run(max_n: int, only: list[str] | None) -> None:
     missing = {mod for _, _, mod in METHODS.values() if mod and importlib.util.find_spec(mod) is None}
     for mod in sorted(missing):
         print(f"skipping the competitors that need {mod!r}: install it (pip install -e '.[bench]')", flush=True)
-    _warm_up(missing)
     if only and CSV.exists():  # keep the other methods' rows
         import pandas as pd
 
@@ -216,9 +225,12 @@ def run(max_n: int, only: list[str] | None) -> None:
         rows = [None]  # append below, after the kept rows
     else:
         rows = []
+    tmp = Path(tempfile.mkdtemp(prefix="urbangng-compare-"))
     for label, build in inputs(max_n).items():
         mesh = build()
-        covered_region(mesh)  # cached, shared with the forked children
+        covered_region(mesh)  # cached for every method's evaluation
+        mesh_file = tmp / "mesh.npz"
+        np.savez(mesh_file, points=mesh.points, triangles=mesh.triangles, epsg=mesh.crs.to_epsg())
         for divisor in (20, 100):
             m = mesh.n_vertices // divisor
             if m < 10:
@@ -231,12 +243,13 @@ def run(max_n: int, only: list[str] | None) -> None:
                     print(f"{label} M=N/{divisor}: {name} skipped (N*M > {cap:.0e})", flush=True)
                     continue
                 row = {"input": label, "n": mesh.n_vertices, "divisor": divisor, "m": m, "method": name,
-                       **measure(mesh, m, name)}
+                       **measure(mesh, mesh_file, m, name)}
                 _append(row, first=not rows)  # (a kept CSV counts as written)
                 rows.append(row)
                 print(f"{label} M=N/{divisor} {name}: QE {row['quantization_mse_m2']:.4g} m², "
                       f"IoU {row['area_iou']:.3f}, Hausdorff {row['hausdorff_m']:.1f} m, "
-                      f"{row['seconds']:.2f} s, {row['peak_mb']:.0f} MB", flush=True)
+                      f"{row['seconds']:.2f} s, peak {row['peak_mb']:.0f} MB "
+                      f"(+{row['peak_above_start_mb']:.0f})", flush=True)
     report()
 
 
@@ -268,21 +281,35 @@ def report() -> None:
     key = list(zip(df.input, df.divisor))
     df["qe_vs_kmeans"] = [df.quantization_mse_m2.iloc[i] / ref.get(k, np.nan) for i, k in enumerate(key)]
     df["qe_vs_grid"] = [df.quantization_mse_m2.iloc[i] / grid_ref.get(k, np.nan) for i, k in enumerate(key)]
-    cols = ["input", "divisor", "method", "n_nodes", "quantization_rms_m", "qe_vs_kmeans", "qe_vs_grid", "area_iou",
-            "hausdorff_m", "holes_original", "holes_simplified", "components_original", "components_simplified",
-            "density_exponent", "overlap_fraction", "n_inverted", "seconds", "peak_mb"]
-    print("| " + " | ".join(cols) + " |")
-    print("|" + "---|" * len(cols))
-    for _, r in df[cols].iterrows():
-        cells = []
-        for c in cols:
-            v = r[c]
-            if isinstance(v, float):
-                cells.append("" if np.isnan(v) else (f"{v:.3f}" if abs(v) < 100 else f"{v:.0f}"))
-            else:
-                cells.append(str(v))
-        print("| " + " | ".join(cells) + " |")
-
+    shown = ["gng-paper", "gng-paper-1000", "gng-planar", "kmeans-paper", "kmeans-planar", "minibatch-paper",
+             "grid-paper", "grid-planar", "random-planar", "quadric"]
+    shown = [m for m in shown if m in set(df.method)]
+    tables = [
+        ("quantization error / k-means centres' (paper reconstruction)", "qe_vs_kmeans", "{:.3f}"),
+        ("quantization error / grid clustering's", "qe_vs_grid", "{:.3f}"),
+        ("area IoU", "area_iou", "{:.3f}"),
+        ("Hausdorff distance, m", "hausdorff_m", "{:.0f}"),
+        ("holes kept (simplified / original)", "holes", "{}"),
+        ("overlap, % of the covered area", "overlap_pct", "{:.2f}"),
+        ("wall time, s", "seconds", "{:.2f}"),
+        ("peak resident memory of the process, MB", "peak_mb", "{:.0f}"),
+        ("peak memory above the process's size at the start of the method, MB", "peak_above_start_mb", "{:.0f}"),
+    ]
+    df["holes"] = [f"{a}/{b}" for a, b in zip(df.holes_simplified, df.holes_original)]
+    df["overlap_pct"] = 100 * df.overlap_fraction
+    for divisor in sorted(set(df.divisor)):
+        sub = df[df.divisor == divisor]
+        for title, col, fmt in tables:
+            print(f"\n**M = N/{divisor}: {title}**\n")
+            print("| input (N) | " + " | ".join(shown) + " |")
+            print("|---|" + "---|" * len(shown))
+            for name in dict.fromkeys(sub.input):
+                part = sub[sub.input == name].set_index("method")
+                cells = []
+                for m in shown:
+                    v = part[col].get(m) if m in part.index else None
+                    cells.append("" if v is None or (isinstance(v, float) and np.isnan(v)) else fmt.format(v))
+                print(f"| {name} ({int(part.n.iloc[0]):,}) | " + " | ".join(cells) + " |")
     inputs_ = list(dict.fromkeys(df.input))
     methods = list(dict.fromkeys(df.method))
     fig, axes = plt.subplots(1, 3, figsize=(17, 6), sharey=True)
@@ -313,8 +340,12 @@ def main() -> None:
     p.add_argument("--max-n", type=int, default=1_000_000, help="largest synthetic city")
     p.add_argument("--only", nargs="*", help="methods to run (default all)")
     p.add_argument("--report", action="store_true", help="only rebuild the table and figure from the CSV")
+    p.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
     args = p.parse_args()
-    if args.report:
+    if args.child:
+        name, m, mesh_file, out_file = args.child
+        child_main(name, int(m), mesh_file, out_file)
+    elif args.report:
         report()
     else:
         run(args.max_n, args.only)

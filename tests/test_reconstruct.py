@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import shapely
 from conftest import UTM33N
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from urbangng import TriangleMesh, reconstruct
+from urbangng.mesh import boundary_edges
+from urbangng.metrics import covered_region, overlap_fraction
 
 
 @st.composite
@@ -57,6 +60,28 @@ def test_reconstruction_invariants(case):
     np.testing.assert_array_equal(chosen, d.min(axis=1))
     # Weights are conserved: every vertex counts once.
     assert rec.mesh.weights.sum() == mesh.n_vertices
+
+
+@settings(max_examples=100, deadline=None)
+@given(mesh_and_nodes())
+def test_planar_reconstruction_invariants(case):
+    mesh, nodes = case
+    rec = reconstruct(mesh, nodes, method="planar")
+    assert rec.method == "planar" and not rec.inverted.any()
+    if rec.mesh.n_triangles:
+        assert overlap_fraction(rec.mesh) == 0.0
+    # Every triangle's centroid lies in the region the original covers.
+    region = covered_region(mesh)
+    c = rec.mesh.points[rec.mesh.triangles].mean(axis=1)
+    assert shapely.contains_xy(region, c[:, 0], c[:, 1]).all()
+    # Nodes that moved went onto original vertices of the outline.
+    moved = np.any(rec.mesh.points != nodes, axis=1)
+    outline = {tuple(p) for p in mesh.points[np.unique(boundary_edges(mesh.triangles))]}
+    assert all(tuple(p) in outline for p in rec.mesh.points[moved])
+    # Association: nearest node at its final position; isolated = in no triangle.
+    d = ((mesh.points[:, None, :] - rec.mesh.points[None, :, :]) ** 2).sum(axis=2)
+    np.testing.assert_array_equal(d[np.arange(mesh.n_vertices), rec.association], d.min(axis=1))
+    assert rec.n_isolated == len(nodes) - len(np.unique(rec.mesh.triangles))
 
 
 def test_paper_rule_keeps_each_distinct_triple_once():
