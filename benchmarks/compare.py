@@ -12,8 +12,10 @@ measures the result against the original:
   (one Lloyd pass then costs more than the whole GNG2D run);
 - minibatch-paper/-planar: MiniBatchKMeans centres (batch 4096, one start);
   skipped when N * M > 1e10 (its k-means++ start alone is O(3 M^2));
-- grid-paper/-planar: uniform-grid vertex clustering, the cell size chosen so
-  that M cells are occupied, each cell's centroid a node;
+- grid-paper/-planar: uniform-grid vertex clustering, the cell size chosen
+  by bisection so that at most M cells, as close to M as the grid allows,
+  are occupied; each cell's centroid is a node (n_nodes in the CSV says how
+  many);
 - random-paper/-planar: M vertices drawn at random;
 - quadric: quadric edge collapse (pyfqmr, z = 0, borders preserved) to 2M
   triangles; on a flat mesh every interior collapse costs nothing, so it
@@ -25,11 +27,11 @@ warm-up, and reports its wall time (training or clustering plus
 reconstruction) and its peak resident memory: of the whole process (Python,
 libraries and the mesh included) and above the process's size when the method
 started. Competitors whose package is missing (the ``bench`` extra) are
-skipped with a message. Every run uses one thread (OMP_NUM_THREADS=1), as
-GNG2D does.
+skipped with a message. Every method runs with one thread (OMP_NUM_THREADS=1
+in its process), as GNG2D does.
 
-    OMP_NUM_THREADS=1 python benchmarks/compare.py            # everything, up to N = 1,000,000
-    OMP_NUM_THREADS=1 python benchmarks/compare.py --max-n 100000
+    python benchmarks/compare.py                  # everything, up to N = 1,000,000
+    python benchmarks/compare.py --max-n 100000
     python benchmarks/compare.py --report                      # table + figure from the CSV
 
 Writes benchmarks/results/compare.csv and compare.png.
@@ -41,6 +43,8 @@ import argparse
 import csv
 import importlib.util
 import math
+import os
+import shutil
 import subprocess
 import tempfile
 import sys
@@ -180,7 +184,7 @@ def _status_mb(field: str) -> float:
 def child_main(name: str, m: int, mesh_file: str, out_file: str) -> None:
     """Run one method in this fresh process on a mesh saved by the parent; save its result."""
     data = np.load(mesh_file)
-    mesh = ug.TriangleMesh(data["points"], data["triangles"], int(data["epsg"]))
+    mesh = ug.TriangleMesh(data["points"], data["triangles"], str(data["crs"]))
     _warm_up(name)
     func, method, _ = METHODS[name]
     start_mb = _status_mb("VmRSS")
@@ -204,7 +208,9 @@ def _warm_up(name: str) -> None:
 def measure(mesh: ug.TriangleMesh, mesh_file: Path, m: int, name: str) -> dict:
     """One method in a fresh process (so its peak memory is its own), measured here."""
     out_file = mesh_file.with_name(f"{name}.npz")
-    subprocess.run([sys.executable, __file__, "--child", name, str(m), str(mesh_file), str(out_file)], check=True)
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}  # one thread, as GNG2D trains
+    subprocess.run([sys.executable, __file__, "--child", name, str(m), str(mesh_file), str(out_file)],
+                   check=True, env=env)
     res = np.load(out_file)
     simplified = ug.TriangleMesh(res["points"], res["triangles"], mesh.crs)
     row = evaluate_meshes(mesh, simplified, inverted=res["inverted"])
@@ -230,7 +236,7 @@ def run(max_n: int, only: list[str] | None) -> None:
         mesh = build()
         covered_region(mesh)  # cached for every method's evaluation
         mesh_file = tmp / "mesh.npz"
-        np.savez(mesh_file, points=mesh.points, triangles=mesh.triangles, epsg=mesh.crs.to_epsg())
+        np.savez(mesh_file, points=mesh.points, triangles=mesh.triangles, crs=mesh.crs.to_wkt())
         for divisor in (20, 100):
             m = mesh.n_vertices // divisor
             if m < 10:
@@ -250,6 +256,7 @@ def run(max_n: int, only: list[str] | None) -> None:
                       f"IoU {row['area_iou']:.3f}, Hausdorff {row['hausdorff_m']:.1f} m, "
                       f"{row['seconds']:.2f} s, peak {row['peak_mb']:.0f} MB "
                       f"(+{row['peak_above_start_mb']:.0f})", flush=True)
+    shutil.rmtree(tmp, ignore_errors=True)
     report()
 
 

@@ -2,7 +2,7 @@
 
 For each input (bundled samples and synthetic cities of several sizes, at
 M = N/20) GNG2D is trained with budgets of 100 .. 10,000 signals per node,
-varying one thing at a time around the defaults:
+varying one thing at a time around the defaults of the time (CENTRE):
 
 - the step pair (eps_winner, eps_neighbor), with epoch_length = 100 * M;
 - epoch_length (10, 100 and 1000 * M), with steps 0.1 / 0.01;
@@ -105,8 +105,6 @@ def report() -> None:
 
     df = pd.read_csv(CSV)
     df["setting"] = [_label(r) for _, r in df.iterrows()]
-    # The default setting appears once per varied group; keep one copy of it.
-    df = df.drop_duplicates(subset=["input", "setting", "signals_per_node"])
     df["converged"] = df.groupby("input")["qe_m2"].transform("min")
     df["qe_rel"] = df.qe_m2 / df.converged
     inputs_ = list(dict.fromkeys(df.input))

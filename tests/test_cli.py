@@ -239,15 +239,36 @@ def test_evaluate_with_a_separate_mesh_file(bubenec_path, tmp_path, capsys):
     assert "40 nodes" in report and "inverted triangles" in report
 
 
+def test_evaluate_geojson_outputs_and_skip_the_measures(bubenec_path, tmp_path, capsys):
+    base = tmp_path / "g"
+    assert main(["simplify", str(bubenec_path), "--layer", "buildings", "-n", "40", "-o", str(base), "--format",
+                 "geojson", "--with-mesh", "--no-evaluate", "-q"]) == 0
+    assert "quality:     not measured (--no-evaluate)" in capsys.readouterr().out
+    assert main(["evaluate", str(base), "--format", "geojson"]) == 0
+    assert "area IoU" in capsys.readouterr().out
+
+
 def test_evaluate_bad_input_is_one_line(bubenec_path, tmp_path):
     result = tmp_path / "r.gpkg"
     assert main(["simplify", str(bubenec_path), "--layer", "buildings", "-n", "30", "-o", str(result), "-q"]) == 0
+    stale = tmp_path / "stale.gpkg"  # the mesh of one run beside the result of another
+    assert main(["simplify", str(bubenec_path), "--layer", "plots", "-n", "30", "-o", str(stale), "--with-mesh",
+                 "-q"]) == 0
+    assert main(["simplify", str(bubenec_path), "--layer", "buildings", "-n", "30", "-o", str(stale),
+                 "--overwrite", "-q"]) == 0
+    bad_ids = tmp_path / "bad.gpkg"
+    nodes = gpd.read_file(result, layer="nodes")
+    nodes["node_id"] = "n" + nodes["node_id"].astype(str)
+    nodes.to_file(bad_ids, layer="vertices")
+    gpd.read_file(result, layer="triangles").to_file(bad_ids, layer="triangles")
     missing = str(tmp_path / "nothing.gpkg")
     for args, message in [
         ([missing], "holds no input mesh"),
         ([str(result)], "holds no input mesh"),  # written without --with-mesh
         ([str(result), "--original", missing], "does not exist"),
         ([str(result), "--original", str(result)], "has no vector layer 'vertices'"),
+        ([str(stale)], "not the mesh it was simplified from"),
+        ([str(result), "--original", str(bad_ids)], "must be numbers"),
     ]:
         proc = run("evaluate", *args)
         assert proc.returncode == 2, args

@@ -168,6 +168,28 @@ def test_planar_reconstruction_keeps_a_hole_open():
     assert evaluate(result)["area_iou"] > 0.95
 
 
+def test_planar_reconstruction_keeps_parts_apart_across_a_narrow_gap():
+    # Two districts 12 m apart, narrower than the node spacing (about 25 m).
+    pts = np.concatenate([grid_mesh(0, 0, 300, 300, step=5).points, grid_mesh(312, 0, 612, 300, step=5).points])
+    mesh = TriangleMesh.from_points(pts, crs=UTM33N, max_edge=8)
+    assert topology(covered_region(mesh)) == (2, 0)
+    result = simplify(mesh, 300, random_state=0, reconstruction="planar")
+    assert topology(covered_region(result.simplified)) == (2, 0)
+    assert evaluate(result)["area_iou"] > 0.95
+
+
+def test_planar_reconstruction_with_too_few_nodes_per_part_says_so(caplog):
+    # Two separate squares, two nodes in one and one in the other: the only
+    # triangle of the nodes would join the parts.
+    pts = np.concatenate([grid_mesh(0, 0, 10, 10).points, grid_mesh(100, 0, 110, 10).points])
+    mesh = TriangleMesh.from_points(pts, crs=UTM33N, max_edge=5)
+    rec = reconstruct(mesh, [[2, 3], [8, 6], [105, 2]], method="planar")
+    assert rec.mesh.n_triangles == 0 and rec.n_isolated == 3
+    assert "kept no triangle" in caplog.text
+    with pytest.raises(DataError, match="no triangles"):
+        evaluate_meshes(mesh, rec.mesh)
+
+
 def test_same_seed_same_planar_mesh(city):
     a = simplify(city, 300, random_state=4, reconstruction="planar")
     b = simplify(city, 300, random_state=4, reconstruction="planar")
@@ -185,6 +207,11 @@ def test_bad_input_is_refused(city):
         evaluate_meshes(square, grid_mesh(100, 100, 110, 110))
     with pytest.raises(DataError, match="Simplification"):
         evaluate(square)
+    flat = TriangleMesh(np.array([[0, 0], [1, 1], [2, 2], [5, 0]], float), [[0, 1, 2]], UTM33N)
+    with pytest.raises(DataError, match="cover no area"):
+        evaluate_meshes(flat, square)
+    with pytest.raises(DataError, match="cover no area"):
+        evaluate_meshes(square, flat)
     with pytest.raises(DataError, match="one flag per"):
         evaluate_meshes(square, square, inverted=[True])
     with pytest.raises(ParameterError, match="method must be one of paper, planar"):

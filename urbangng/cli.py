@@ -106,6 +106,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--reconstruction", choices=["paper", "planar"], default="paper",
                    help="paper: the paper's triangulation, exactly (triangles can fold); planar: a valid, "
                         "non-overlapping triangulation of the nodes over the input's region (default paper)")
+    s.add_argument("--no-evaluate", action="store_true",
+                   help="skip the quality measures in the summary (they take a few seconds per 100,000 vertices)")
     s.add_argument("--with-mesh", action="store_true",
                    help="also write the input mesh (layers mesh_vertices, mesh_triangles), so that "
                         "`urbangng evaluate OUTPUT` can compare the two later")
@@ -114,6 +116,9 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("evaluate", parents=[common],
                        help="quality measures of a written simplification against its input mesh")
     e.add_argument("result", metavar="RESULT", help="output of `urbangng simplify` (.gpkg or GeoJSON base name)")
+    e.add_argument("--format", choices=["gpkg", "geojson"],
+                   help="format of RESULT (default: from its suffix; geojson for a base name written with "
+                        "--format geojson)")
     e.add_argument("--original", metavar="MESH",
                    help="the input mesh as `urbangng mesh` wrote it (default: the mesh_* layers of RESULT, "
                         "written by `simplify --with-mesh`)")
@@ -183,7 +188,7 @@ def _simplify_file(args: argparse.Namespace, *, progress: bool, gng_params: dict
     return result, paths, time.perf_counter() - start
 
 
-def _summary(result, paths: list[str], seconds: float) -> str:
+def _summary(result, paths: list[str], seconds: float, *, measure: bool = True) -> str:
     mesh, simple = result.original, result.simplified
     isolated = "joined" if result.reconstruction == "paper" else "left in no triangle"
     lines = [
@@ -192,11 +197,19 @@ def _summary(result, paths: list[str], seconds: float) -> str:
         f"{result.reconstruction} reconstruction ({result.n_isolated} isolated nodes {isolated})",
         f"training:    {result.model.n_iter_:,} signals in {result.model.n_epochs_} epochs, "
         f"last-epoch QE {result.model.history_[-1]:.4g} m²",
-        _metrics_text(result.evaluate()),
+        _quality_text(result) if measure else "quality:     not measured (--no-evaluate)",
         f"time:        {seconds:.2f} s",
         "written:     " + ", ".join(paths),
     ]
     return "\n".join(lines)
+
+
+def _quality_text(result) -> str:
+    """The quality measures, or why there are none (the result is written already)."""
+    try:
+        return _metrics_text(result.evaluate())
+    except UrbanGNGError as exc:
+        return f"quality:     not measured: {exc}"
 
 
 def _metrics_text(r: dict) -> str:
@@ -224,16 +237,25 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
     result_path = Path(args.result)
     if args.original is None:
-        source, layer = layer_source(result_path, "mesh_vertices")
+        source, layer = layer_source(result_path, "mesh_vertices", driver=args.format)
         if not source.exists() or (layer is not None and not _has_layer(source, layer)):
             raise UrbanGNGError(
                 f"{str(result_path)!r} holds no input mesh: pass the mesh with --original MESH "
                 "(from `urbangng mesh`), or write the result with `urbangng simplify --with-mesh`"
             )
-        original, _ = read_mesh(result_path, vertices="mesh_vertices", triangles="mesh_triangles")
+        original = read_mesh(result_path, vertices="mesh_vertices", triangles="mesh_triangles",
+                             driver=args.format).mesh
     else:
-        original, _ = read_mesh(args.original)
-    simplified, inverted = read_mesh(result_path, vertices="nodes", triangles="triangles")
+        original = read_mesh(args.original).mesh
+    simplified, inverted, represented = read_mesh(result_path, vertices="nodes", triangles="triangles",
+                                                  driver=args.format)
+    if represented is not None and represented != original.n_vertices:
+        # E.g. a result replaced with --overwrite beside the mesh of an earlier run.
+        raise UrbanGNGError(
+            f"the result's nodes stand for {represented:,} vertices but the input mesh has "
+            f"{original.n_vertices:,}: this is not the mesh it was simplified from; pass the right one with "
+            "--original, or rerun simplify with --with-mesh"
+        )
     report = evaluate_meshes(original, simplified, inverted=inverted)
     print(f"input mesh:  {original.n_vertices:,} vertices, {original.n_triangles:,} triangles "
           f"({original.crs.to_string()})")
@@ -253,7 +275,7 @@ def _has_layer(path: Path, layer: str) -> bool:
 
 def _cmd_simplify(args: argparse.Namespace) -> int:
     result, paths, seconds = _simplify_file(args, progress=args.progress, gng_params=_gng_params(args))
-    print(_summary(result, paths, seconds))
+    print(_summary(result, paths, seconds, measure=not args.no_evaluate))
     return 0
 
 

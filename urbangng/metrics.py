@@ -141,7 +141,10 @@ def density_fidelity(
     node_xy = as_points(nodes, min_points=1)
     if nodes_per_cell < 1:
         raise ParameterError(f"nodes_per_cell must be at least 1, got {nodes_per_cell!r}")
-    side = np.sqrt(max(original.area, np.finfo(float).tiny) * nodes_per_cell / len(node_xy))
+    covered = _cover(original)[0].area
+    if not covered > 0:
+        raise DataError("the original mesh's triangles cover no area: there is no density to compare")
+    side = np.sqrt(covered * nodes_per_cell / len(node_xy))
     # One grid for both: nodes can sit just outside the vertices' bounding box.
     origin = np.minimum(original.points.min(axis=0), node_xy.min(axis=0))
     top = np.maximum(original.points.max(axis=0), node_xy.max(axis=0))
@@ -284,6 +287,12 @@ def _check_pair(original: Any, simplified: Any) -> None:
             f"the meshes are in different CRSs ({original.crs.to_string()} and "
             f"{simplified.crs.to_string()}); build both in one CRS"
         )
+    for name, mesh in (("original", original), ("simplified", simplified)):
+        if not _cover(mesh)[0].area > 0:
+            raise DataError(
+                f"the {name} mesh's triangles cover no area (every one is degenerate): there is no region "
+                "to compare"
+            )
     lo_a, hi_a = original.points.min(axis=0), original.points.max(axis=0)
     lo_b, hi_b = simplified.points.min(axis=0), simplified.points.max(axis=0)
     if (hi_a < lo_b).any() or (hi_b < lo_a).any():

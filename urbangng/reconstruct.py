@@ -23,8 +23,10 @@ polygons that do not overlap:
    mesh or of a hole) moves onto the nearest of them, so the outline is not
    pulled inwards by half a node spacing, as vertex clustering does;
 2. the nodes are Delaunay-triangulated, and a triangle is kept when its
-   centroid lies in the region the original triangles cover (so holes,
-   concavities and gaps between separate parts stay open);
+   centroid lies in the region the original triangles cover and its three
+   nodes stand for the same connected part of the original (most of their
+   vertices are in it). So holes and concavities wider than the node spacing
+   stay open, and separate parts stay separate, however narrow the gap;
 3. vertices are associated with the nearest node at its final position.
 
 Nodes in no kept triangle (in a strip narrower than the node spacing) stay
@@ -33,6 +35,7 @@ isolated and are counted, not joined: joining them could fold the mesh.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +55,8 @@ from urbangng.mesh import (
 )
 
 __all__ = ["Reconstruction", "reconstruct"]
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,7 +171,18 @@ def _planar(mesh: TriangleMesh, node_xy: NDArray[np.float64]) -> Reconstruction:
     region = covered_region(mesh)
     shapely.prepare(region)
     centroid = positions[tri].mean(axis=1)
-    tri = tri[shapely.contains_xy(region, centroid[:, 0], centroid[:, 1])]
+    inside = shapely.contains_xy(region, centroid[:, 0], centroid[:, 1])
+    # A triangle across a gap narrower than the node spacing can have its
+    # centroid on one side: keep only triangles whose nodes stand for the same
+    # connected part of the original.
+    part = _node_parts(mesh, owner, m)
+    same_part = (part[tri[:, 0]] == part[tri[:, 1]]) & (part[tri[:, 1]] == part[tri[:, 2]])
+    tri = tri[inside & same_part]
+    if len(tri) == 0:
+        log.warning(
+            "the planar reconstruction kept no triangle: the %d nodes are too sparse for the region the "
+            "mesh covers; use fewer nodes, or method='paper'", m,
+        )
     # 3. Association with the final positions.
     _, assoc = cKDTree(positions).query(mesh.points)
     assoc = assoc.astype(np.int64)
@@ -174,6 +190,32 @@ def _planar(mesh: TriangleMesh, node_xy: NDArray[np.float64]) -> Reconstruction:
     in_triangle[tri.ravel()] = True
     simplified = TriangleMesh(positions, tri, mesh.crs, _node_weights(mesh, assoc, m))
     return Reconstruction(simplified, assoc, int((~in_triangle).sum()), np.zeros(len(tri), bool), "planar")
+
+
+def _node_parts(mesh: TriangleMesh, owner: NDArray[np.int64], m: int) -> NDArray[np.int64]:
+    """The connected part of the original mesh (by shared edges) most of each node's vertices are in.
+
+    Vertices in no triangle, and nodes owning only such vertices, get a part of
+    their own (-1 - node id), so no triangle joins them to anything.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = mesh.n_vertices
+    e = mesh.edges
+    graph = coo_matrix((np.ones(len(e), np.int8), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    used = np.zeros(n, bool)
+    used[mesh.triangles.ravel()] = True
+    part = -1 - np.arange(m, dtype=np.int64)
+    if used.any():
+        n_labels = int(label.max()) + 1
+        keys, counts = np.unique(owner[used].astype(np.int64) * n_labels + label[used], return_counts=True)
+        node, lab = keys // n_labels, keys % n_labels
+        best = np.lexsort((-counts, node))  # per node, the most vertices first
+        first = best[np.r_[True, node[best][1:] != node[best][:-1]]]
+        part[node[first]] = lab[first]
+    return part
 
 
 def _canonical_unique(triples: NDArray[np.int64]) -> NDArray[np.int64]:

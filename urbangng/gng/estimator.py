@@ -87,8 +87,9 @@ class GNG2D:
     n_iter : int or None, default None
         It, total signals; ``None`` means ``3000 * n_nodes`` (thirty epochs of
         the default length; about three thousand wins per node). Measured:
-        within about 1% of the error each input converges to; ``1000 *
-        n_nodes`` is within 1-4% in a third of the time (docs/parameters.md).
+        within 1% of the converged error on the bundled samples and 1.3-1.4%
+        on synthetic cities; ``1000 * n_nodes`` is within 1-3.5% in a third of
+        the time, ``10_000 * n_nodes`` within 0.2% (docs/parameters.md).
     init : {"spread", "sample", "uniform"}, default "spread"
         Initial node positions. ``"spread"`` draws ``n_nodes`` distinct input
         points with probability proportional to the distance to their 8th
@@ -97,8 +98,9 @@ class GNG2D:
         quantizer of least mean squared error. ``"sample"`` draws them in
         proportion to the signal density (by weight when weights are given):
         online training moves nodes only locally, and from there it settles
-        with too many nodes in dense districts, a third to a half more
-        quantization error (measured: docs/parameters.md). ``"uniform"`` draws them
+        with too many nodes in dense districts (measured: 4% to 79% more
+        quantization error at 1000 signals per node, the more the larger the
+        city; docs/parameters.md). ``"uniform"`` draws them
         uniformly in the bounding box of the points (the paper's literal "random
         positions in R²"; nodes that start in empty space die and are relocated
         at the end of the first epoch).
@@ -228,8 +230,9 @@ class GNG2D:
         points : array-like of shape (N, 2)
             Finite coordinates in a projected CRS (metres).
         weights : array-like of shape (N,), optional
-            Non-negative importance of each point; signals (and ``init``
-            and relocations) draw points with probability proportional to it.
+            Non-negative importance of each point. Signals and relocations
+            draw points with probability proportional to it (and ``init``
+            uses it as described there).
 
         Returns
         -------

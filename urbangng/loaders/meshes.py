@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from os import PathLike
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import shapely
@@ -13,26 +14,42 @@ from urbangng._errors import DataError, InputFileError
 from urbangng.loaders.vector import read_layer
 from urbangng.mesh import TriangleMesh
 
-__all__ = ["layer_source", "read_mesh"]
+__all__ = ["MeshLayers", "layer_source", "read_mesh"]
 
 
-def layer_source(path: str | PathLike[str], layer: str) -> tuple[Path, str | None]:
+class MeshLayers(NamedTuple):
+    """A mesh read back by :func:`read_mesh`."""
+
+    mesh: TriangleMesh
+    #: The triangles' ``inverted`` flags, when the layer has them.
+    inverted: NDArray[np.bool_] | None
+    #: For a simplification's nodes: the number of original vertices they stand
+    #: for (the sum of ``n_vertices``), else None.
+    n_represented: int | None
+
+
+def layer_source(path: str | PathLike[str], layer: str, *, driver: str | None = None) -> tuple[Path, str | None]:
     """Where layer ``layer`` of an urbangng output lives: ``(file, layer name)``.
 
-    A GeoPackage holds every layer; a GeoJSON output ``out.geojson`` is one file
-    per layer, ``out_<layer>.geojson``, beside it.
+    A GeoPackage holds every layer; a GeoJSON output ``out.geojson`` (or base
+    name ``out`` with ``driver="geojson"``) is one file per layer,
+    ``out_<layer>.geojson``, beside it.
     """
     from urbangng.export import _geojson_targets, driver_for
 
     path = Path(path)
-    if driver_for(path) == "GPKG":
+    if driver_for(path, driver) == "GPKG":
         return path, layer
     return _geojson_targets([layer], path)[layer], None
 
 
 def read_mesh(
-    path: str | PathLike[str], *, vertices: str = "vertices", triangles: str = "triangles"
-) -> tuple[TriangleMesh, NDArray[np.bool_] | None]:
+    path: str | PathLike[str],
+    *,
+    vertices: str = "vertices",
+    triangles: str = "triangles",
+    driver: str | None = None,
+) -> MeshLayers:
     """Rebuild a :class:`TriangleMesh` from layers written by urbangng.
 
     Parameters
@@ -46,14 +63,17 @@ def read_mesh(
         simplify --with-mesh`` keeps beside its result.
     triangles : str
         Polygon layer with vertex ids ``a``, ``b``, ``c``.
+    driver : {"gpkg", "geojson"}, optional
+        The format, when the suffix of ``path`` does not tell.
 
     Returns
     -------
-    (TriangleMesh, ndarray or None)
-        The mesh, and the triangles' ``inverted`` flags when the layer has them.
+    MeshLayers
+        The mesh, the triangles' ``inverted`` flags and the vertices the nodes
+        stand for, where the layers have them.
     """
-    vpath, vlayer = layer_source(path, vertices)
-    tpath, tlayer = layer_source(path, triangles)
+    vpath, vlayer = layer_source(path, vertices, driver=driver)
+    tpath, tlayer = layer_source(path, triangles, driver=driver)
     for file in {vpath, tpath}:
         if not file.exists():
             raise InputFileError(f"{str(file)!r} does not exist")
@@ -66,21 +86,30 @@ def read_mesh(
             f"{str(path)!r} is not an urbangng mesh: layer {vertices!r} needs a vertex_id or node_id column "
             f"and layer {triangles!r} columns a, b, c"
         )
-    ids = points_gdf[id_col].to_numpy()
+    try:
+        ids = points_gdf[id_col].to_numpy(dtype=np.int64)
+        tri = tri_gdf[["a", "b", "c"]].to_numpy(dtype=np.int64)
+        w = points_gdf["weight"].to_numpy(dtype=np.float64) if "weight" in points_gdf.columns else None
+        represented = (int(points_gdf["n_vertices"].to_numpy(dtype=np.int64).sum())
+                       if "n_vertices" in points_gdf.columns else None)
+        inverted = tri_gdf["inverted"].to_numpy(dtype=bool) if "inverted" in tri_gdf.columns else None
+    except (TypeError, ValueError):
+        raise DataError(
+            f"{str(path)!r}: the id, a/b/c, weight or n_vertices columns of layers {vertices!r} and "
+            f"{triangles!r} must be numbers without gaps; is this file an urbangng output?"
+        ) from None
     order = np.argsort(ids, kind="stable")
     if not np.array_equal(ids[order], np.arange(len(ids))):
         raise DataError(f"the {id_col} values of layer {vertices!r} are not 0..{len(ids) - 1}")
     xy = shapely.get_coordinates(points_gdf.geometry.to_numpy()[order])
     if len(xy) != len(ids):
         raise DataError(f"layer {vertices!r} must hold one point per {id_col}")
-    weights = None
-    if "weight" in points_gdf.columns:
-        w = points_gdf["weight"].to_numpy(dtype=np.float64)[order]
-        weights = None if np.all(w == 1.0) else w  # 1 everywhere is how an unweighted mesh is written
-    tri = tri_gdf[["a", "b", "c"]].to_numpy(dtype=np.int64)
+    # 1 everywhere is how an unweighted mesh is written (a mesh weighted 1 everywhere reads as unweighted).
+    weights = None if w is None or np.all(w == 1.0) else w[order]
+    if points_gdf.crs is None:
+        raise DataError(f"layer {vertices!r} of {str(path)!r} has no CRS; urbangng always writes one")
     mesh = TriangleMesh(xy, tri, points_gdf.crs, weights)
-    inverted = tri_gdf["inverted"].to_numpy(dtype=bool) if "inverted" in tri_gdf.columns else None
-    return mesh, inverted
+    return MeshLayers(mesh, inverted, represented)
 
 
 def _read(file: Path, layer: str | None, name: str):
