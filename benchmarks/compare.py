@@ -240,6 +240,7 @@ def run(max_n: int, only: list[str] | None) -> None:
         for divisor in (20, 100):
             m = mesh.n_vertices // divisor
             if m < 10:
+                print(f"{label} M=N/{divisor}: skipped (M = {m} < 10 nodes)", flush=True)
                 continue
             for name, (_, _, mod) in METHODS.items():
                 if mod in missing or (only and name not in only):

@@ -318,56 +318,42 @@ _COVER_CACHE: "weakref.WeakKeyDictionary[TriangleMesh, tuple[shapely.Geometry, f
 
 
 def _compute_cover(mesh: TriangleMesh) -> tuple[shapely.Geometry, float]:
-    """Covered region and overlap area.
+    """Covered region and overlap area, without a polygon per triangle when it can.
 
-    A full polygon union of millions of triangles is slow, and a coverage
-    union (fast) is only right when no triangles overlap. Overlaps can only
-    begin at an edge where the mesh is not a clean sheet: a boundary edge, or
-    an edge with other than one triangle on each side (the multiplicity of
-    cover changes only across such edges, and it must fall back to one or zero
-    somewhere). So only the triangles on those edges are tested against their
-    neighbours. When none overlaps, the coverage union is taken and checked
-    (valid, and of the summed area: a vertex lying on another triangle's edge
-    breaks a coverage union); otherwise, or if the check fails, the full union.
+    Crossing an edge used by ``t`` triangles changes the number of triangles
+    over a point by an amount of the parity of ``t``. So the area that the
+    edges used an odd number of times enclose (filled even-odd, as GEOS'
+    BuildArea does) is the area covered an odd number of times; it equals the
+    summed triangle area exactly when no point is covered twice. Then that
+    area is the covered region, built from the outline alone: fast, and light
+    for meshes of millions of triangles. Otherwise (folds, or outline linework
+    GEOS cannot polygonize, such as a vertex on another triangle's edge) the
+    region is the union of every triangle.
     """
     tri = mesh.triangles[_non_degenerate(mesh)]
     if len(tri) == 0:
         return shapely.Polygon(), 0.0
-    # Areas from coordinates near the origin: with UTM coordinates (10^5..10^6 m)
-    # the shoelace sums of a big region lose digits to cancellation.
+    # Coordinates near the origin: with UTM coordinates (10^5..10^6 m) the
+    # shoelace sums of a big region lose digits to cancellation.
     origin = mesh.points.min(axis=0)
-    polys = shapely.polygons(mesh.points[tri] - origin)
-    total = float(shapely.area(polys).sum())
-    region, overlap = _union(polys, tri, total)
-    return shapely.transform(region, lambda xy: xy + origin), overlap
-
-
-def _union(polys: NDArray[np.object_], tri: NDArray[np.int64], total: float) -> tuple[shapely.Geometry, float]:
-    """Union of the triangle polygons ``polys`` (vertex ids ``tri``, summed area ``total``) and the overlap."""
-    _, n_forward, n_backward, edge_of = edge_uses(tri, return_inverse=True)
-    clean = (n_forward == 1) & (n_backward == 1)
-    candidates = np.unique(np.flatnonzero(~clean[edge_of]) % len(tri))
-    if not _any_overlap(polys, candidates):
+    pts = mesh.points - origin
+    total = 0.5 * float(_doubled_signed_areas(pts, tri).sum())
+    edges, n_forward, n_backward = edge_uses(tri)
+    odd = (n_forward + n_backward) % 2 == 1
+    region = None
+    if odd.any():
+        outline = shapely.multilinestrings(shapely.linestrings(pts[edges[odd]]))
         try:
-            region = shapely.coverage_union_all(polys)
-        except shapely.errors.GEOSException:  # GEOS refuses inputs it cannot node as a coverage
+            region = shapely.build_area(outline)
+        except shapely.errors.GEOSException:
             region = None
-        if region is not None and shapely.is_valid(region) and abs(region.area - total) <= 1e-9 * total:
-            return region, 0.0
-    region = shapely.union_all(polys)
-    return region, max(total - float(region.area), 0.0)
-
-
-def _any_overlap(polys: NDArray[np.object_], candidates: NDArray[np.int64]) -> bool:
-    """Whether a candidate triangle's interior meets another triangle's interior."""
-    if len(candidates) == 0:
-        return False
-    tree = shapely.STRtree(polys)
-    src, dst = tree.query(polys[candidates], predicate="intersects")
-    src = candidates[src]
-    other = src != dst
-    src, dst = src[other], dst[other]
-    return bool(shapely.relate_pattern(polys[src], polys[dst], "2********").any())
+    if region is not None and shapely.is_valid(region) and abs(region.area - total) <= 1e-9 * total:
+        overlap = 0.0
+    else:
+        region = shapely.union_all(shapely.polygons(pts[tri]))
+        overlap = total - float(region.area)
+        overlap = overlap if overlap > 1e-9 * total else 0.0  # rounding, not overlap
+    return shapely.transform(region, lambda xy: xy + origin), overlap
 
 
 def _sample_points(mesh: TriangleMesh) -> NDArray[np.float64]:

@@ -164,10 +164,9 @@ def _planar(mesh: TriangleMesh, node_xy: NDArray[np.float64]) -> Reconstruction:
     positions[own[first]] = mesh.points[on_outline[first]]
     # 2. Delaunay of the nodes, restricted to the original's covered region.
     try:
-        tri = delaunay_simplices(positions)
-    except QhullError:
-        raise DataError(f"the {m} nodes are collinear (or nearly so): they span no triangle") from None
-    tri = _drop_degenerate(positions, tri)
+        tri = _drop_degenerate(positions, delaunay_simplices(positions))
+    except QhullError:  # the nodes, moved onto the outline, are collinear: no triangle
+        tri = np.empty((0, 3), np.int64)
     region = covered_region(mesh)
     shapely.prepare(region)
     centroid = positions[tri].mean(axis=1)
