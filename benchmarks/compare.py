@@ -298,12 +298,14 @@ def report() -> None:
         ("area IoU", "area_iou", "{:.3f}"),
         ("Hausdorff distance, m", "hausdorff_m", "{:.0f}"),
         ("holes kept (simplified / original)", "holes", "{}"),
+        ("connected parts (simplified / original)", "parts", "{}"),
         ("overlap, % of the covered area", "overlap_pct", "{:.2f}"),
         ("wall time, s", "seconds", "{:.2f}"),
         ("peak resident memory of the process, MB", "peak_mb", "{:.0f}"),
         ("peak memory above the process's size at the start of the method, MB", "peak_above_start_mb", "{:.0f}"),
     ]
     df["holes"] = [f"{a}/{b}" for a, b in zip(df.holes_simplified, df.holes_original)]
+    df["parts"] = [f"{a}/{b}" for a, b in zip(df.components_simplified, df.components_original)]
     df["overlap_pct"] = 100 * df.overlap_fraction
     for divisor in sorted(set(df.divisor)):
         sub = df[df.divisor == divisor]
@@ -336,9 +338,9 @@ def report() -> None:
     axes[1].set_xlabel("area IoU with the original (higher is better)")
     axes[2].set_xlabel("wall time, s (log)")
     axes[2].set_xscale("log")
-    axes[0].legend(fontsize=7, loc="lower left", ncol=2)
+    fig.legend(fontsize=8, loc="center right")
     fig.suptitle("GNG2D against competitors at M = N/20 (benchmarks/compare.py)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 0.88, 1))
     fig.savefig(PNG, dpi=110)
     print(f"figure: {PNG}")
 
