@@ -159,7 +159,7 @@ def _planar(mesh: TriangleMesh, node_xy: NDArray[np.float64]) -> Reconstruction:
     own = owner[on_outline]
     gap = ((mesh.points[on_outline] - node_xy[own]) ** 2).sum(axis=1)
     order = np.lexsort((on_outline, gap, own))  # by node, nearest first
-    first = order[np.r_[True, own[order][1:] != own[order][:-1]]]
+    first = order[_group_starts(own[order])]
     positions = node_xy.copy()
     positions[own[first]] = mesh.points[on_outline[first]]
     # 2. Delaunay of the nodes, restricted to the original's covered region.
@@ -212,9 +212,14 @@ def _node_parts(mesh: TriangleMesh, owner: NDArray[np.int64], m: int) -> NDArray
         keys, counts = np.unique(owner[used].astype(np.int64) * n_labels + label[used], return_counts=True)
         node, lab = keys // n_labels, keys % n_labels
         best = np.lexsort((-counts, node))  # per node, the most vertices first
-        first = best[np.r_[True, node[best][1:] != node[best][:-1]]]
+        first = best[_group_starts(node[best])]
         part[node[first]] = lab[first]
     return part
+
+
+def _group_starts(sorted_keys: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """True where a run of equal keys begins (the first row of each group)."""
+    return np.r_[True, sorted_keys[1:] != sorted_keys[:-1]] if len(sorted_keys) else np.zeros(0, bool)
 
 
 def _canonical_unique(triples: NDArray[np.int64]) -> NDArray[np.int64]:
