@@ -227,8 +227,11 @@ class TriangleMesh:
         return float(self.triangle_areas.sum())
 
     def region(self) -> shapely.Geometry:
-        """The region the triangles cover, as one (Multi)Polygon in :attr:`crs`."""
-        return shapely.union_all(self._triangle_polygons())
+        """The region the triangles cover, as one (Multi)Polygon in :attr:`crs`
+        (:func:`urbangng.metrics.covered_region`)."""
+        from urbangng.metrics import covered_region
+
+        return covered_region(self)
 
     def _triangle_polygons(self) -> NDArray[np.object_]:
         return shapely.polygons(self.points[self.triangles])
@@ -359,10 +362,14 @@ def _counter_clockwise(points: NDArray[np.float64], tri: NDArray[np.int64]) -> N
     return tri
 
 
-def _drop_degenerate(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.int64]:
+def non_degenerate(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """Which triangles have an area: doubled area above DEGENERATE_RELATIVE_AREA x extent²."""
     extent = float(np.ptp(points, axis=0).max())
-    keep = np.abs(_doubled_signed_areas(points, tri)) > DEGENERATE_RELATIVE_AREA * extent * extent
-    return tri[keep]
+    return np.abs(_doubled_signed_areas(points, tri)) > DEGENERATE_RELATIVE_AREA * extent * extent
+
+
+def _drop_degenerate(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.int64]:
+    return tri[non_degenerate(points, tri)]
 
 
 def _longest_edges(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.float64]:

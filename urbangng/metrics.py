@@ -31,12 +31,7 @@ from scipy.stats import spearmanr
 
 from urbangng._errors import CRSError, DataError, ParameterError
 from urbangng._validation import as_points, as_weights
-from urbangng.mesh import (
-    DEGENERATE_RELATIVE_AREA,
-    TriangleMesh,
-    _doubled_signed_areas,
-    edge_uses,
-)
+from urbangng.mesh import TriangleMesh, _doubled_signed_areas, edge_uses, non_degenerate
 
 if TYPE_CHECKING:
     from urbangng.simplify import Simplification
@@ -260,7 +255,7 @@ def evaluate_meshes(
     report["components_original"], report["holes_original"] = topology(region_o)
     report["components_simplified"], report["holes_simplified"] = topology(region_s)
     report.update(density_fidelity(original, node_xy))
-    report["n_degenerate"] = int((~_non_degenerate(simplified)).sum())
+    report["n_degenerate"] = int((~non_degenerate(simplified.points, simplified.triangles)).sum())
     report["overlap_fraction"] = overlap / region_s.area if region_s.area > 0 else 0.0
     if inverted is None:
         report["n_inverted"] = None
@@ -301,11 +296,6 @@ def _check_pair(original: Any, simplified: Any) -> None:
         )
 
 
-def _non_degenerate(mesh: TriangleMesh) -> NDArray[np.bool_]:
-    extent = float(np.ptp(mesh.points, axis=0).max())
-    return _doubled_signed_areas(mesh.points, mesh.triangles) > DEGENERATE_RELATIVE_AREA * extent * extent
-
-
 def _cover(mesh: TriangleMesh) -> tuple[shapely.Geometry, float]:
     """Covered region and overlap area (sum of areas minus covered area), cached per mesh."""
     if mesh not in _COVER_CACHE:
@@ -330,7 +320,7 @@ def _compute_cover(mesh: TriangleMesh) -> tuple[shapely.Geometry, float]:
     GEOS cannot polygonize, such as a vertex on another triangle's edge) the
     region is the union of every triangle.
     """
-    tri = mesh.triangles[_non_degenerate(mesh)]
+    tri = mesh.triangles[non_degenerate(mesh.points, mesh.triangles)]
     if len(tri) == 0:
         return shapely.Polygon(), 0.0
     # Coordinates near the origin: with UTM coordinates (10^5..10^6 m) the
