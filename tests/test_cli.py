@@ -274,3 +274,16 @@ def test_evaluate_bad_input_is_one_line(bubenec_path, tmp_path):
         assert proc.returncode == 2, args
         assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("urbangng: error:")
         assert message in proc.stderr, proc.stderr
+
+
+def test_density_command_writes_nodes_and_catchments(tmp_path, capsys):
+    out = tmp_path / "density.gpkg"
+    cons = str(datasets.get_path("catastro-tenerife"))
+    assert main(["density", cons, "-n", "10", "--weight", "dwellings", "-o", str(out), "--seed", "0", "-q"]) == 0
+    printed = capsys.readouterr().out
+    assert "load CV" in printed and "within 400 m" in printed
+    # Cells clipped to a study area with holes can have several parts: the layer is promoted to multi.
+    assert dict(pyogrio.list_layers(out)) == {"density_nodes": "Point", "density_catchments": "MultiPolygon"}
+    proc = run("density", cons, "-n", "10", "--weight", "nope", "-o", str(tmp_path / "other.gpkg"))
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "'nope' not in the layer" in proc.stderr
+    assert not (tmp_path / "other.gpkg").exists()

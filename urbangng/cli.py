@@ -127,6 +127,22 @@ def build_parser() -> argparse.ArgumentParser:
     _add_input_options(m)
     _add_output_options(m)
 
+    dn = sub.add_parser("density", parents=[common],
+                        help="nodes where a built-up area's density should concentrate, with their catchments")
+    dn.add_argument("input", metavar="INPUT", help="building footprints or parcels (any polygon layer, OSM extract)")
+    dn.add_argument("--layer", help="layer of INPUT to read (needed when it has several)")
+    dn.add_argument("--assume-crs", metavar="CRS", help="CRS of an INPUT that has none, e.g. EPSG:25830")
+    dn.add_argument("--kind", choices=["buildings", "parcels"], default="buildings",
+                    help="read INPUT as buildings (floor areas, dwellings) or parcels (default buildings)")
+    dn.add_argument("-n", "--nodes", type=_whole_number, required=True, metavar="M", help="number of nodes")
+    dn.add_argument("--weight", metavar="COLUMN",
+                    help="numeric column the nodes follow, or none (default: floor_area_m2 for buildings, "
+                         "area_m2 for parcels)")
+    _add_output_options(dn)
+    dn.add_argument("--seed", type=_seed, help="random seed (same seed, same output)")
+    dn.add_argument("--progress", action="store_true", help="show a progress bar during training")
+    _add_gng_options(dn)
+
     sub.add_parser("datasets", parents=[common], help="list the bundled city samples and where they are")
 
     d = sub.add_parser("demo", parents=[common], help="simplify the bundled Bubeneč (Prague) parcels and plot the result")
@@ -279,6 +295,34 @@ def _cmd_simplify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_density(args: argparse.Namespace) -> int:
+    from urbangng.domains import concentration_nodes
+    from urbangng.export import check_writable, write_layers
+    from urbangng.loaders import load_buildings, load_parcels
+
+    check_writable(["density_nodes", "density_catchments"], args.output, driver=args.format,
+                   overwrite=args.overwrite)
+    start = time.perf_counter()
+    load = load_buildings if args.kind == "buildings" else load_parcels
+    layer = load(args.input, layer=args.layer, assume_crs=args.assume_crs)
+    weight = args.weight or ("floor_area_m2" if args.kind == "buildings" else "area_m2")
+    result = concentration_nodes(layer, args.nodes, weight=None if weight.lower() == "none" else weight,
+                                 random_state=args.seed, progress=args.progress, **_gng_params(args))
+    paths = write_layers(result.to_gdfs(), args.output, driver=args.format, overwrite=args.overwrite)
+    r = result.metrics
+    print(f"input:       {r['n_buildings']:,} {args.kind}, weight {weight}, study area "
+          f"{r['study_area_m2'] / 1e6:.3f} km² ({layer.crs.to_string()})")
+    print(f"nodes:       {r['n_nodes']:,}; heaviest serves {100 * result.nodes['share'].max():.1f}% of the weight")
+    print(f"balance:     load CV {r['load_cv']:.3f}, Gini {r['load_gini']:.3f} "
+          f"(even grid of as many points: CV {r['baseline_load_cv']:.3f}, Gini {r['baseline_load_gini']:.3f})")
+    print(f"access:      {100 * r['share_within_400m']:.1f}% of the weight within 400 m of its node, mean "
+          f"{r['mean_distance_m']:.0f} m (grid: {100 * r['baseline_share_within_400m']:.1f}%, "
+          f"{r['baseline_mean_distance_m']:.0f} m)")
+    print(f"time:        {time.perf_counter() - start:.2f} s")
+    print("written:     " + ", ".join(paths))
+    return 0
+
+
 def _cmd_mesh(args: argparse.Namespace) -> int:
     from urbangng.export import check_writable, write_layers
 
@@ -366,7 +410,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     logger = logging.getLogger("urbangng")
     logger.addHandler(handler)
     logger.setLevel(logging.WARNING if args.quiet else logging.INFO)
-    commands = {"simplify": _cmd_simplify, "mesh": _cmd_mesh, "evaluate": _cmd_evaluate, "demo": _cmd_demo,
+    commands = {"simplify": _cmd_simplify, "mesh": _cmd_mesh, "evaluate": _cmd_evaluate, "density": _cmd_density, "demo": _cmd_demo,
                 "datasets": _cmd_datasets}
     try:
         return commands[args.command](args)

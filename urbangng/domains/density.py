@@ -1,0 +1,229 @@
+"""Urban density: new nodes where a sprawling built-up area's density should concentrate.
+
+GNG2D over the mesh of the building centroids, signals weighted by floor area
+(or any weight), places ``n_nodes`` nodes where the weight is, denser where it
+is denser, while the mesh keeps the area's limits. Each node then serves the
+buildings nearest to it; its catchment is its Voronoi cell clipped to the
+study area, so the catchments tile the study area and every building is served
+by exactly one node.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from os import PathLike
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import shapely
+
+from urbangng._errors import DataError
+from urbangng.domains._catchments import (
+    cv,
+    gini,
+    grid_points,
+    numeric_column,
+    polygon_layer,
+    region_of,
+    serving_node,
+    study_area_of,
+    voronoi_catchments,
+)
+from urbangng.layers import mesh_from
+from urbangng.simplify import Simplification, simplify
+
+if TYPE_CHECKING:
+    import geopandas as gpd
+    from matplotlib.axes import Axes
+
+__all__ = ["DensityResult", "concentration_nodes", "WALK_M"]
+
+#: "Within walking distance of a node": 400 m, about five minutes on foot.
+WALK_M = 400.0
+
+
+@dataclass(frozen=True, eq=False)
+class DensityResult:
+    """Result of :func:`concentration_nodes`.
+
+    Attributes
+    ----------
+    nodes : GeoDataFrame
+        Layer ``density_nodes`` (Point): ``node_id``, ``rank`` (1 = the most
+        weight served), ``weight`` served, ``buildings`` served, ``dwellings``
+        served (when the layer has a ``dwellings`` column), ``share`` of the
+        total weight.
+    catchments : GeoDataFrame
+        Layer ``density_catchments`` (Polygon): ``node_id``, ``rank``,
+        ``area_m2``, ``buildings``, ``weight``, ``footprint_m2`` (built-up
+        ground in the catchment),
+        ``floor_area_m2`` (when known), ``far`` (floor area over catchment
+        area), ``coverage`` (built-up ground, the dissolved footprints inside
+        the catchment, over its area), ``dwellings_per_ha``
+        (when known).
+    metrics : dict
+        See :func:`concentration_nodes`.
+    simplification : Simplification
+        The GNG2D run behind the nodes.
+    study_area : shapely Geometry
+        The area the catchments tile.
+    """
+
+    nodes: "gpd.GeoDataFrame"
+    catchments: "gpd.GeoDataFrame"
+    metrics: dict[str, float]
+    simplification: Simplification = field(repr=False)
+    study_area: shapely.Geometry = field(repr=False)
+
+    def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
+        """Layers ``density_nodes`` and ``density_catchments``."""
+        return {"density_nodes": self.nodes, "density_catchments": self.catchments}
+
+    def to_file(
+        self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False
+    ) -> list[str]:
+        """Write the layers (see :func:`urbangng.export.write_layers`); returns the paths written."""
+        from urbangng.export import write_layers
+
+        return write_layers(self.to_gdfs(), path, driver=driver, overwrite=overwrite)
+
+    def plot(self, ax: "Axes | None" = None) -> "Axes":
+        """Catchments shaded by the weight they serve, nodes sized by it, north up, in metres."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(8, 8))
+        self.catchments.plot(ax=ax, column="weight", cmap="viridis", alpha=0.55, edgecolor="white",
+                             linewidth=0.6, legend=True, legend_kwds={"label": "weight served", "shrink": 0.6})
+        size = 20 + 180 * self.nodes["share"] / max(self.nodes["share"].max(), 1e-12)
+        self.nodes.plot(ax=ax, color="#D55E00", markersize=size, edgecolor="black", linewidth=0.4)
+        ax.set_aspect("equal")
+        ax.set_xlabel(f"Easting (m) — {self.nodes.crs.to_string()}")
+        ax.set_ylabel("Northing (m)")
+        ax.set_title(f"{len(self.nodes)} density concentration nodes and their catchments")
+        return ax
+
+
+def concentration_nodes(
+    buildings: "gpd.GeoDataFrame",
+    n_nodes: int,
+    *,
+    weight: str | None = "floor_area_m2",
+    study_area: Any = None,
+    random_state: int | np.random.Generator | None = None,
+    progress: bool = False,
+    **gng_params: Any,
+) -> DensityResult:
+    """Nodes of density concentration over a built-up area, with their catchments.
+
+    Parameters
+    ----------
+    buildings : GeoDataFrame
+        Building footprints (or parcels), e.g. from :func:`urbangng.load_buildings`.
+    n_nodes : int
+        Number of nodes, 3 <= n_nodes < the number of distinct building centroids.
+    weight : str or None
+        Numeric, non-negative column the nodes follow (default ``floor_area_m2``);
+        None weighs every building alike.
+    study_area : (Multi)Polygon or polygon GeoDataFrame, optional
+        The area to tile with catchments; buildings whose centroid lies outside
+        it are left out. Default: the region the buildings' mesh covers
+        (``mesh_from(..., clip="auto")``: holes and the built-up limit kept)
+        together with the footprints themselves.
+    random_state : int, Generator or None
+        Seed: the same seed gives the same nodes.
+    progress : bool
+        Show a progress bar during training.
+    **gng_params
+        Other :class:`urbangng.GNG2D` parameters.
+
+    Returns
+    -------
+    DensityResult
+        Its ``metrics``: ``load_cv`` and ``load_gini`` (how evenly the weight
+        is spread over the catchments), ``share_within_400m`` (of the weight,
+        building centroid to its node), ``mean_distance_m`` (weighted mean
+        distance from a building to its node); and the same four figures,
+        prefixed ``baseline_``, for an even grid of as many points over the
+        study area (square cells; each building served by the nearest point), which shows how
+        concentrated the buildings are to begin with; ``n_buildings``,
+        ``total_weight``, ``study_area_m2``.
+
+    Examples
+    --------
+    >>> from urbangng import datasets, load_buildings
+    >>> from urbangng.domains import concentration_nodes
+    >>> homes = load_buildings(datasets.get_path("catastro-tenerife"))
+    >>> result = concentration_nodes(homes, 12, weight="dwellings", random_state=0)
+    >>> len(result.nodes), round(result.catchments.area_m2.sum() / result.study_area.area, 6)
+    (12, 1.0)
+    """
+    import geopandas as gpd
+
+    layer = polygon_layer(buildings, "buildings")
+    values = numeric_column(layer, weight)
+    centroids = shapely.get_coordinates(shapely.centroid(np.asarray(layer.geometry.values)))
+    if study_area is not None:
+        area = study_area_of(layer, study_area, None)
+        shapely.prepare(area)
+        inside = shapely.contains_xy(area, centroids[:, 0], centroids[:, 1])
+        if not inside.any():
+            raise DataError("no building's centroid lies in the study area: give an area that contains buildings")
+        layer, values, centroids = layer[inside], values[inside], centroids[inside]
+    mesh = mesh_from(layer.assign(_weight=values), weight="_weight",
+                     clip="auto" if study_area is None else area)
+    if study_area is None:
+        area = study_area_of(layer, None, region_of(mesh))
+    result = simplify(mesh, n_nodes, random_state=random_state, progress=progress, **gng_params)
+    nodes = result.nodes
+    m = len(nodes)
+    node, dist = serving_node(centroids, nodes)
+
+    served = np.bincount(node, weights=values, minlength=m)
+    count = np.bincount(node, minlength=m)
+    rank = np.empty(m, np.int64)
+    rank[np.argsort(-served, kind="stable")] = np.arange(1, m + 1)
+    node_cols: dict[str, Any] = {"node_id": np.arange(m), "rank": rank, "weight": served, "buildings": count}
+    dwellings = "dwellings" in layer.columns
+    if dwellings:
+        d = np.nan_to_num(np.asarray(layer["dwellings"].to_numpy(), dtype=np.float64))
+        node_cols["dwellings"] = np.bincount(node, weights=d, minlength=m)
+    node_cols["share"] = served / served.sum()
+    nodes_gdf = gpd.GeoDataFrame(node_cols, geometry=shapely.points(nodes), crs=layer.crs)
+
+    cells = voronoi_catchments(nodes, area)
+    cell_area = shapely.area(cells)
+    # Built-up ground in each catchment: footprints dissolved first, since
+    # building parts (Catastro) overlap, and a footprint can cross a cell edge.
+    built = shapely.union_all(np.asarray(layer.geometry.values))
+    footprint = shapely.area(shapely.intersection(cells, built))
+    cat: dict[str, Any] = {"node_id": np.arange(m), "rank": rank, "area_m2": cell_area, "buildings": count,
+                           "weight": served, "footprint_m2": footprint}
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if "floor_area_m2" in layer.columns:
+            fa = np.nan_to_num(np.asarray(layer["floor_area_m2"].to_numpy(), dtype=np.float64))
+            cat["floor_area_m2"] = np.bincount(node, weights=fa, minlength=m)
+            cat["far"] = cat["floor_area_m2"] / cell_area
+        cat["coverage"] = footprint / cell_area
+        if dwellings:
+            cat["dwellings_per_ha"] = node_cols["dwellings"] / (cell_area / 1e4)
+    catchments = gpd.GeoDataFrame(cat, geometry=cells, crs=layer.crs)
+
+    baseline = grid_points(area, m)
+    b_node, b_dist = serving_node(centroids, baseline)
+    b_load = np.bincount(b_node, weights=values, minlength=len(baseline))
+    metrics = {
+        "n_nodes": m,
+        "n_buildings": int(len(layer)),
+        "total_weight": float(values.sum()),
+        "study_area_m2": float(area.area),
+        "load_cv": cv(served),
+        "load_gini": gini(served),
+        "share_within_400m": float(values[dist <= WALK_M].sum() / values.sum()),
+        "mean_distance_m": float(np.average(dist, weights=values)),
+        "baseline_load_cv": cv(b_load),
+        "baseline_load_gini": gini(b_load),
+        "baseline_share_within_400m": float(values[b_dist <= WALK_M].sum() / values.sum()),
+        "baseline_mean_distance_m": float(np.average(b_dist, weights=values)),
+    }
+    return DensityResult(nodes_gdf, catchments, metrics, result, area)
