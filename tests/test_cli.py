@@ -284,6 +284,6 @@ def test_density_command_writes_nodes_and_catchments(tmp_path, capsys):
     assert "load CV" in printed and "within 400 m" in printed
     # Cells clipped to a study area with holes can have several parts: the layer is promoted to multi.
     assert dict(pyogrio.list_layers(out)) == {"density_nodes": "Point", "density_catchments": "MultiPolygon"}
-    proc = run("density", cons, "-n", "10", "--weight", "nope", "-o", str(tmp_path / "other.gpkg"))
+    proc = run("density", cons, "-n", "10", "--weight", "nope", "-o", str(tmp_path / "other.gpkg"), "-q")
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "'nope' not in the layer" in proc.stderr
     assert not (tmp_path / "other.gpkg").exists()
