@@ -11,7 +11,7 @@ from conftest import UTM33N
 
 from urbangng import DataError, ParameterError, datasets, load_buildings
 from urbangng.domains import concentration_nodes
-from urbangng.domains._catchments import serving_node
+from urbangng.domains._catchments import nearest
 
 
 def blocks(centres, size=10.0, crs=UTM33N, **columns):
@@ -43,7 +43,7 @@ def test_catchments_tile_the_study_area_and_every_building_has_one_node(uniform)
     assert shapely.union_all(cells.geometry.values).area == pytest.approx(area, rel=0.005)  # no overlaps
     assert result.nodes.buildings.sum() == len(uniform)
     # Each building's centroid lies in the catchment of the node that serves it.
-    node, _ = serving_node(shapely.get_coordinates(uniform.centroid), result.simplification.nodes)
+    node, _ = nearest(shapely.get_coordinates(uniform.centroid), result.simplification.nodes)
     assert shapely.covers(cells.geometry.values[node], uniform.centroid.values).all()
 
 

@@ -143,6 +143,28 @@ def build_parser() -> argparse.ArgumentParser:
     dn.add_argument("--progress", action="store_true", help="show a progress bar during training")
     _add_gng_options(dn)
 
+    h = sub.add_parser("hotspots", parents=[common],
+                       help="the few hot points where projects should act (urban acupuncture), checked with Gi*")
+    h.add_argument("input", metavar="INPUT",
+                   help="polygons (buildings, parcels, blocks) or points (activities), any layer GDAL reads")
+    h.add_argument("--layer", help="layer of INPUT to read (needed when it has several)")
+    h.add_argument("--assume-crs", metavar="CRS", help="CRS of an INPUT that has none, e.g. EPSG:25830")
+    h.add_argument("--kind", choices=["buildings", "parcels", "features"], default="features",
+                   help="read INPUT as buildings (adds floor_area_m2, dwellings), parcels (adds area_m2) or "
+                        "as it is (default)")
+    h.add_argument("-n", "--points", type=_whole_number, required=True, metavar="K", help="number of hot points")
+    h.add_argument("--value", metavar="COLUMN",
+                   help="numeric column calling for intervention (vacancy, deprivation, activity); "
+                        "default: count the features, so the points follow building density")
+    _add_output_options(h)
+    h.add_argument("--seed", type=_seed, help="random seed (same seed, same output)")
+    h.add_argument("--progress", action="store_true", help="show a progress bar during training")
+    h.add_argument("--no-gi", action="store_true", help="skip the Getis-Ord Gi* validation")
+    h.add_argument("--gi-cell", type=float, metavar="METRES", help="side of the Gi* grid cells (default: from K)")
+    h.add_argument("--gi-permutations", type=_whole_number, default=0, metavar="N",
+                   help="Gi* p-values from N conditional permutations (default 0: normal approximation)")
+    _add_gng_options(h)
+
     sub.add_parser("datasets", parents=[common], help="list the bundled city samples and where they are")
 
     d = sub.add_parser("demo", parents=[common], help="simplify the bundled Bubeneč (Prague) parcels and plot the result")
@@ -323,6 +345,41 @@ def _cmd_density(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_hotspots(args: argparse.Namespace) -> int:
+    from urbangng.domains import hotspots
+    from urbangng.export import check_writable, write_layers
+    from urbangng.loaders import load_buildings, load_parcels, read_layer
+    from urbangng.projection import to_metric
+
+    names = ["hotspots", "hotspot_areas"] + ([] if args.no_gi else ["gi_star_cells"])
+    check_writable(names, args.output, driver=args.format, overwrite=args.overwrite)
+    start = time.perf_counter()
+    if args.kind == "features":
+        layer = to_metric(read_layer(args.input, layer=args.layer), assume_crs=args.assume_crs)
+    else:
+        load = load_buildings if args.kind == "buildings" else load_parcels
+        layer = load(args.input, layer=args.layer, assume_crs=args.assume_crs)
+    result = hotspots(layer, args.points, value=args.value, gi_star=False if args.no_gi else None,
+                      gi_cell_m=args.gi_cell, gi_permutations=args.gi_permutations, random_state=args.seed,
+                      progress=args.progress, **_gng_params(args))
+    paths = write_layers(result.to_gdfs(), args.output, driver=args.format, overwrite=args.overwrite)
+    r, top = result.metrics, result.points.iloc[:3]
+    print(f"input:       {r['n_features']:,} features, value {r['value']}, study area "
+          f"{r['study_area_m2'] / 1e6:.3f} km² ({layer.crs.to_string()})")
+    print(f"hot points:  {r['n_points']}; the top 3 attract {100 * r['top3_share']:.1f}% of the weight "
+          f"(scores {', '.join(f'{v:.2f}' for v in top['score'])}; 1 = an even share), load Gini "
+          f"{r['load_gini']:.3f}")
+    if "gi_hot_share" in r:
+        print(f"Gi*:         {r['gi_hot_cells']} of {r['gi_cells']} cells of {r['gi_cell_m']:.0f} m are significant "
+              f"hot clusters (FDR 0.05); {100 * r['gi_hot_share']:.0f}% of the hot points and "
+              f"{100 * r['gi_hot_share_top3']:.0f}% of the top 3 lie in one")
+    elif not args.no_gi:
+        print("Gi*:         not checked: install esda (pip install 'urbangng[stats]')")
+    print(f"time:        {time.perf_counter() - start:.2f} s")
+    print("written:     " + ", ".join(paths))
+    return 0
+
+
 def _cmd_mesh(args: argparse.Namespace) -> int:
     from urbangng.export import check_writable, write_layers
 
@@ -410,8 +467,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     logger = logging.getLogger("urbangng")
     logger.addHandler(handler)
     logger.setLevel(logging.WARNING if args.quiet else logging.INFO)
-    commands = {"simplify": _cmd_simplify, "mesh": _cmd_mesh, "evaluate": _cmd_evaluate, "density": _cmd_density, "demo": _cmd_demo,
-                "datasets": _cmd_datasets}
+    commands = {"simplify": _cmd_simplify, "mesh": _cmd_mesh, "evaluate": _cmd_evaluate, "density": _cmd_density,
+                "hotspots": _cmd_hotspots, "demo": _cmd_demo, "datasets": _cmd_datasets}
     try:
         return commands[args.command](args)
     except UrbanGNGError as exc:

@@ -186,22 +186,24 @@ def _street_weights(edges: "gpd.GeoDataFrame", weight: str | None) -> np.ndarray
     return _weights(edges, weight, np.ones(len(edges), bool))
 
 
-def _weights(layer: "gpd.GeoDataFrame", weight: str | None, present: np.ndarray) -> np.ndarray | None:
+def _weights(layer: "gpd.GeoDataFrame", weight: str | None, present: np.ndarray, *,
+             role: str = "weight") -> np.ndarray | None:
+    """The column ``weight`` as non-negative floats (missing values 0); ``role`` names it in errors."""
     if weight is None:
         return None
     if weight not in layer.columns:
-        raise ParameterError(f"weight column {weight!r} not in the layer; columns: {list(layer.columns)}")
+        raise ParameterError(f"{role} column {weight!r} not in the layer; columns: {list(layer.columns)}")
     try:
         values = np.asarray(layer[weight].to_numpy(), dtype=np.float64)[present]
     except (TypeError, ValueError):
-        raise DataError(f"weight column {weight!r} is not numeric") from None
+        raise DataError(f"{role} column {weight!r} is not numeric") from None
     if np.isnan(values).any():
-        log.info("weight column %r: %d missing values count as 0", weight, int(np.isnan(values).sum()))
+        log.info("%s column %r: %d missing values count as 0", role, weight, int(np.isnan(values).sum()))
         values = np.nan_to_num(values, nan=0.0)
     if (values < 0).any():
-        raise DataError(f"weight column {weight!r} has negative values (e.g. {values[values < 0][0]!r})")
+        raise DataError(f"{role} column {weight!r} has negative values (e.g. {values[values < 0][0]!r})")
     if not (values > 0).any():
-        raise DataError(f"weight column {weight!r} is zero everywhere: nothing to weigh by")
+        raise DataError(f"{role} column {weight!r} is zero everywhere: nothing to weigh by")
     return values
 
 

@@ -17,20 +17,17 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import shapely
 
-from urbangng._errors import DataError
 from urbangng.domains._catchments import (
     cv,
+    feature_layer,
+    footprints,
     gini,
     grid_points,
+    nearest,
     numeric_column,
-    polygon_layer,
-    region_of,
-    serving_node,
-    study_area_of,
-    voronoi_catchments,
+    serve,
 )
-from urbangng.layers import mesh_from
-from urbangng.simplify import Simplification, simplify
+from urbangng.simplify import Simplification
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -144,9 +141,11 @@ def concentration_nodes(
         is spread over the catchments), ``share_within_400m`` (of the weight,
         building centroid to its node), ``mean_distance_m`` (weighted mean
         distance from a building to its node); and the same four figures,
-        prefixed ``baseline_``, for an even grid of as many points over the
-        study area (square cells; each building served by the nearest point), which shows how
-        concentrated the buildings are to begin with; ``n_buildings``,
+        prefixed ``baseline_``, for the buildings as they are, with no
+        concentration: served by an even grid of as many points over the
+        study area (one in each of as many equal square cells), so the load
+        figures are those of the original distribution over equal areas and
+        the rebalancing shows as the difference; ``n_nodes``, ``n_buildings``,
         ``total_weight``, ``study_area_m2``.
 
     Examples
@@ -160,70 +159,47 @@ def concentration_nodes(
     """
     import geopandas as gpd
 
-    layer = polygon_layer(buildings, "buildings")
+    layer = feature_layer(buildings, "buildings")
     values = numeric_column(layer, weight)
-    centroids = shapely.get_coordinates(shapely.centroid(np.asarray(layer.geometry.values)))
-    if study_area is not None:
-        area = study_area_of(layer, study_area, None)
-        shapely.prepare(area)
-        inside = shapely.contains_xy(area, centroids[:, 0], centroids[:, 1])
-        if not inside.any():
-            raise DataError("no building's centroid lies in the study area: give an area that contains buildings")
-        layer, values, centroids = layer[inside], values[inside], centroids[inside]
-    mesh = mesh_from(layer.assign(_weight=values), weight="_weight",
-                     clip="auto" if study_area is None else area)
-    if study_area is None:
-        area = study_area_of(layer, None, region_of(mesh))
-    result = simplify(mesh, n_nodes, random_state=random_state, progress=progress, **gng_params)
-    nodes = result.nodes
-    m = len(nodes)
-    node, dist = serving_node(centroids, nodes)
-
-    served = np.bincount(node, weights=values, minlength=m)
-    count = np.bincount(node, minlength=m)
-    rank = np.empty(m, np.int64)
-    rank[np.argsort(-served, kind="stable")] = np.arange(1, m + 1)
-    node_cols: dict[str, Any] = {"node_id": np.arange(m), "rank": rank, "weight": served, "buildings": count}
+    s = serve(layer, values, n_nodes, study_area=study_area, random_state=random_state, progress=progress,
+              gng_params=gng_params)
+    layer, values, m = s.layer, s.values, len(s.nodes)
+    node_cols: dict[str, Any] = {"node_id": np.arange(m), "rank": s.rank, "weight": s.load, "buildings": s.count}
     dwellings = "dwellings" in layer.columns
     if dwellings:
-        d = np.nan_to_num(np.asarray(layer["dwellings"].to_numpy(), dtype=np.float64))
-        node_cols["dwellings"] = np.bincount(node, weights=d, minlength=m)
-    node_cols["share"] = served / served.sum()
-    nodes_gdf = gpd.GeoDataFrame(node_cols, geometry=shapely.points(nodes), crs=layer.crs)
+        node_cols["dwellings"] = s.node_sum("dwellings")
+    node_cols["share"] = s.load / s.load.sum()
+    nodes_gdf = gpd.GeoDataFrame(node_cols, geometry=shapely.points(s.nodes), crs=layer.crs)
 
-    cells = voronoi_catchments(nodes, area)
-    cell_area = shapely.area(cells)
+    cell_area = shapely.area(s.cells)
     # Built-up ground in each catchment: footprints dissolved first, since
     # building parts (Catastro) overlap, and a footprint can cross a cell edge.
-    built = shapely.union_all(np.asarray(layer.geometry.values))
-    footprint = shapely.area(shapely.intersection(cells, built))
-    cat: dict[str, Any] = {"node_id": np.arange(m), "rank": rank, "area_m2": cell_area, "buildings": count,
-                           "weight": served, "footprint_m2": footprint}
+    footprint = shapely.area(shapely.intersection(s.cells, footprints(layer)))
+    cat: dict[str, Any] = {"node_id": np.arange(m), "rank": s.rank, "area_m2": cell_area, "buildings": s.count,
+                           "weight": s.load, "footprint_m2": footprint}
     with np.errstate(divide="ignore", invalid="ignore"):
         if "floor_area_m2" in layer.columns:
-            fa = np.nan_to_num(np.asarray(layer["floor_area_m2"].to_numpy(), dtype=np.float64))
-            cat["floor_area_m2"] = np.bincount(node, weights=fa, minlength=m)
+            cat["floor_area_m2"] = s.node_sum("floor_area_m2")
             cat["far"] = cat["floor_area_m2"] / cell_area
         cat["coverage"] = footprint / cell_area
         if dwellings:
             cat["dwellings_per_ha"] = node_cols["dwellings"] / (cell_area / 1e4)
-    catchments = gpd.GeoDataFrame(cat, geometry=cells, crs=layer.crs)
+    catchments = gpd.GeoDataFrame(cat, geometry=s.cells, crs=layer.crs)
 
-    baseline = grid_points(area, m)
-    b_node, b_dist = serving_node(centroids, baseline)
-    b_load = np.bincount(b_node, weights=values, minlength=len(baseline))
+    b_node, b_dist = nearest(s.centroids, grid_points(s.area, m))
+    b_load = np.bincount(b_node, weights=values)
     metrics = {
         "n_nodes": m,
         "n_buildings": int(len(layer)),
         "total_weight": float(values.sum()),
-        "study_area_m2": float(area.area),
-        "load_cv": cv(served),
-        "load_gini": gini(served),
-        "share_within_400m": float(values[dist <= WALK_M].sum() / values.sum()),
-        "mean_distance_m": float(np.average(dist, weights=values)),
+        "study_area_m2": float(s.area.area),
+        "load_cv": cv(s.load),
+        "load_gini": gini(s.load),
+        "share_within_400m": float(values[s.distance <= WALK_M].sum() / values.sum()),
+        "mean_distance_m": float(np.average(s.distance, weights=values)),
         "baseline_load_cv": cv(b_load),
         "baseline_load_gini": gini(b_load),
         "baseline_share_within_400m": float(values[b_dist <= WALK_M].sum() / values.sum()),
         "baseline_mean_distance_m": float(np.average(b_dist, weights=values)),
     }
-    return DensityResult(nodes_gdf, catchments, metrics, result, area)
+    return DensityResult(nodes_gdf, catchments, metrics, s.simplification, s.area)

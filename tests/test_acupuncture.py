@@ -1,0 +1,209 @@
+"""Urban acupuncture hot points: known answers, Gi* agreement, stability, real samples, bad input."""
+
+from __future__ import annotations
+
+import geopandas as gpd
+import numpy as np
+import pyogrio
+import pytest
+import shapely
+from conftest import UTM33N
+
+from urbangng import DataError, ParameterError, datasets, load_buildings, load_parcels
+from urbangng.cli import main
+from urbangng.domains import hotspot_stability, hotspots
+from urbangng.domains._catchments import nearest
+
+CENTRES = np.array([[300.0, 300.0], [1500.0, 400.0], [900.0, 1500.0]])
+
+
+def squares(xy, size=8.0, **columns):
+    xy = np.asarray(xy, dtype=float)
+    boxes = shapely.box(*(xy - size / 2).T, *(xy + size / 2).T)
+    return gpd.GeoDataFrame(columns, geometry=boxes, crs=UTM33N)
+
+
+@pytest.fixture(scope="module")
+def districts():
+    """Three dense districts of 300 buildings each in a sparse 1.8 km square of 300 more."""
+    rng = np.random.default_rng(3)
+    dense = np.concatenate([c + rng.normal(size=(300, 2)) * 50 for c in CENTRES])
+    sparse = rng.random((300, 2)) * 1800
+    return squares(np.concatenate([dense, sparse]))
+
+
+@pytest.fixture(scope="module")
+def uniform():
+    xs, ys = np.meshgrid(np.arange(0, 600, 20.0), np.arange(0, 600, 20.0))
+    return squares(np.column_stack([xs.ravel(), ys.ravel()]), vacancy=np.ones(xs.size))
+
+
+def district_of(points: gpd.GeoDataFrame, radius: float = 250.0) -> list[int]:
+    """The district each point lies in (-1: none)."""
+    d = np.hypot(*(points.get_coordinates().to_numpy()[:, None, :] - CENTRES[None]).transpose(2, 0, 1))
+    return [int(np.argmin(row)) if row.min() < radius else -1 for row in d]
+
+
+def test_the_top_three_hot_points_are_the_three_dense_districts(districts):
+    result = hotspots(districts, 10, random_state=0)
+    assert sorted(district_of(result.points.iloc[:3])) == [0, 1, 2]
+    assert (result.points.iloc[:3]["score"] > 1.5).all()
+    # Gi* on the same counts agrees: the three lie in significant hot clusters, the sparse area has none.
+    assert result.metrics["gi_hot_share_top3"] == 1.0
+    hot = result.gi_cells[result.gi_cells.gi_hot]
+    assert len(hot) > 0 and set(district_of(hot.centroid.to_frame("geometry").set_geometry("geometry"))) <= {0, 1, 2}
+
+
+def test_the_value_decides_which_district_is_hottest(districts):
+    # Vacancy high in the third district only: it must come first even though all three are as dense.
+    vacancy = np.where(np.array(district_of(districts.centroid.to_frame("geometry").set_geometry("geometry"))) == 2,
+                       5.0, 0.5)
+    result = hotspots(districts.assign(vacancy=vacancy), 10, value="vacancy", random_state=0)
+    assert district_of(result.points.iloc[:1]) == [2]
+    assert result.metrics["value"] == "vacancy"
+    assert result.points["weight"].sum() == pytest.approx(vacancy.sum())
+
+
+def test_a_uniform_layer_has_no_hot_point(uniform):
+    result = hotspots(uniform, 9, value="vacancy", random_state=0)
+    assert result.metrics["load_gini"] < 0.1
+    assert result.points["score"].between(0.7, 1.3).all()
+
+
+def test_ranks_scores_and_areas_are_consistent(districts):
+    result = hotspots(districts, 12, random_state=2)
+    p, a = result.points, result.areas
+    assert list(p["rank"]) == list(range(1, 13)) and list(a["rank"]) == list(range(1, 13))
+    assert p["weight"].is_monotonic_decreasing
+    np.testing.assert_allclose(p["score"], p["weight"] / (len(districts) / 12))
+    np.testing.assert_allclose(p["share"].sum(), 1.0)
+    # The areas tile the study area; each feature is served once, by the point whose area holds it.
+    assert a.area_m2.sum() == pytest.approx(result.study_area.area, rel=0.005)
+    assert shapely.union_all(a.geometry.values).area == pytest.approx(result.study_area.area, rel=0.005)
+    assert p["features"].sum() == len(districts) == len(result.features)
+    f = result.features
+    by_id = a.set_index("point_id").geometry
+    assert shapely.covers(by_id.loc[f.hotspot_id].values, f.centroid.values).all()
+    node, _ = nearest(shapely.get_coordinates(f.centroid), result.simplification.nodes)
+    np.testing.assert_array_equal(node, f.hotspot_id)
+    np.testing.assert_array_equal(f.hotspot_rank, p.set_index("point_id")["rank"].loc[f.hotspot_id])
+
+
+def test_same_seed_same_hot_points(districts):
+    a = hotspots(districts, 8, random_state=11)
+    b = hotspots(districts, 8, random_state=11)
+    np.testing.assert_array_equal(a.points.get_coordinates(), b.points.get_coordinates())
+    np.testing.assert_array_equal(a.points["gi_z"], b.points["gi_z"])
+
+
+def test_top_three_are_stable_over_ten_seeds_and_a_perturbed_input(districts):
+    report = hotspot_stability(districts, 10, top_k=3, runs=10, random_state=0)
+    assert report.same_set == 1.0
+    assert report.match_distance_max_m < report.match_m
+    assert len(report.points) == 30 and set(report.points["run"]) == set(range(10))
+    dropped = hotspot_stability(districts, 10, top_k=3, runs=10, drop=0.05, random_state=0)
+    assert dropped.same_set == 1.0 and dropped.feature_jaccard_min > 0.5
+    assert hotspot_stability(districts, 10, runs=3, random_state=4).summary() == \
+        hotspot_stability(districts, 10, runs=3, random_state=4).summary()
+
+
+def test_gi_permutations_give_pseudo_p_values(districts):
+    result = hotspots(districts, 10, gi_permutations=99, random_state=0)
+    p = result.gi_cells["gi_p"]
+    assert p.min() == pytest.approx(2 / 100) and p.max() <= 1.0  # the smallest two-sided pseudo p-value of 99 permutations
+    assert result.metrics["gi_permutations"] == 99
+
+
+def test_without_gi_there_are_two_layers(uniform, tmp_path):
+    result = hotspots(uniform, 5, gi_star=False, random_state=0)
+    assert "gi_z" not in result.points and "gi_hot_share" not in result.metrics
+    result.to_file(tmp_path / "h.gpkg")
+    assert dict(pyogrio.list_layers(tmp_path / "h.gpkg")) == {"hotspots": "Point", "hotspot_areas": "Polygon"}
+
+
+def test_point_features(districts):
+    points = districts.set_geometry(districts.centroid)
+    result = hotspots(points, 10, random_state=0)
+    assert sorted(district_of(result.points.iloc[:3])) == [0, 1, 2]
+    assert result.areas.area_m2.sum() == pytest.approx(result.study_area.area, rel=0.005)
+
+
+@pytest.mark.parametrize(
+    ("name", "layer", "loader", "value"),
+    [("helsinki", None, load_buildings, None), ("bubenec", "buildings", load_buildings, "floor_area_m2"),
+     ("bubenec", "plots", load_parcels, None), ("catastro-tenerife", None, load_buildings, "dwellings")],
+)
+def test_real_samples_written_for_qgis(name, layer, loader, value, tmp_path):
+    features = loader(datasets.get_path(name), layer=layer)
+    result = hotspots(features, 8, value=value, random_state=0)
+    out = tmp_path / "hot.gpkg"
+    result.to_file(out)
+    kinds = dict(pyogrio.list_layers(out))  # clipped cells can have two parts: then the layer is multi
+    assert kinds.keys() == {"hotspots", "hotspot_areas", "gi_star_cells"} and kinds["hotspots"] == "Point"
+    assert {kinds["hotspot_areas"], kinds["gi_star_cells"]} <= {"Polygon", "MultiPolygon"}
+    points = gpd.read_file(out, layer="hotspots")
+    assert points.crs == features.crs and points.crs.is_projected
+    assert list(points["rank"]) == list(range(1, 9))
+    assert {"point_id", "score", "weight", "features", "intensity_per_ha", "gi_z", "gi_hot"} <= set(points.columns)
+    areas = gpd.read_file(out, layer="hotspot_areas")
+    assert areas.area.sum() == pytest.approx(result.study_area.area, rel=0.005)
+
+
+def test_catastro_top_dwellings_lie_in_gi_hot_clusters():
+    homes = load_buildings(datasets.get_path("catastro-tenerife"))
+    result = hotspots(homes, 8, value="dwellings", random_state=0)
+    assert result.points["weight"].sum() == pytest.approx(np.nansum(homes.dwellings))
+    assert result.metrics["gi_hot_share_top3"] == 1.0
+
+
+def test_bad_input_is_named(uniform):
+    with pytest.raises(ParameterError, match="n_nodes"):
+        hotspots(uniform, 2)
+    with pytest.raises(ParameterError, match="n_nodes"):
+        hotspots(uniform, 10_000)
+    with pytest.raises(ParameterError, match="value column 'nope' not in the layer"):
+        hotspots(uniform, 5, value="nope")
+    with pytest.raises(DataError, match="value column 'kind' is not numeric"):
+        hotspots(uniform.assign(kind="house"), 5, value="kind")
+    with pytest.raises(DataError, match="negative"):
+        hotspots(uniform.assign(v=-1.0), 5, value="v")
+    with pytest.raises(DataError, match="zero everywhere"):
+        hotspots(uniform.assign(v=0.0), 5, value="v")
+    with pytest.raises(DataError, match="does not intersect"):
+        hotspots(uniform, 5, study_area=shapely.box(5000, 5000, 6000, 6000))
+    lines = gpd.GeoDataFrame(geometry=uniform.boundary, crs=UTM33N)
+    with pytest.raises(DataError, match="polygons or points, got LineString"):
+        hotspots(lines, 5)
+    mixed = gpd.GeoDataFrame(geometry=np.r_[uniform.geometry.values[:50], uniform.centroid.values[50:]], crs=UTM33N)
+    with pytest.raises(DataError, match="mixes polygons and points"):
+        hotspots(mixed, 5)
+    with pytest.raises(ParameterError, match="gi_cell_m"):
+        hotspots(uniform, 5, gi_cell_m=0)
+    with pytest.raises(ParameterError, match="gi_permutations"):
+        hotspots(uniform, 5, gi_permutations=-1)
+    with pytest.raises(ParameterError, match="top_k"):
+        hotspot_stability(uniform, 5, top_k=6)
+    with pytest.raises(ParameterError, match="runs"):
+        hotspot_stability(uniform, 5, runs=1)
+    with pytest.raises(ParameterError, match="drop"):
+        hotspot_stability(uniform, 5, drop=0.7)
+
+
+def test_cli_prints_the_metrics_and_refuses_to_overwrite(tmp_path, capsys):
+    src = datasets.get_path("catastro-tenerife")
+    out = tmp_path / "hot.gpkg"
+    args = ["hotspots", str(src), "--kind", "buildings", "-n", "8", "--value", "dwellings", "-o", str(out),
+            "--seed", "0", "-q"]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "Gi*:" in printed and "100% of the top 3" in printed
+    assert set(pyogrio.list_layers(out)[:, 0]) == {"hotspots", "hotspot_areas", "gi_star_cells"}
+    before = out.read_bytes()
+    assert main(args) != 0
+    assert "already has layer(s)" in capsys.readouterr().err
+    assert out.read_bytes() == before
+    bad = tmp_path / "bad.gpkg"
+    assert main(["hotspots", str(src), "--kind", "buildings", "-n", "8", "--value", "nope", "-o", str(bad),
+                 "-q"]) != 0
+    err = capsys.readouterr().err
+    assert "'nope'" in err and "Traceback" not in err and not bad.exists()

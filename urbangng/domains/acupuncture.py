@@ -1,0 +1,461 @@
+"""Urban acupuncture: the few hot points of a district where specific projects should act.
+
+GNG2D over the mesh of the layer's features (one point per feature), with
+signals weighted by the value that calls for intervention — vacancy,
+deprivation, activity — or, with no value, by the features themselves, so the
+nodes follow building density. With a handful of nodes each one gathers a
+part of the district, and the ones gathering the most weight are the hot
+points.
+
+Validation against the field's standard statistic, Getis-Ord Gi* (through
+PySAL's ``esda``, extra ``[stats]``), shows whether the hot points fall in the
+clusters Gi* finds significant. :func:`hotspot_stability` reports how much the
+top hot points move between seeds and under small changes of the input.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from dataclasses import dataclass, field
+from os import PathLike
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import shapely
+
+from urbangng._errors import ParameterError
+from urbangng.domains._catchments import (
+    POLYGONAL,
+    PUNCTUAL,
+    Service,
+    feature_layer,
+    gini,
+    numeric_column,
+    serve,
+    square_grid,
+)
+from urbangng.simplify import Simplification
+
+if TYPE_CHECKING:
+    import geopandas as gpd
+    from matplotlib.axes import Axes
+
+__all__ = ["HotspotResult", "StabilityReport", "hotspots", "hotspot_stability", "GI_ALPHA"]
+
+log = logging.getLogger(__name__)
+
+#: Significance of a Gi* hot cluster, after the false discovery rate correction.
+GI_ALPHA = 0.05
+#: The hot points checked in ``gi_hot_share_top3``: the few a planner acts on first.
+TOP = 3
+
+
+@dataclass(frozen=True, eq=False)
+class HotspotResult:
+    """Result of :func:`hotspots`.
+
+    Attributes
+    ----------
+    points : GeoDataFrame
+        Layer ``hotspots`` (Point), one row per hot point, sorted by ``rank``:
+        ``point_id``, ``rank``, ``score``, ``weight``, ``share``,
+        ``features``, ``intensity_per_ha`` (see :func:`hotspots`); with Gi*,
+        ``gi_z``, ``gi_p`` and ``gi_hot`` of the grid cell the point lies in.
+    areas : GeoDataFrame
+        Layer ``hotspot_areas`` (Polygon): each hot point's catchment (its
+        Voronoi cell clipped to the study area) with ``point_id``, ``rank``,
+        ``score``, ``area_m2``, ``features``, ``weight``, ``intensity_per_ha``.
+    features : GeoDataFrame
+        The input features that were used, with ``hotspot_id`` (the point
+        serving each) and ``hotspot_rank``.
+    gi_cells : GeoDataFrame or None
+        Layer ``gi_star_cells`` (Polygon): the grid Gi* was computed on, with
+        ``weight`` (summed value), ``gi_z``, ``gi_p`` (two-sided p-value) and
+        ``gi_hot`` (a significant hot cluster); None without Gi*.
+    metrics : dict
+        See :func:`hotspots`.
+    simplification : Simplification
+        The GNG2D run behind the points.
+    study_area : shapely Geometry
+        The area the hot-point areas tile.
+    """
+
+    points: "gpd.GeoDataFrame"
+    areas: "gpd.GeoDataFrame"
+    features: "gpd.GeoDataFrame" = field(repr=False)
+    gi_cells: "gpd.GeoDataFrame | None" = field(repr=False)
+    metrics: dict[str, Any]
+    simplification: Simplification = field(repr=False)
+    study_area: shapely.Geometry = field(repr=False)
+
+    def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
+        """Layers ``hotspots``, ``hotspot_areas`` and, with Gi*, ``gi_star_cells``."""
+        layers = {"hotspots": self.points, "hotspot_areas": self.areas}
+        if self.gi_cells is not None:
+            layers["gi_star_cells"] = self.gi_cells
+        return layers
+
+    def to_file(
+        self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False
+    ) -> list[str]:
+        """Write the layers (see :func:`urbangng.export.write_layers`); returns the paths written."""
+        from urbangng.export import write_layers
+
+        return write_layers(self.to_gdfs(), path, driver=driver, overwrite=overwrite)
+
+    def plot(self, ax: "Axes | None" = None, *, label: int = 10) -> "Axes":
+        """Hot-point areas shaded by score, Gi* hot clusters outlined, the top ``label`` points numbered."""
+        from urbangng.plot import NODES, _axes, _metric_axes
+
+        ax = _axes(ax)
+        self.areas.plot(ax=ax, column="score", cmap="cividis", alpha=0.6, edgecolor="white", linewidth=0.6,
+                        legend=True, legend_kwds={"label": "score (1 = an even share)", "shrink": 0.6})
+        self.features.plot(ax=ax, color="#444444", markersize=2, linewidth=0)
+        if self.gi_cells is not None and self.gi_cells["gi_hot"].any():
+            self.gi_cells[self.gi_cells["gi_hot"]].dissolve().boundary.plot(
+                ax=ax, color="black", linewidth=1.0, linestyle="--")
+        xy = self.points.get_coordinates().to_numpy()
+        ax.scatter(xy[:, 0], xy[:, 1], s=40 + 160 * self.points["share"] / self.points["share"].max(),
+                   color=NODES, edgecolor="black", linewidth=0.5, zorder=3)
+        for (x, y), r in zip(xy[:label], self.points["rank"].to_numpy()[:label], strict=False):
+            ax.annotate(str(r), (x, y), xytext=(4, 4), textcoords="offset points", fontsize=9, weight="bold")
+        _metric_axes(ax, self.points.crs.name)
+        gi = " (dashed: Gi* hot clusters)" if self.gi_cells is not None else ""
+        ax.set_title(f"{len(self.points)} hot points, numbered by rank{gi}")
+        return ax
+
+
+def hotspots(
+    layer: "gpd.GeoDataFrame",
+    n_points: int,
+    *,
+    value: str | None = None,
+    study_area: Any = None,
+    gi_star: bool | None = None,
+    gi_cell_m: float | None = None,
+    gi_permutations: int = 0,
+    random_state: int | np.random.Generator | None = None,
+    progress: bool = False,
+    **gng_params: Any,
+) -> HotspotResult:
+    """The hot points of a district, ranked, with their areas, and checked against Gi*.
+
+    GNG2D runs with ``n_points`` nodes over the mesh of the features (one
+    point per feature, its centroid), with signals weighted by ``value``. Each
+    feature is then served by its nearest node — the node that wins its
+    signals in training — and the hot points are the nodes ranked by the
+    weight they attract:
+
+    - ``weight``: the summed ``value`` of the features a point serves (their
+      number when ``value`` is None);
+    - ``rank``: 1 for the largest ``weight``, ties by node order;
+    - ``score``: ``weight`` over the even share, total weight / ``n_points``;
+      1 means an ordinary node, 2 one that attracts twice its share;
+    - ``share``: ``weight`` over the total weight;
+    - ``intensity_per_ha``: ``weight`` per hectare of the point's area.
+
+    GNG2D spreads nodes closer together where the weight is denser, but less
+    than in proportion (node density goes with about the square root of the
+    signal density), so a node in a denser part attracts more weight: the
+    ranking follows the density of the value, measured at the scale of the
+    nodes' own spacing.
+
+    Parameters
+    ----------
+    layer : GeoDataFrame
+        Polygons (buildings, parcels, blocks) or points (activities,
+        incidents), e.g. from :func:`urbangng.load_buildings`.
+    n_points : int
+        Number of hot points, 3 <= n_points < the number of distinct feature
+        centroids. A few, as the paper intends (e.g. 5-20 for a historic centre).
+    value : str or None
+        Numeric, non-negative column calling for intervention. None counts
+        features, so the hot points follow building density.
+    study_area : (Multi)Polygon or polygon GeoDataFrame, optional
+        The area the hot-point areas tile; features whose centroid lies
+        outside it are left out. Default: the region the features' mesh
+        covers together with their own ground.
+    gi_star : bool or None
+        Validate with Getis-Ord Gi* (needs ``esda``: ``pip install
+        urbangng[stats]``). None (default): when ``esda`` is installed.
+    gi_cell_m : float, optional
+        Side of the square cells Gi* works on. Default: the side of
+        ``clip(25 * n_points, 100, 2500)`` equal cells over the study area, so
+        a cell's Gi* neighbourhood (itself and its 8 neighbours) spans about
+        0.6 of a hot point's area across.
+    gi_permutations : int
+        0 (default): Gi*'s p-values from its normal approximation, as Getis
+        and Ord define them. More, e.g. 999: pseudo p-values from that many
+        conditional permutations (more robust for very skewed values; the
+        first call in a process compiles esda's kernels, about half a minute).
+    random_state : int, Generator or None
+        Seed of GNG2D and of Gi*'s permutations: the same seed gives the same
+        result.
+    progress : bool
+        Show a progress bar during training.
+    **gng_params
+        Other :class:`urbangng.GNG2D` parameters.
+
+    Returns
+    -------
+    HotspotResult
+        Its ``metrics``: ``n_points``, ``n_features``, ``value``,
+        ``total_weight``, ``study_area_m2``, ``top3_share`` (weight share of
+        the three hottest), ``load_gini``. With Gi*, the value is summed over
+        the square cells of the study area and Gi* computed on those sums
+        (``esda.G_Local``, binary queen weights, the cell included), so it
+        measures the same thing as the score, the density of the value. Its
+        p-values are made two-sided (twice esda's one-sided value, as the
+        usual hot-spot maps report them); a cell is a significant hot cluster
+        when its z is positive and its p-value passes the false discovery rate
+        correction at 0.05 (``esda.fdr``). Reported: ``gi_cell_m``,
+        ``gi_cells``, ``gi_hot_cells``, ``gi_fdr_p`` (the corrected
+        threshold), ``gi_hot_share`` (share of the hot points lying in a
+        significant hot cluster) and ``gi_hot_share_top3`` (the same for the
+        three hottest).
+
+    Examples
+    --------
+    >>> from urbangng import datasets, load_buildings
+    >>> from urbangng.domains import hotspots
+    >>> homes = load_buildings(datasets.get_path("catastro-tenerife"))
+    >>> result = hotspots(homes, 8, value="dwellings", gi_star=False, random_state=0)
+    >>> list(result.points["rank"])
+    [1, 2, 3, 4, 5, 6, 7, 8]
+    """
+    import geopandas as gpd
+
+    use_gi = _gi_available(gi_star)
+    if not isinstance(gi_permutations, (int, np.integer)) or gi_permutations < 0:
+        raise ParameterError(f"gi_permutations must be a whole number >= 0, got {gi_permutations!r}")
+    if gi_cell_m is not None and not (np.isfinite(gi_cell_m) and gi_cell_m > 0):
+        raise ParameterError(f"gi_cell_m must be a positive cell side in metres, got {gi_cell_m!r}")
+    features = feature_layer(layer, "layer", POLYGONAL + PUNCTUAL)
+    values = numeric_column(features, value, role="value")
+    s = serve(features, values, n_points, study_area=study_area, random_state=random_state, progress=progress,
+              gng_params=gng_params)
+    k, total = len(s.nodes), float(s.values.sum())
+    area_m2 = shapely.area(s.cells)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        intensity = s.load / (area_m2 / 1e4)
+    common = {"point_id": np.arange(k), "rank": s.rank, "score": s.load / (total / k)}
+    points = {**common, "weight": s.load, "share": s.load / total, "features": s.count,
+              "intensity_per_ha": intensity}
+    metrics: dict[str, Any] = {
+        "n_points": k,
+        "n_features": int(len(s.layer)),
+        "value": value or "features",
+        "total_weight": total,
+        "study_area_m2": float(s.area.area),
+        "top3_share": float(np.sort(s.load)[::-1][:TOP].sum() / total),
+        "load_gini": gini(s.load),
+    }
+    gi_cells = None
+    if use_gi:
+        gi_cells, gi_at_points, gi_metrics = _gi_star(s, gi_cell_m, gi_permutations, random_state)
+        points.update(gi_at_points)
+        metrics.update(gi_metrics)
+        top = s.rank <= TOP
+        metrics["gi_hot_share"] = float(np.mean(gi_at_points["gi_hot"]))
+        metrics["gi_hot_share_top3"] = float(np.mean(gi_at_points["gi_hot"][top]))
+
+    order = np.argsort(s.rank)
+    points_gdf = gpd.GeoDataFrame(points, geometry=shapely.points(s.nodes), crs=s.layer.crs).iloc[order]
+    areas = gpd.GeoDataFrame({**common, "area_m2": area_m2, "features": s.count, "weight": s.load,
+                              "intensity_per_ha": intensity}, geometry=s.cells, crs=s.layer.crs).iloc[order]
+    served = s.layer.assign(hotspot_id=s.node, hotspot_rank=s.rank[s.node])
+    return HotspotResult(points_gdf.reset_index(drop=True), areas.reset_index(drop=True), served, gi_cells,
+                         metrics, s.simplification, s.area)
+
+
+def _gi_available(gi_star: bool | None) -> bool:
+    if gi_star is False:
+        return False
+    try:
+        import esda  # noqa: F401
+        import libpysal  # noqa: F401
+    except ImportError:
+        if gi_star:
+            raise ParameterError("gi_star=True needs esda and libpysal: pip install 'urbangng[stats]'") from None
+        log.info("Gi* validation skipped: esda is not installed (pip install 'urbangng[stats]')")
+        return False
+    return True
+
+
+def _gi_seed(random_state: Any) -> int | None:
+    """An integer seed for esda's permutations, from the same ``random_state``."""
+    if random_state is None:
+        return None
+    if isinstance(random_state, np.random.Generator):
+        return int(random_state.integers(2**31 - 1))
+    return int(np.random.SeedSequence(int(random_state)).generate_state(1)[0] % (2**31 - 1))
+
+
+def _gi_star(s: Service, cell_m: float | None, permutations: int, random_state: Any):
+    """Gi* of the value summed over square cells; the cells, the values at the points, the metrics."""
+    import geopandas as gpd
+    from esda import fdr
+    from esda.getisord import G_Local
+    from libpysal.weights import W
+
+    k = len(s.nodes)
+    if cell_m is None:
+        grid = square_grid(s.area, n_cells=int(np.clip(25 * k, 100, 2500)))
+    else:
+        grid = square_grid(s.area, side=cell_m)
+    n = len(grid.cells)
+    cell = grid.locate(s.centroids)
+    inside = cell >= 0  # a centroid can fall just outside the area (an L-shaped footprint's)
+    y = np.bincount(cell[inside], weights=s.values[inside], minlength=n)
+    z, p = np.zeros(n), np.ones(n)
+    if n >= 3 and y.std() > 0:
+        w = W(grid.queen_neighbours(), silence_warnings=True)
+        with warnings.catch_warnings():
+            # esda 2.x warns that its permutation p-values will turn two-sided in 3.0; we double the
+            # directed ones ourselves (and require esda < 3).
+            warnings.simplefilter("ignore", DeprecationWarning)
+            g = G_Local(y, w, transform="B", star=True, permutations=permutations, seed=_gi_seed(random_state),
+                        n_jobs=1, keep_simulations=False)
+        z = np.nan_to_num(np.asarray(g.Zs, dtype=np.float64))
+        p = np.minimum(2 * np.asarray(g.p_sim if permutations else g.p_norm, dtype=np.float64), 1.0)
+    threshold = float(fdr(p, GI_ALPHA))
+    hot = (z > 0) & (p <= threshold)
+    cells = gpd.GeoDataFrame({"cell_id": np.arange(n), "weight": y, "gi_z": z, "gi_p": p, "gi_hot": hot},
+                             geometry=grid.cells, crs=s.layer.crs)
+    at = grid.locate(s.nodes)
+    found = at >= 0
+    at_points = {
+        "gi_z": np.where(found, z[at], np.nan),
+        "gi_p": np.where(found, p[at], np.nan),
+        "gi_hot": found & hot[at],
+    }
+    metrics = {"gi_cell_m": float(grid.side), "gi_cells": n, "gi_permutations": int(permutations),
+               "gi_hot_cells": int(hot.sum()), "gi_fdr_p": threshold}
+    return cells, at_points, metrics
+
+
+@dataclass(frozen=True, eq=False)
+class StabilityReport:
+    """How much the top hot points move between runs (:func:`hotspot_stability`).
+
+    Attributes
+    ----------
+    top_k, runs, drop : int, int, float
+        What was compared: the ``top_k`` hottest points of ``runs`` runs, each
+        with its own seed and, when ``drop`` > 0, without that share of the
+        features (drawn at random per run).
+    match_m : float
+        Two top points match when they lie within this distance: half the
+        mean spacing of the hot points, ``sqrt(study area / n_points) / 2``.
+    same_set : float
+        Share of the pairs of runs whose top-k sets match: every top point of
+        each run has a top point of the other within ``match_m``.
+    feature_jaccard_mean, feature_jaccard_min : float
+        Jaccard index of the features inside the top-k areas, over the pairs
+        of runs (features present in both runs only).
+    match_distance_median_m, match_distance_max_m : float
+        Distance from each top point to the nearest top point of the other
+        run, over every pair of runs.
+    points : GeoDataFrame
+        Every run's top points: ``run``, ``seed``, ``rank``, ``score``.
+    """
+
+    top_k: int
+    runs: int
+    drop: float
+    match_m: float
+    same_set: float
+    feature_jaccard_mean: float
+    feature_jaccard_min: float
+    match_distance_median_m: float
+    match_distance_max_m: float
+    points: "gpd.GeoDataFrame" = field(repr=False)
+
+    def summary(self) -> dict[str, float]:
+        """The figures as a flat dict (for a table)."""
+        return {k: getattr(self, k) for k in ("top_k", "runs", "drop", "match_m", "same_set",
+                                              "feature_jaccard_mean", "feature_jaccard_min",
+                                              "match_distance_median_m", "match_distance_max_m")}
+
+
+def hotspot_stability(
+    layer: "gpd.GeoDataFrame",
+    n_points: int,
+    *,
+    top_k: int = TOP,
+    runs: int = 10,
+    drop: float = 0.0,
+    value: str | None = None,
+    study_area: Any = None,
+    random_state: int = 0,
+    **gng_params: Any,
+) -> StabilityReport:
+    """Run :func:`hotspots` ``runs`` times and measure how much the ``top_k`` hot points move.
+
+    Run ``i`` uses its own seed (drawn from ``random_state``, so the report is
+    itself reproducible) and, with ``drop`` > 0, leaves out that share of the
+    features at random: a small perturbation of the input. Gi* is not run.
+
+    Parameters
+    ----------
+    layer, n_points, value, study_area, **gng_params
+        As for :func:`hotspots`.
+    top_k : int
+        How many of the hottest points to compare, 1 <= top_k <= n_points.
+    runs : int
+        Number of runs, at least 2.
+    drop : float
+        Share of the features each run leaves out, 0 <= drop < 0.5.
+    random_state : int
+        Seed of the seeds.
+
+    Returns
+    -------
+    StabilityReport
+    """
+    import geopandas as gpd
+    import pandas as pd
+
+    if not isinstance(runs, (int, np.integer)) or runs < 2:
+        raise ParameterError(f"runs must be a whole number >= 2, got {runs!r}")
+    if not isinstance(top_k, (int, np.integer)) or not 1 <= top_k <= n_points:
+        raise ParameterError(f"top_k must be a whole number from 1 to n_points ({n_points}), got {top_k!r}")
+    if not (isinstance(drop, (int, float)) and 0 <= drop < 0.5):
+        raise ParameterError(f"drop must be a share of the features from 0 to below 0.5, got {drop!r}")
+    features = feature_layer(layer, "layer", POLYGONAL + PUNCTUAL)
+    features = features.assign(_fid=np.arange(len(features)))
+    seeds = np.random.SeedSequence(random_state).generate_state(runs)
+    tops, sets, present, frames, area = [], [], [], [], None
+    for run, seed in enumerate(seeds):
+        subset = features
+        if drop > 0:
+            rng = np.random.default_rng(seed)
+            subset = features.iloc[np.sort(rng.choice(len(features), round(len(features) * (1 - drop)),
+                                                      replace=False))]
+        r = hotspots(subset, n_points, value=value, study_area=study_area, gi_star=False,
+                     random_state=int(seed), **gng_params)
+        area = area or r.study_area.area
+        top = r.points.iloc[:top_k]
+        tops.append(top.get_coordinates().to_numpy())
+        sets.append(set(r.features["_fid"][r.features["hotspot_rank"] <= top_k]))
+        present.append(set(r.features["_fid"]))
+        frames.append(top[["rank", "score", "geometry"]].assign(run=run, seed=int(seed)))
+    match_m = float(np.sqrt(area / n_points) / 2)
+    same, jaccard, distances = [], [], []
+    for a in range(runs):
+        for b in range(a + 1, runs):
+            d_ab = np.hypot(*(tops[a][:, None, :] - tops[b][None, :, :]).transpose(2, 0, 1))
+            nearest_ab, nearest_ba = d_ab.min(axis=1), d_ab.min(axis=0)
+            same.append(bool((nearest_ab <= match_m).all() and (nearest_ba <= match_m).all()))
+            distances.extend([*nearest_ab, *nearest_ba])
+            both = present[a] & present[b]
+            sa, sb = sets[a] & both, sets[b] & both
+            jaccard.append(len(sa & sb) / len(sa | sb) if sa | sb else 1.0)
+    pts = gpd.GeoDataFrame(pd.concat(frames, ignore_index=True), crs=features.crs)
+    return StabilityReport(
+        top_k=int(top_k), runs=int(runs), drop=float(drop), match_m=match_m, same_set=float(np.mean(same)),
+        feature_jaccard_mean=float(np.mean(jaccard)), feature_jaccard_min=float(np.min(jaccard)),
+        match_distance_median_m=float(np.median(distances)), match_distance_max_m=float(np.max(distances)),
+        points=pts[["run", "seed", "rank", "score", "geometry"]],
+    )
