@@ -207,3 +207,15 @@ def test_cli_prints_the_metrics_and_refuses_to_overwrite(tmp_path, capsys):
                  "-q"]) != 0
     err = capsys.readouterr().err
     assert "'nope'" in err and "Traceback" not in err and not bad.exists()
+
+
+def test_plot_numbers_the_top_points(districts):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ax = hotspots(districts, 10, random_state=0).plot(label=3)
+    assert [t.get_text() for t in ax.texts] == ["1", "2", "3"]
+    assert "Gi* hot clusters" in ax.get_title() and ax.get_aspect() == 1.0
+    plt.close("all")

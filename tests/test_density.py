@@ -78,6 +78,11 @@ def test_catastro_dwellings_and_ratios():
     np.testing.assert_allclose(cells.far, cells.floor_area_m2 / cells.area_m2)
     np.testing.assert_allclose(cells.dwellings_per_ha, nodes.dwellings / (cells.area_m2 / 1e4))
     assert (cells.coverage > 0).all() and (cells.coverage < 1).all()
+    # Building parts overlap in the Catastro: the built-up ground counts them once.
+    dissolved = shapely.union_all(homes.geometry.values)
+    np.testing.assert_allclose(cells.footprint_m2, shapely.area(shapely.intersection(cells.geometry.values, dissolved)),
+                               rtol=1e-9)
+    assert cells.footprint_m2.sum() < homes.area.sum()
     assert nodes.crs.to_epsg() == 32628  # UTM 28N, Tenerife
 
 
@@ -126,3 +131,15 @@ def test_bad_input_is_named(uniform):
         concentration_nodes(gpd.GeoDataFrame(geometry=uniform.centroid, crs=UTM33N), 5)
     with pytest.raises(DataError, match="GeoDataFrame"):
         concentration_nodes(np.zeros((10, 2)), 5)
+
+
+def test_plot_draws_catchments_and_nodes(uniform):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ax = concentration_nodes(uniform, 5, random_state=0).plot()
+    assert len(ax.collections) >= 2 and ax.get_aspect() == 1.0
+    assert "5 density concentration nodes" in ax.get_title()
+    plt.close("all")

@@ -66,12 +66,44 @@ def numeric_column(layer: "gpd.GeoDataFrame", column: str | None, role: str = "w
     return _weights(layer, column, np.ones(len(layer), bool), role=role)
 
 
-def footprints(layer: "gpd.GeoDataFrame") -> shapely.Geometry:
-    """The ground the features cover, dissolved (points get :data:`POINT_RADIUS_M`)."""
+def default_study_area(region: shapely.Geometry, layer: "gpd.GeoDataFrame") -> shapely.Geometry:
+    """The mesh's covered region together with the features' own ground.
+
+    Only the features not inside the region are dissolved into it, so this
+    costs little even for a city's footprints (the region already holds most).
+    """
     geoms = np.asarray(layer.geometry.values)
     if layer.geom_type.iloc[0] in PUNCTUAL:
         geoms = shapely.buffer(geoms, POINT_RADIUS_M)
-    return shapely.union_all(geoms)
+    shapely.prepare(region)
+    outside = geoms[~shapely.contains_properly(region, geoms)]
+    return shapely.union(region, shapely.union_all(outside)) if len(outside) else region
+
+
+def ground_in(cells: NDArray[np.object_], geoms: NDArray[np.object_]) -> NDArray[np.float64]:
+    """Area of the ground the polygons cover inside each cell, where they overlap counted once.
+
+    Each polygon is cut by the cells it meets (a spatial index finds them);
+    only the polygons that overlap another are dissolved, cell by cell, so the
+    cost stays near linear in the number of polygons.
+    """
+    tree = shapely.STRtree(geoms)
+    a, b = tree.query(geoms, predicate="intersects")
+    pair = a != b
+    a, b = a[pair], b[pair]
+    overlapping = np.zeros(len(geoms), bool)
+    overlap = ~shapely.touches(geoms[a], geoms[b])  # sharing a wall is not overlapping
+    overlapping[a[overlap]] = True
+    cell, geom = tree.query(cells, predicate="intersects")
+    pieces = shapely.intersection(geoms[geom], cells[cell])
+    plain = ~overlapping[geom]
+    ground = np.bincount(cell[plain], weights=shapely.area(pieces[plain]), minlength=len(cells))
+    cell, pieces = cell[~plain], pieces[~plain]  # sorted by cell, as the query returns them
+    if len(cell):
+        starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1]])
+        for c, group in zip(cell[starts], np.split(pieces, starts[1:]), strict=True):
+            ground[c] += shapely.area(shapely.union_all(group))
+    return ground
 
 
 def given_study_area(layer: "gpd.GeoDataFrame", study_area: Any) -> shapely.Geometry:
@@ -85,7 +117,8 @@ def given_study_area(layer: "gpd.GeoDataFrame", study_area: Any) -> shapely.Geom
             f"study_area must be a shapely (Multi)Polygon in the layer's CRS or a polygon GeoDataFrame, "
             f"got {type(study_area).__name__}"
         )
-    if not shapely.intersects(study_area, footprints(layer)):
+    shapely.prepare(study_area)
+    if not shapely.intersects(study_area, np.asarray(layer.geometry.values)).any():
         raise DataError("the study area does not intersect the layer: check that both are in the same CRS")
     return study_area
 
@@ -195,7 +228,7 @@ def serve(
         layer, values, centroids = layer[inside], values[inside], centroids[inside]
     mesh = mesh_from(layer.assign(_weight=values), weight="_weight", clip="auto" if study_area is None else area)
     if study_area is None:
-        area = shapely.union(covered_region(mesh), footprints(layer))
+        area = default_study_area(covered_region(mesh), layer)
     result = simplify(mesh, n_nodes, random_state=random_state, progress=progress, **gng_params)
     node, dist = nearest(centroids, result.nodes)
     m = len(result.nodes)

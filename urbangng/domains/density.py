@@ -20,9 +20,9 @@ import shapely
 from urbangng.domains._catchments import (
     cv,
     feature_layer,
-    footprints,
     gini,
     grid_points,
+    ground_in,
     nearest,
     numeric_column,
     serve,
@@ -86,17 +86,14 @@ class DensityResult:
 
     def plot(self, ax: "Axes | None" = None) -> "Axes":
         """Catchments shaded by the weight they serve, nodes sized by it, north up, in metres."""
-        import matplotlib.pyplot as plt
+        from urbangng.plot import NODES, _axes, _metric_axes
 
-        if ax is None:
-            _, ax = plt.subplots(figsize=(8, 8))
+        ax = _axes(ax)
         self.catchments.plot(ax=ax, column="weight", cmap="viridis", alpha=0.55, edgecolor="white",
                              linewidth=0.6, legend=True, legend_kwds={"label": "weight served", "shrink": 0.6})
         size = 20 + 180 * self.nodes["share"] / max(self.nodes["share"].max(), 1e-12)
-        self.nodes.plot(ax=ax, color="#D55E00", markersize=size, edgecolor="black", linewidth=0.4)
-        ax.set_aspect("equal")
-        ax.set_xlabel(f"Easting (m) — {self.nodes.crs.to_string()}")
-        ax.set_ylabel("Northing (m)")
+        self.nodes.plot(ax=ax, color=NODES, markersize=size, edgecolor="black", linewidth=0.4)
+        _metric_axes(ax, self.nodes.crs.name)
         ax.set_title(f"{len(self.nodes)} density concentration nodes and their catchments")
         return ax
 
@@ -172,9 +169,8 @@ def concentration_nodes(
     nodes_gdf = gpd.GeoDataFrame(node_cols, geometry=shapely.points(s.nodes), crs=layer.crs)
 
     cell_area = shapely.area(s.cells)
-    # Built-up ground in each catchment: footprints dissolved first, since
-    # building parts (Catastro) overlap, and a footprint can cross a cell edge.
-    footprint = shapely.area(shapely.intersection(s.cells, footprints(layer)))
+    # Built-up ground: building parts (Catastro) overlap, and a footprint can cross a cell edge.
+    footprint = ground_in(s.cells, np.asarray(layer.geometry.values))
     cat: dict[str, Any] = {"node_id": np.arange(m), "rank": s.rank, "area_m2": cell_area, "buildings": s.count,
                            "weight": s.load, "footprint_m2": footprint}
     with np.errstate(divide="ignore", invalid="ignore"):
