@@ -101,8 +101,12 @@ def test_top_three_are_stable_over_ten_seeds_and_a_perturbed_input(districts):
     assert report.same_set == 1.0
     assert report.match_distance_max_m < report.match_m
     assert len(report.points) == 30 and set(report.points["run"]) == set(range(10))
+    for _, top in report.points.groupby("run"):
+        assert sorted(district_of(top)) == [0, 1, 2]
     dropped = hotspot_stability(districts, 10, top_k=3, runs=10, drop=0.05, random_state=0)
     assert dropped.same_set == 1.0 and dropped.feature_jaccard_min > 0.5
+    for _, top in dropped.points.groupby("run"):
+        assert sorted(district_of(top)) == [0, 1, 2]
     assert hotspot_stability(districts, 10, runs=3, random_state=4).summary() == \
         hotspot_stability(districts, 10, runs=3, random_state=4).summary()
 

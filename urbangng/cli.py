@@ -144,7 +144,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_gng_options(dn)
 
     h = sub.add_parser("hotspots", parents=[common],
-                       help="the few hot points where projects should act (urban acupuncture), checked with Gi*")
+                       help="the few hot points where projects should act (urban acupuncture), checked with Gi*",
+                       description="The few hot points where projects should act (urban acupuncture), ranked by "
+                                   "the weight they attract and checked with Getis-Ord Gi*. GNG2D runs here with "
+                                   "--schedule exponential and --n-iter 30000 x K unless given.")
     h.add_argument("input", metavar="INPUT",
                    help="polygons (buildings, parcels, blocks) or points (activities), any layer GDAL reads")
     h.add_argument("--layer", help="layer of INPUT to read (needed when it has several)")

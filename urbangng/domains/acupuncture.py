@@ -41,7 +41,7 @@ if TYPE_CHECKING:
     import geopandas as gpd
     from matplotlib.axes import Axes
 
-__all__ = ["HotspotResult", "StabilityReport", "hotspots", "hotspot_stability", "GI_ALPHA"]
+__all__ = ["HotspotResult", "StabilityReport", "hotspots", "hotspot_stability", "GI_ALPHA", "HOTSPOT_GNG"]
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +49,14 @@ log = logging.getLogger(__name__)
 GI_ALPHA = 0.05
 #: The hot points checked in ``gi_hot_share_top3``: the few a planner acts on first.
 TOP = 3
+#: GNG2D settings :func:`hotspots` starts from (any can be overridden): steps
+#: that decay to 1% (``schedule="exponential"``) over 30,000 signals per point.
+#: With GNG2D's general defaults (constant steps, 3,000 signals per node) the
+#: few nodes never settle: the top three of 8 points were the same for 31%,
+#: 11%, 22% and 100% of the pairs of 10 seeds on the Helsinki, Bubeneč
+#: buildings, Bubeneč plots and Catastro samples; with these, for 100%, 31%,
+#: 64% and 100% (``benchmarks/bench_domains.py``), for about 0.1 s more.
+HOTSPOT_GNG = {"schedule": "exponential", "signals_per_point": 30_000}
 
 
 @dataclass(frozen=True, eq=False)
@@ -195,7 +203,9 @@ def hotspots(
     progress : bool
         Show a progress bar during training.
     **gng_params
-        Other :class:`urbangng.GNG2D` parameters.
+        Other :class:`urbangng.GNG2D` parameters. The defaults differ from
+        GNG2D's for so few nodes: ``schedule="exponential"`` and
+        ``n_iter=30_000 * n_points`` (:data:`HOTSPOT_GNG`).
 
     Returns
     -------
@@ -233,8 +243,11 @@ def hotspots(
         raise ParameterError(f"gi_cell_m must be a positive cell side in metres, got {gi_cell_m!r}")
     features = feature_layer(layer, "layer", POLYGONAL + PUNCTUAL)
     values = numeric_column(features, value, role="value")
+    params = {"schedule": HOTSPOT_GNG["schedule"], **gng_params}
+    if "n_iter" not in params and isinstance(n_points, (int, np.integer)) and not isinstance(n_points, bool):
+        params["n_iter"] = HOTSPOT_GNG["signals_per_point"] * int(n_points)
     s = serve(features, values, n_points, study_area=study_area, random_state=random_state, progress=progress,
-              gng_params=gng_params)
+              gng_params=params)
     k, total = len(s.nodes), float(s.values.sum())
     area_m2 = shapely.area(s.cells)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -259,6 +272,9 @@ def hotspots(
         top = s.rank <= TOP
         metrics["gi_hot_share"] = float(np.mean(gi_at_points["gi_hot"]))
         metrics["gi_hot_share_top3"] = float(np.mean(gi_at_points["gi_hot"][top]))
+        if metrics["gi_hot_cells"] == 0:
+            log.warning("Gi* finds no significant hot cluster of %s: the value is not markedly concentrated, "
+                        "so the ranking of the hot points is weak (check hotspot_stability)", metrics["value"])
 
     order = np.argsort(s.rank)
     points_gdf = gpd.GeoDataFrame(points, geometry=shapely.points(s.nodes), crs=s.layer.crs).iloc[order]
