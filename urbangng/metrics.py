@@ -173,7 +173,7 @@ def evaluate(simplification: "Simplification") -> dict[str, Any]:
     >>> pts = np.random.default_rng(0).random((2000, 2)) * 1000
     >>> result = simplify(TriangleMesh.from_points(pts, crs=32633), 100, random_state=0)
     >>> report = evaluate(result)
-    >>> 0.9 < report["area_iou"] <= 1.0
+    >>> 0.8 < report["area_iou"] <= 1.0  # the paper's reconstruction; reconstruction="planar" gives 0.996
     True
     """
     from urbangng.simplify import Simplification

@@ -151,7 +151,7 @@ def concentration_nodes(
     >>> from urbangng.domains import concentration_nodes
     >>> homes = load_buildings(datasets.get_path("catastro-tenerife"))
     >>> result = concentration_nodes(homes, 12, weight="dwellings", random_state=0)
-    >>> len(result.nodes), round(result.catchments.area_m2.sum() / result.study_area.area, 6)
+    >>> len(result.nodes), float(round(result.catchments.area_m2.sum() / result.study_area.area, 6))
     (12, 1.0)
     """
     import geopandas as gpd
