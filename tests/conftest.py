@@ -26,3 +26,24 @@ def two_squares(n_big: int = 4000, n_small: int = 1000, gap: float = 1000.0, see
     big = rng.random((n_big, 2)) * 200.0
     small = rng.random((n_small, 2)) * 100.0 + [200.0 + gap, 0.0]
     return np.concatenate([big, small])
+
+
+def square_footprints(centres, size: float = 10.0, crs=UTM33N, **columns):
+    """Square building footprints of side ``size`` around ``centres``, with ``floor_area_m2``.
+
+    ``levels`` (a column) multiplies the floor area; it is 1 when not given.
+    """
+    import geopandas as gpd
+    import shapely
+
+    c = np.asarray(centres, dtype=float)
+    boxes = shapely.box(*(c - size / 2).T, *(c + size / 2).T)
+    gdf = gpd.GeoDataFrame(columns, geometry=boxes, crs=crs)
+    gdf["floor_area_m2"] = shapely.area(boxes) * gdf.get("levels", 1)
+    return gdf
+
+
+def grid_centres(side: float = 600.0, step: float = 20.0):
+    """Centres of a regular grid over a ``side`` x ``side`` square from the origin."""
+    xs, ys = np.meshgrid(np.arange(0, side, step), np.arange(0, side, step))
+    return np.column_stack([xs.ravel(), ys.ravel()])

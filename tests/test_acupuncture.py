@@ -7,7 +7,7 @@ import numpy as np
 import pyogrio
 import pytest
 import shapely
-from conftest import UTM33N
+from conftest import UTM33N, grid_centres, square_footprints
 
 from urbangng import DataError, ParameterError, datasets, load_buildings, load_parcels
 from urbangng.cli import main
@@ -17,25 +17,18 @@ from urbangng.domains._catchments import nearest
 CENTRES = np.array([[300.0, 300.0], [1500.0, 400.0], [900.0, 1500.0]])
 
 
-def squares(xy, size=8.0, **columns):
-    xy = np.asarray(xy, dtype=float)
-    boxes = shapely.box(*(xy - size / 2).T, *(xy + size / 2).T)
-    return gpd.GeoDataFrame(columns, geometry=boxes, crs=UTM33N)
-
-
 @pytest.fixture(scope="module")
 def districts():
     """Three dense districts of 300 buildings each in a sparse 1.8 km square of 300 more."""
     rng = np.random.default_rng(3)
     dense = np.concatenate([c + rng.normal(size=(300, 2)) * 50 for c in CENTRES])
     sparse = rng.random((300, 2)) * 1800
-    return squares(np.concatenate([dense, sparse]))
+    return square_footprints(np.concatenate([dense, sparse]), size=8)
 
 
 @pytest.fixture(scope="module")
 def uniform():
-    xs, ys = np.meshgrid(np.arange(0, 600, 20.0), np.arange(0, 600, 20.0))
-    return squares(np.column_stack([xs.ravel(), ys.ravel()]), vacancy=np.ones(xs.size))
+    return square_footprints(grid_centres(), size=8, vacancy=np.ones(900))
 
 
 def district_of(points: gpd.GeoDataFrame, radius: float = 250.0) -> list[int]:
@@ -161,9 +154,9 @@ def test_catastro_top_dwellings_lie_in_gi_hot_clusters():
 
 
 def test_bad_input_is_named(uniform):
-    with pytest.raises(ParameterError, match="n_nodes"):
+    with pytest.raises(ParameterError, match="n_points must be an integer >= 3, got 2"):
         hotspots(uniform, 2)
-    with pytest.raises(ParameterError, match="n_nodes"):
+    with pytest.raises(ParameterError, match="n_points must be smaller than the number of distinct points"):
         hotspots(uniform, 10_000)
     with pytest.raises(ParameterError, match="value column 'nope' not in the layer"):
         hotspots(uniform, 5, value="nope")
@@ -183,6 +176,10 @@ def test_bad_input_is_named(uniform):
         hotspots(mixed, 5)
     with pytest.raises(ParameterError, match="gi_cell_m"):
         hotspots(uniform, 5, gi_cell_m=0)
+    with pytest.raises(ParameterError, match="more than 250,000 Gi\\* cells"):
+        hotspots(uniform, 5, gi_cell_m=0.5)
+    with pytest.raises(ParameterError, match="random_state"):
+        hotspot_stability(uniform, 5, random_state="x")
     with pytest.raises(ParameterError, match="gi_permutations"):
         hotspots(uniform, 5, gi_permutations=-1)
     with pytest.raises(ParameterError, match="top_k"):
@@ -223,3 +220,18 @@ def test_plot_numbers_the_top_points(districts):
     assert [t.get_text() for t in ax.texts] == ["1", "2", "3"]
     assert "Gi* hot clusters" in ax.get_title() and ax.get_aspect() == 1.0
     plt.close("all")
+
+
+def test_cli_study_area_and_stability(districts, tmp_path, capsys):
+    src, area = tmp_path / "districts.gpkg", tmp_path / "area.gpkg"
+    districts.to_file(src, layer="buildings")
+    gpd.GeoDataFrame(geometry=[shapely.box(0, 0, 1800, 900)], crs=UTM33N).to_crs(4326).to_file(area)
+    out = tmp_path / "hot.gpkg"
+    assert main(["hotspots", str(src), "-n", "6", "-o", str(out), "--study-area", str(area), "--stability", "3",
+                 "--seed", "1", "-q"]) == 0
+    printed = capsys.readouterr().out
+    assert "stability:   as given: the top 3 are the same set in" in printed and "5% dropped" in printed
+    areas = gpd.read_file(out, layer="hotspot_areas")
+    assert areas.area.sum() == pytest.approx(shapely.box(0, 0, 1800, 900).area, rel=0.005)
+    assert main(["hotspots", str(src), "-n", "6", "-o", str(tmp_path / "x.gpkg"), "--study-area-layer", "a"]) != 0
+    assert "--study-area-layer needs --study-area" in capsys.readouterr().err

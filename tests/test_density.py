@@ -4,29 +4,20 @@ from __future__ import annotations
 
 import geopandas as gpd
 import numpy as np
+import pandas as pd
 import pyogrio
 import pytest
 import shapely
-from conftest import UTM33N
+from conftest import UTM33N, grid_centres, square_footprints
 
 from urbangng import DataError, ParameterError, datasets, load_buildings
 from urbangng.domains import concentration_nodes
-from urbangng.domains._catchments import nearest
-
-
-def blocks(centres, size=10.0, crs=UTM33N, **columns):
-    """Square footprints of side ``size`` around ``centres``."""
-    c = np.asarray(centres, dtype=float)
-    boxes = shapely.box(c[:, 0] - size / 2, c[:, 1] - size / 2, c[:, 0] + size / 2, c[:, 1] + size / 2)
-    gdf = gpd.GeoDataFrame(columns, geometry=boxes, crs=crs)
-    gdf["floor_area_m2"] = shapely.area(boxes) * gdf.get("levels", 1)
-    return gdf
+from urbangng.domains._catchments import cv, even_points, nearest, voronoi_catchments
 
 
 @pytest.fixture(scope="module")
 def uniform():
-    xs, ys = np.meshgrid(np.arange(0, 600, 20.0), np.arange(0, 600, 20.0))
-    return blocks(np.column_stack([xs.ravel(), ys.ravel()]))
+    return square_footprints(grid_centres(), levels=np.full(900, 3.0))
 
 
 def test_uniform_layer_gets_nearly_equal_loads(uniform):
@@ -45,6 +36,8 @@ def test_catchments_tile_the_study_area_and_every_building_has_one_node(uniform)
     # Each building's centroid lies in the catchment of the node that serves it.
     node, _ = nearest(shapely.get_coordinates(uniform.centroid), result.simplification.nodes)
     assert shapely.covers(cells.geometry.values[node], uniform.centroid.values).all()
+    np.testing.assert_array_equal(result.buildings.node_id, node)
+    np.testing.assert_array_equal(result.buildings.node_rank, result.nodes["rank"].to_numpy()[node])
 
 
 def test_dense_districts_draw_the_nodes():
@@ -52,8 +45,8 @@ def test_dense_districts_draw_the_nodes():
     centres = np.array([[300.0, 300.0], [1500.0, 400.0], [900.0, 1500.0]])
     dense = np.concatenate([c + rng.normal(size=(400, 2)) * 60 for c in centres])
     sparse = rng.random((300, 2)) * 1800
-    towers = blocks(dense, size=8, levels=np.full(len(dense), 8))
-    houses = blocks(sparse, size=8, levels=np.ones(len(sparse)))
+    towers = square_footprints(dense, size=8, levels=np.full(len(dense), 8))
+    houses = square_footprints(sparse, size=8, levels=np.ones(len(sparse)))
     layer = gpd.GeoDataFrame(
         {"floor_area_m2": np.r_[towers.floor_area_m2, houses.floor_area_m2]},
         geometry=np.r_[towers.geometry.values, houses.geometry.values], crs=UTM33N)
@@ -99,7 +92,7 @@ def test_real_samples_and_a_seed(name, layer):
 def test_a_study_area_leaves_out_the_buildings_outside(uniform):
     half = shapely.box(-10, -10, 300, 610)
     result = concentration_nodes(uniform, 6, study_area=half, random_state=0)
-    assert result.nodes.buildings.sum() == int((uniform.centroid.x < 300).sum())
+    assert result.nodes.buildings.sum() == int((uniform.centroid.x <= 300).sum())  # on the edge counts as in
     assert result.catchments.area_m2.sum() == pytest.approx(half.area, rel=0.005)
 
 
@@ -127,6 +120,17 @@ def test_bad_input_is_named(uniform):
         concentration_nodes(uniform.assign(w=0.0), 5, weight="w")
     with pytest.raises(DataError, match="does not intersect"):
         concentration_nodes(uniform, 5, study_area=shapely.box(5000, 5000, 6000, 6000))
+    with pytest.raises(DataError, match="no feature's centroid lies in the study area"):
+        concentration_nodes(uniform, 5, study_area=shapely.box(2, 2, 8, 8))  # meets one footprint only
+    with pytest.raises(DataError, match="every feature in the study area weighs 0"):
+        w = np.where(uniform.centroid.x < 100, 0.0, 1.0)
+        concentration_nodes(uniform.assign(w=w), 5, weight="w", study_area=shapely.box(-10, -10, 90, 610))
+    with pytest.raises(DataError, match="no CRS"):
+        concentration_nodes(uniform, 5, study_area=gpd.GeoDataFrame(geometry=[shapely.box(0, 0, 99, 99)]))
+    with pytest.raises(ParameterError, match="study_area must be"):
+        concentration_nodes(uniform, 5, study_area=shapely.Point(0, 0))
+    with pytest.raises(DataError, match="infinite"):
+        concentration_nodes(uniform.assign(w=np.inf), 5, weight="w")
     with pytest.raises(DataError, match="must be polygons"):
         concentration_nodes(gpd.GeoDataFrame(geometry=uniform.centroid, crs=UTM33N), 5)
     with pytest.raises(DataError, match="GeoDataFrame"):
@@ -143,3 +147,79 @@ def test_plot_draws_catchments_and_nodes(uniform):
     assert len(ax.collections) >= 2 and ax.get_aspect() == 1.0
     assert "5 density concentration nodes" in ax.get_title()
     plt.close("all")
+
+
+def test_far_over_coverage_is_the_number_of_storeys(uniform):
+    cells = concentration_nodes(uniform, 7, random_state=3).catchments
+    np.testing.assert_allclose(cells.far, 3 * cells.coverage)  # every building has 3 storeys
+    assert cells.floor_area_m2.sum() == pytest.approx(uniform.floor_area_m2.sum())
+
+
+def test_the_baseline_spreads_as_many_points_evenly():
+    # An L-shaped area: the even points serve much more equal areas of it than random ones.
+    area = shapely.union(shapely.box(0, 0, 1000, 300), shapely.box(0, 0, 300, 1000))
+    points = even_points(area, 20)
+    assert len(points) == 20 and shapely.contains_xy(area, points[:, 0], points[:, 1]).all()
+    spread = cv(shapely.area(voronoi_catchments(points, area)))
+    rng = np.random.default_rng(1)
+    shapely.prepare(area)
+    random = [p for p in rng.random((400, 2)) * 1000 if shapely.contains_xy(area, *p)][:20]
+    assert spread < 0.25 < cv(shapely.area(voronoi_catchments(np.array(random), area)))
+    np.testing.assert_array_equal(points, even_points(area, 20))  # reproducible
+
+
+def test_one_building_with_most_of_the_weight():
+    # One building carries 90% of the floor area: GNG2D pulls several nodes onto its point.
+    rng = np.random.default_rng(0)
+    layer = square_footprints(rng.random((300, 2)) * 1000)
+    layer.loc[0, "floor_area_m2"] = 9 * layer.floor_area_m2.sum()
+    result = concentration_nodes(layer, 12, random_state=0)
+    assert 3 <= len(result.nodes) <= 12 and result.nodes.geometry.is_unique
+    assert result.catchments.area_m2.sum() == pytest.approx(result.study_area.area, rel=0.005)
+    assert result.nodes.buildings.sum() == 300
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_catastro_by_floor_area(seed):
+    # The Catastro sample has one 1 km² building part with 91% of the floor area.
+    homes = load_buildings(datasets.get_path("catastro-tenerife"))
+    result = concentration_nodes(homes, 10, random_state=seed)
+    assert result.nodes.buildings.sum() == len(homes)
+    assert result.catchments.area_m2.sum() == pytest.approx(result.study_area.area, rel=0.005)
+
+
+def test_study_areas_in_other_crs_and_in_parts(uniform):
+    left, right = shapely.box(-10, -10, 190, 610), shapely.box(410, -10, 610, 610)  # edges between rows
+    metric = concentration_nodes(uniform, 6, study_area=shapely.union(left, right), random_state=0)
+    assert metric.catchments.area_m2.sum() == pytest.approx(left.area + right.area, rel=0.005)
+    assert metric.nodes.buildings.sum() == int(((uniform.centroid.x < 190) | (uniform.centroid.x > 410)).sum())
+    # The same area as a GeoDataFrame in geographic coordinates is reprojected.
+    geographic = gpd.GeoDataFrame(geometry=[left, right], crs=UTM33N).to_crs(4326)
+    again = concentration_nodes(uniform, 6, study_area=geographic, random_state=0)
+    assert again.nodes.buildings.sum() == metric.nodes.buildings.sum()
+    # A bare polygon is in the CRS of the layer as given, even when that is geographic.
+    lonlat = uniform.to_crs(4326)
+    box_lonlat = gpd.GeoSeries([left], crs=UTM33N).to_crs(4326).iloc[0]
+    result = concentration_nodes(lonlat, 4, study_area=box_lonlat, random_state=0)
+    assert result.nodes.crs.is_projected  # its own UTM zone (x = 0 in UTM 33N lies in zone 32)
+    assert result.nodes.buildings.sum() == int((uniform.centroid.x < 190).sum())
+
+
+def test_a_generator_seed_is_reproducible(uniform):
+    a = concentration_nodes(uniform, 6, random_state=np.random.default_rng(8))
+    b = concentration_nodes(uniform, 6, random_state=np.random.default_rng(8))
+    np.testing.assert_array_equal(a.nodes.get_coordinates(), b.nodes.get_coordinates())
+
+
+def test_invalid_footprints_are_repaired(uniform):
+    bowtie = shapely.Polygon([(700, 700), (720, 720), (720, 700), (700, 720)])
+    layer = pd.concat([uniform, gpd.GeoDataFrame({"floor_area_m2": [50.0]}, geometry=[bowtie], crs=UTM33N)],
+                      ignore_index=True)
+    result = concentration_nodes(layer, 5, random_state=0)
+    assert result.nodes.buildings.sum() == len(layer)
+
+
+def test_unusable_dwellings_are_left_out(uniform, caplog):
+    result = concentration_nodes(uniform.assign(dwellings="many"), 5, random_state=0)
+    assert "dwellings" not in result.nodes and "dwellings_per_ha" not in result.catchments
+    assert "'dwellings' is not numeric" in caplog.text

@@ -44,14 +44,14 @@ def _seed(text: str) -> int:
     return value
 
 
-def _add_gng_options(p: argparse.ArgumentParser) -> None:
+def _add_gng_options(p: argparse.ArgumentParser, *, n_iter: str = "3000 x nodes", schedule: str = "constant") -> None:
     g = p.add_argument_group("GNG2D training (defaults: see GNG2D's documentation)")
-    g.add_argument("--n-iter", type=_whole_number, help="total signals It (default 3000 x nodes)")
+    g.add_argument("--n-iter", type=_whole_number, help=f"total signals It (default {n_iter})")
     g.add_argument("--epoch-length", type=_whole_number, help="signals per epoch λ (default 100 x nodes)")
     g.add_argument("--eps-winner", type=float, help="winner step (default 0.1)")
     g.add_argument("--eps-neighbor", type=float, help="step of 2nd and 3rd nearest (default 0.001)")
     g.add_argument("--init", choices=["spread", "sample", "uniform"], help="initial node positions (default spread)")
-    g.add_argument("--schedule", choices=["constant", "exponential"], help="step schedule (default constant)")
+    g.add_argument("--schedule", choices=["constant", "exponential"], help=f"step schedule (default {schedule})")
 
 
 def _gng_params(args: argparse.Namespace) -> dict:
@@ -59,11 +59,31 @@ def _gng_params(args: argparse.Namespace) -> dict:
     return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
 
 
-def _add_input_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("input", metavar="INPUT",
-                   help="vector file GDAL reads (GeoPackage, GeoJSON, Shapefile, GML, GeoParquet) or an OSM extract")
+def _add_source_options(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("input", metavar="INPUT", help=what)
     p.add_argument("--layer", help="layer of INPUT to read (needed when it has several)")
     p.add_argument("--assume-crs", metavar="CRS", help="CRS of an INPUT that has none, e.g. EPSG:25830")
+
+
+def _add_study_area_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--study-area", metavar="FILE",
+                   help="polygon layer to tile (default: where the features are); features outside are left out")
+    p.add_argument("--study-area-layer", metavar="NAME", help="layer of --study-area (needed when it has several)")
+
+
+def _study_area(args: argparse.Namespace):
+    from urbangng.loaders import read_layer
+
+    if args.study_area is None:
+        if args.study_area_layer is not None:
+            raise UrbanGNGError("--study-area-layer needs --study-area FILE")
+        return None
+    return read_layer(args.study_area, layer=args.study_area_layer)
+
+
+def _add_input_options(p: argparse.ArgumentParser) -> None:
+    _add_source_options(p, "vector file GDAL reads (GeoPackage, GeoJSON, Shapefile, GML, GeoParquet) or an OSM "
+                           "extract")
     g = p.add_argument_group("mesh (without --kind: every vertex of every feature is a mesh point)")
     g.add_argument("--kind", choices=["roads", "buildings", "parcels", "points"],
                    help="read INPUT as a street network (OSM extract or line layer; mesh at its nodes), buildings (floor "
@@ -129,15 +149,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     dn = sub.add_parser("density", parents=[common],
                         help="nodes where a built-up area's density should concentrate, with their catchments")
-    dn.add_argument("input", metavar="INPUT", help="building footprints or parcels (any polygon layer, OSM extract)")
-    dn.add_argument("--layer", help="layer of INPUT to read (needed when it has several)")
-    dn.add_argument("--assume-crs", metavar="CRS", help="CRS of an INPUT that has none, e.g. EPSG:25830")
+    _add_source_options(dn, "building footprints or parcels (any polygon layer, OSM extract)")
     dn.add_argument("--kind", choices=["buildings", "parcels"], default="buildings",
                     help="read INPUT as buildings (floor areas, dwellings) or parcels (default buildings)")
     dn.add_argument("-n", "--nodes", type=_whole_number, required=True, metavar="M", help="number of nodes")
     dn.add_argument("--weight", metavar="COLUMN",
                     help="numeric column the nodes follow, or none (default: floor_area_m2 for buildings, "
                          "area_m2 for parcels)")
+    _add_study_area_options(dn)
     _add_output_options(dn)
     dn.add_argument("--seed", type=_seed, help="random seed (same seed, same output)")
     dn.add_argument("--progress", action="store_true", help="show a progress bar during training")
@@ -148,10 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="The few hot points where projects should act (urban acupuncture), ranked by "
                                    "the weight they attract and checked with Getis-Ord Gi*. GNG2D runs here with "
                                    "--schedule exponential and --n-iter 30000 x K unless given.")
-    h.add_argument("input", metavar="INPUT",
-                   help="polygons (buildings, parcels, blocks) or points (activities), any layer GDAL reads")
-    h.add_argument("--layer", help="layer of INPUT to read (needed when it has several)")
-    h.add_argument("--assume-crs", metavar="CRS", help="CRS of an INPUT that has none, e.g. EPSG:25830")
+    _add_source_options(h, "polygons (buildings, parcels, blocks) or points (activities), any layer GDAL reads")
     h.add_argument("--kind", choices=["buildings", "parcels", "features"], default="features",
                    help="read INPUT as buildings (adds floor_area_m2, dwellings), parcels (adds area_m2) or "
                         "as it is (default)")
@@ -159,6 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     h.add_argument("--value", metavar="COLUMN",
                    help="numeric column calling for intervention (vacancy, deprivation, activity); "
                         "default: count the features, so the points follow building density")
+    _add_study_area_options(h)
     _add_output_options(h)
     h.add_argument("--seed", type=_seed, help="random seed (same seed, same output)")
     h.add_argument("--progress", action="store_true", help="show a progress bar during training")
@@ -166,7 +183,10 @@ def build_parser() -> argparse.ArgumentParser:
     h.add_argument("--gi-cell", type=float, metavar="METRES", help="side of the Gi* grid cells (default: from K)")
     h.add_argument("--gi-permutations", type=_whole_number, default=0, metavar="N",
                    help="Gi* p-values from N conditional permutations (default 0: normal approximation)")
-    _add_gng_options(h)
+    h.add_argument("--stability", type=_whole_number, metavar="RUNS",
+                   help="also rerun RUNS times with other seeds (and with 5%% of the features dropped) and print how "
+                        "much the top 3 move")
+    _add_gng_options(h, n_iter="30000 x K", schedule="exponential")
 
     sub.add_parser("datasets", parents=[common], help="list the bundled city samples and where they are")
 
@@ -332,7 +352,8 @@ def _cmd_density(args: argparse.Namespace) -> int:
     layer = load(args.input, layer=args.layer, assume_crs=args.assume_crs)
     weight = args.weight or ("floor_area_m2" if args.kind == "buildings" else "area_m2")
     result = concentration_nodes(layer, args.nodes, weight=None if weight.lower() == "none" else weight,
-                                 random_state=args.seed, progress=args.progress, **_gng_params(args))
+                                 study_area=_study_area(args), random_state=args.seed, progress=args.progress,
+                                 **_gng_params(args))
     paths = write_layers(result.to_gdfs(), args.output, driver=args.format, overwrite=args.overwrite)
     r = result.metrics
     print(f"input:       {r['n_buildings']:,} {args.kind}, weight {weight}, study area "
@@ -362,7 +383,10 @@ def _cmd_hotspots(args: argparse.Namespace) -> int:
     else:
         load = load_buildings if args.kind == "buildings" else load_parcels
         layer = load(args.input, layer=args.layer, assume_crs=args.assume_crs)
-    result = hotspots(layer, args.points, value=args.value, gi_star=False if args.no_gi else None,
+    if args.stability is not None and args.stability < 2:
+        raise UrbanGNGError(f"--stability needs at least 2 runs, got {args.stability}")
+    area = _study_area(args)
+    result = hotspots(layer, args.points, value=args.value, study_area=area, gi_star=False if args.no_gi else None,
                       gi_cell_m=args.gi_cell, gi_permutations=args.gi_permutations, random_state=args.seed,
                       progress=args.progress, **_gng_params(args))
     paths = write_layers(result.to_gdfs(), args.output, driver=args.format, overwrite=args.overwrite)
@@ -378,6 +402,18 @@ def _cmd_hotspots(args: argparse.Namespace) -> int:
               f"{100 * r['gi_hot_share_top3']:.0f}% of the top 3 lie in one")
     elif not args.no_gi:
         print("Gi*:         not checked: install esda (pip install 'urbangng[stats]')")
+    if args.stability is not None:
+        from urbangng.domains import hotspot_stability
+
+        top_k = min(3, r["n_points"])
+        for drop in (0.0, 0.05):
+            st = hotspot_stability(layer, args.points, top_k=top_k, runs=args.stability, drop=drop,
+                                   value=args.value, study_area=area, random_state=args.seed or 0,
+                                   **_gng_params(args))
+            print(f"stability:   {'as given' if drop == 0 else '5% dropped'}: the top {top_k} are the same set in "
+                  f"{100 * st.same_set:.0f}% of the pairs of {st.runs} runs (within {st.match_m:.0f} m), move "
+                  f"{st.match_distance_median_m:.0f} m (median), share {100 * st.feature_jaccard_mean:.0f}% of "
+                  "their features")
     print(f"time:        {time.perf_counter() - start:.2f} s")
     print("written:     " + ", ".join(paths))
     return 0

@@ -197,6 +197,8 @@ def _weights(layer: "gpd.GeoDataFrame", weight: str | None, present: np.ndarray,
         values = np.asarray(layer[weight].to_numpy(), dtype=np.float64)[present]
     except (TypeError, ValueError):
         raise DataError(f"{role} column {weight!r} is not numeric") from None
+    if np.isinf(values).any():
+        raise DataError(f"{role} column {weight!r} has infinite values: give finite numbers")
     if np.isnan(values).any():
         log.info("%s column %r: %d missing values count as 0", role, weight, int(np.isnan(values).sum()))
         values = np.nan_to_num(values, nan=0.0)

@@ -39,7 +39,12 @@ POINT_RADIUS_M = 1.0
 
 
 def feature_layer(layer: Any, what: str, kinds: tuple[str, ...] = POLYGONAL) -> "gpd.GeoDataFrame":
-    """``layer`` as a projected GeoDataFrame of the geometry ``kinds``, or a clear error."""
+    """``layer`` as a projected GeoDataFrame of the geometry ``kinds``, or a clear error.
+
+    Invalid polygons are repaired (logged), so the overlays downstream never
+    meet a self-crossing ring. The result remembers the layer's own CRS in
+    ``attrs["input_crs"]``: a study area given as a bare polygon is in it.
+    """
     import geopandas as gpd
 
     wanted = "polygons (building footprints or parcels)" if kinds == POLYGONAL else "polygons or points"
@@ -54,7 +59,36 @@ def feature_layer(layer: Any, what: str, kinds: tuple[str, ...] = POLYGONAL) -> 
         raise DataError(f"{what} must be {wanted}, got {', '.join(sorted(found - set(kinds)))}")
     if found & set(POLYGONAL) and found & set(PUNCTUAL):
         raise DataError(f"{what} mixes polygons and points: give one kind of feature")
-    return to_metric(layer)
+    geoms = np.asarray(layer.geometry.values)
+    invalid = ~shapely.is_valid(geoms)
+    if invalid.any():
+        log.info("%s: repaired %d invalid geometries", what, int(invalid.sum()))
+        geoms = geoms.copy()
+        geoms[invalid] = shapely.make_valid(geoms[invalid], method="structure", keep_collapsed=False)
+        layer = layer.set_geometry(gpd.GeoSeries(geoms, index=layer.index, crs=layer.crs))
+        layer = layer[~layer.geometry.is_empty]
+        if len(layer) == 0:
+            raise DataError(f"{what}: no feature has a valid geometry left after repair")
+    input_crs = layer.crs
+    layer = to_metric(layer)
+    layer.attrs["input_crs"] = input_crs
+    return layer
+
+
+def optional_column(layer: "gpd.GeoDataFrame", column: str) -> NDArray[np.float64] | None:
+    """A column reported when present (``dwellings``, ``floor_area_m2``): None if absent or unusable."""
+    if column not in layer.columns:
+        return None
+    try:
+        values = np.nan_to_num(np.asarray(layer[column].to_numpy(), dtype=np.float64), nan=0.0,
+                               posinf=np.nan, neginf=np.nan)
+    except (TypeError, ValueError):
+        log.warning("column %r is not numeric: not reported", column)
+        return None
+    if not np.isfinite(values).all() or (values < 0).any():
+        log.warning("column %r has negative or infinite values: not reported", column)
+        return None
+    return values
 
 
 def numeric_column(layer: "gpd.GeoDataFrame", column: str | None, role: str = "weight") -> NDArray[np.float64]:
@@ -80,25 +114,42 @@ def default_study_area(region: shapely.Geometry, layer: "gpd.GeoDataFrame") -> s
     return shapely.union(region, shapely.union_all(outside)) if len(outside) else region
 
 
-def ground_in(cells: NDArray[np.object_], geoms: NDArray[np.object_]) -> NDArray[np.float64]:
+@dataclass(frozen=True, eq=False)
+class Cut:
+    """Polygons cut by cells: ``pieces[i]`` is polygon ``geom[i]`` inside cell ``cell[i]`` (sorted by cell)."""
+
+    cell: NDArray[np.int64]
+    geom: NDArray[np.int64]
+    pieces: NDArray[np.object_]
+    n_cells: int
+
+    def split(self, values: NDArray[np.float64], geoms: NDArray[np.object_]) -> NDArray[np.float64]:
+        """Each polygon's value shared among the cells by the part of its area in each."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            part = np.nan_to_num(shapely.area(self.pieces) / shapely.area(geoms[self.geom]))
+        return np.bincount(self.cell, weights=values[self.geom] * part, minlength=self.n_cells)
+
+
+def cut_by_cells(cells: NDArray[np.object_], geoms: NDArray[np.object_]) -> Cut:
+    """Cut each polygon by the cells it meets (a spatial index finds them)."""
+    cell, geom = shapely.STRtree(geoms).query(cells, predicate="intersects")
+    return Cut(cell, geom, shapely.intersection(geoms[geom], cells[cell]), len(cells))
+
+
+def ground_in(cut: Cut, geoms: NDArray[np.object_]) -> NDArray[np.float64]:
     """Area of the ground the polygons cover inside each cell, where they overlap counted once.
 
-    Each polygon is cut by the cells it meets (a spatial index finds them);
-    only the polygons that overlap another are dissolved, cell by cell, so the
+    Only the polygons that overlap another are dissolved, cell by cell, so the
     cost stays near linear in the number of polygons.
     """
-    tree = shapely.STRtree(geoms)
-    a, b = tree.query(geoms, predicate="intersects")
+    a, b = shapely.STRtree(geoms).query(geoms, predicate="intersects")
     pair = a != b
     a, b = a[pair], b[pair]
     overlapping = np.zeros(len(geoms), bool)
-    overlap = ~shapely.touches(geoms[a], geoms[b])  # sharing a wall is not overlapping
-    overlapping[a[overlap]] = True
-    cell, geom = tree.query(cells, predicate="intersects")
-    pieces = shapely.intersection(geoms[geom], cells[cell])
-    plain = ~overlapping[geom]
-    ground = np.bincount(cell[plain], weights=shapely.area(pieces[plain]), minlength=len(cells))
-    cell, pieces = cell[~plain], pieces[~plain]  # sorted by cell, as the query returns them
+    overlapping[a[~shapely.touches(geoms[a], geoms[b])]] = True  # sharing a wall is not overlapping
+    plain = ~overlapping[cut.geom]
+    ground = np.bincount(cut.cell[plain], weights=shapely.area(cut.pieces[plain]), minlength=cut.n_cells)
+    cell, pieces = cut.cell[~plain], cut.pieces[~plain]  # still sorted by cell
     if len(cell):
         starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1]])
         for c, group in zip(cell[starts], np.split(pieces, starts[1:]), strict=True):
@@ -107,20 +158,38 @@ def ground_in(cells: NDArray[np.object_], geoms: NDArray[np.object_]) -> NDArray
 
 
 def given_study_area(layer: "gpd.GeoDataFrame", study_area: Any) -> shapely.Geometry:
-    """A study area the user gave, in the layer's CRS, checked to meet the layer."""
-    if hasattr(study_area, "geometry") and hasattr(study_area, "crs"):  # a GeoDataFrame / GeoSeries
-        if study_area.crs is not None and study_area.crs != layer.crs:
-            study_area = study_area.to_crs(layer.crs)
-        study_area = shapely.union_all(np.asarray(study_area.geometry.values))
-    if not isinstance(study_area, shapely.Geometry) or shapely.get_type_id(study_area) not in (3, 6):
+    """A study area the user gave, in the (projected) layer's CRS, valid, checked to meet the layer.
+
+    A GeoDataFrame or GeoSeries is reprojected from its own CRS; a bare
+    shapely polygon is taken to be in the CRS of the layer as it was given
+    (``layer.attrs["input_crs"]``, see :func:`feature_layer`).
+    """
+    import geopandas as gpd
+
+    input_crs = layer.attrs.get("input_crs", layer.crs)
+    if isinstance(study_area, (gpd.GeoDataFrame, gpd.GeoSeries)):
+        if study_area.crs is None:
+            raise DataError("the study area has no CRS: set it first, e.g. area.set_crs('EPSG:25830')")
+        series = study_area.geometry.to_crs(layer.crs)
+    elif isinstance(study_area, shapely.Geometry):
+        series = gpd.GeoSeries([study_area], crs=input_crs).to_crs(layer.crs)
+    else:
+        series = None
+    kinds = set(series.geom_type) if series is not None and len(series) else {"nothing"}
+    if series is None or not kinds <= set(POLYGONAL):
+        got = type(study_area).__name__ if series is None else ", ".join(sorted(kinds))
         raise ParameterError(
-            f"study_area must be a shapely (Multi)Polygon in the layer's CRS or a polygon GeoDataFrame, "
-            f"got {type(study_area).__name__}"
+            f"study_area must be a shapely (Multi)Polygon in the layer's CRS ({input_crs}) or a polygon "
+            f"GeoDataFrame, got {got}"
         )
-    shapely.prepare(study_area)
-    if not shapely.intersects(study_area, np.asarray(layer.geometry.values)).any():
-        raise DataError("the study area does not intersect the layer: check that both are in the same CRS")
-    return study_area
+    area = shapely.union_all(shapely.make_valid(np.asarray(series.values), method="structure"))
+    if shapely.get_type_id(area) not in (3, 6) or area.area <= 0:
+        raise ParameterError("study_area covers no area: give a polygon with a positive area")
+    shapely.prepare(area)
+    if not shapely.intersects(area, np.asarray(layer.geometry.values)).any():
+        raise DataError(f"the study area does not intersect the layer: check that it is in the layer's CRS "
+                        f"({input_crs})")
+    return area
 
 
 def nearest(xy: NDArray[np.float64], nodes: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
@@ -130,12 +199,13 @@ def nearest(xy: NDArray[np.float64], nodes: NDArray[np.float64]) -> tuple[NDArra
 
 
 def voronoi_catchments(nodes: NDArray[np.float64], area: shapely.Geometry) -> NDArray[np.object_]:
-    """Each node's Voronoi cell clipped to ``area``, in node order: they tile ``area``."""
+    """Each node's Voronoi cell clipped to ``area``, in node order: they tile ``area``.
+
+    The nodes must be distinct (:func:`serve` merges coincident ones).
+    """
     cells = shapely.get_parts(
         shapely.voronoi_polygons(shapely.multipoints(nodes), extend_to=area, ordered=True)
     )
-    if len(cells) != len(nodes):
-        raise DataError(f"{len(nodes) - len(cells)} node(s) coincide with another: their catchments are not defined")
     return shapely.intersection(cells, area)
 
 
@@ -161,7 +231,10 @@ class Service:
     area : shapely Geometry
         The study area the catchments tile.
     simplification : Simplification
-        The GNG2D run; its nodes are the serving nodes.
+        The GNG2D run.
+    node_ids : ndarray (M,)
+        The serving nodes: the simplification's nodes, except any that sit on
+        the very point of an earlier one (merged into it).
     node, distance : ndarray (F,)
         Each feature's serving node (the nearest) and the distance to it.
     load, count : ndarray (M,)
@@ -177,6 +250,7 @@ class Service:
     centroids: NDArray[np.float64]
     area: shapely.Geometry
     simplification: "Simplification" = field(repr=False)
+    node_ids: NDArray[np.int64]
     node: NDArray[np.int64]
     distance: NDArray[np.float64]
     load: NDArray[np.float64]
@@ -186,12 +260,21 @@ class Service:
 
     @property
     def nodes(self) -> NDArray[np.float64]:
-        return self.simplification.nodes
+        """Positions of the serving nodes, (M, 2)."""
+        return self.simplification.nodes[self.node_ids]
 
-    def node_sum(self, column: str) -> NDArray[np.float64]:
-        """The column's total over the features each node serves (missing values 0)."""
-        v = np.nan_to_num(np.asarray(self.layer[column].to_numpy(), dtype=np.float64))
-        return np.bincount(self.node, weights=v, minlength=len(self.nodes))
+    def served_layer(self) -> "gpd.GeoDataFrame":
+        """The features with the ``node_id`` and ``node_rank`` of the node serving each."""
+        return self.layer.assign(node_id=self.node_ids[self.node], node_rank=self.rank[self.node])
+
+    def node_sum(self, column: str) -> NDArray[np.float64] | None:
+        """An optional numeric column's total over the features each node serves.
+
+        None, with a warning, when the column is not a usable count (not
+        numeric, negative or infinite); missing values count as 0.
+        """
+        values = optional_column(self.layer, column)
+        return None if values is None else np.bincount(self.node, weights=values, minlength=len(self.node_ids))
 
 
 def serve(
@@ -203,6 +286,7 @@ def serve(
     random_state: Any,
     progress: bool,
     gng_params: dict[str, Any],
+    count_name: str = "n_nodes",
 ) -> Service:
     """Train GNG2D on the features' weighted mesh and let the nodes serve the features.
 
@@ -210,7 +294,7 @@ def serve(
     (``mesh_from(..., clip="auto")``: holes and the built-up limit kept)
     together with the features' own ground, so no feature is left outside.
     A given study area clips the mesh and leaves out the features whose
-    centroid lies outside it.
+    centroid lies outside it. ``count_name`` names ``n_nodes`` in errors.
     """
     from urbangng.layers import mesh_from
     from urbangng.metrics import covered_region
@@ -219,24 +303,40 @@ def serve(
     centroids = shapely.get_coordinates(shapely.centroid(np.asarray(layer.geometry.values)))
     if study_area is not None:
         area = given_study_area(layer, study_area)
-        shapely.prepare(area)
-        inside = shapely.contains_xy(area, centroids[:, 0], centroids[:, 1])
+        # On the boundary counts as inside: adjacent study areas may then share a feature, none loses it.
+        inside = shapely.intersects_xy(area, centroids[:, 0], centroids[:, 1])
         if not inside.any():
             raise DataError("no feature's centroid lies in the study area: give an area that contains features")
         if not (values[inside] > 0).any():
             raise DataError("every feature in the study area weighs 0: nothing to serve")
+        if not inside.all():
+            log.info("study area: %d of %d features lie outside and are left out", int((~inside).sum()), len(inside))
         layer, values, centroids = layer[inside], values[inside], centroids[inside]
     mesh = mesh_from(layer.assign(_weight=values), weight="_weight", clip="auto" if study_area is None else area)
     if study_area is None:
         area = default_study_area(covered_region(mesh), layer)
-    result = simplify(mesh, n_nodes, random_state=random_state, progress=progress, **gng_params)
-    node, dist = nearest(centroids, result.nodes)
-    m = len(result.nodes)
+    try:
+        result = simplify(mesh, n_nodes, random_state=random_state, progress=progress, **gng_params)
+    except ParameterError as exc:  # name the count as the caller's signature does
+        message = str(exc)
+        if count_name != "n_nodes" and message.startswith("n_nodes "):
+            raise ParameterError(count_name + message.removeprefix("n_nodes")) from None
+        raise
+    # A feature carrying much of the weight can pull several nodes onto its very
+    # point: they are one node as far as serving goes (a Voronoi cell needs distinct sites).
+    _, first = np.unique(result.nodes, axis=0, return_index=True)
+    node_ids = np.sort(first)
+    if len(node_ids) < len(result.nodes):
+        log.warning("GNG2D put %d node(s) on the point of another (a feature with much of the weight): "
+                    "%d distinct nodes serve the features", len(result.nodes) - len(node_ids), len(node_ids))
+    nodes = result.nodes[node_ids]
+    node, dist = nearest(centroids, nodes)
+    m = len(nodes)
     load = np.bincount(node, weights=values, minlength=m)
     return Service(
-        layer=layer, values=values, centroids=centroids, area=area, simplification=result, node=node,
-        distance=dist, load=load, count=np.bincount(node, minlength=m), rank=ranks(load),
-        cells=voronoi_catchments(result.nodes, area),
+        layer=layer, values=values, centroids=centroids, area=area, simplification=result, node_ids=node_ids,
+        node=node, distance=dist, load=load, count=np.bincount(node, minlength=m), rank=ranks(load),
+        cells=voronoi_catchments(nodes, area),
     )
 
 
@@ -300,6 +400,30 @@ def square_grid(area: shapely.Geometry, *, n_cells: int | None = None, side: flo
     return SquareGrid((lo_x, lo_y), side, (n_rows, n_cols), row[keep], col[keep], cells[keep])
 
 
-def grid_points(area: shapely.Geometry, n: int) -> NDArray[np.float64]:
-    """One point in each of about ``n`` equal square cells covering ``area``: an even spread."""
-    return shapely.get_coordinates(shapely.point_on_surface(square_grid(area, n_cells=n).cells))
+def even_points(area: shapely.Geometry, n: int, *, samples_per_point: int = 30, n_iter: int = 30) -> NDArray[np.float64]:
+    """``n`` points spread evenly over ``area``: a centroidal Voronoi tessellation of it.
+
+    Lloyd's algorithm on ``samples_per_point * n`` uniform random points of
+    ``area`` (a fixed seed, so the result is reproducible): each point moves
+    to the centroid of the samples nearest to it, ``n_iter`` times. Every
+    point then serves about the same area, whatever the area's shape.
+    """
+    rng = np.random.default_rng(0)
+    shapely.prepare(area)
+    lo_x, lo_y, hi_x, hi_y = area.bounds
+    want = samples_per_point * n
+    batches, found = [], 0
+    while found < want:
+        xy = rng.uniform((lo_x, lo_y), (hi_x, hi_y), (2 * (want - found) + 64, 2))
+        xy = xy[shapely.contains_xy(area, xy[:, 0], xy[:, 1])]
+        batches.append(xy)
+        found += len(xy)
+    samples = np.concatenate(batches)[:want]
+    points = samples[:n].copy()
+    for _ in range(n_iter):
+        owner = cKDTree(points).query(samples)[1]
+        count = np.bincount(owner, minlength=n)
+        used = count > 0  # a point no sample is nearest to stays put
+        for axis in (0, 1):
+            points[used, axis] = np.bincount(owner, weights=samples[:, axis], minlength=n)[used] / count[used]
+    return points

@@ -47,6 +47,8 @@ log = logging.getLogger(__name__)
 
 #: Significance of a Gi* hot cluster, after the false discovery rate correction.
 GI_ALPHA = 0.05
+#: Most grid cells Gi* may work on (a small ``gi_cell_m`` over a city would exhaust memory).
+GI_MAX_CELLS = 250_000
 #: The hot points checked in ``gi_hot_share_top3``: the few a planner acts on first.
 TOP = 3
 #: GNG2D settings :func:`hotspots` starts from (any can be overridden): steps
@@ -71,14 +73,14 @@ class HotspotResult:
         ``features``, ``intensity_per_ha`` (see :func:`hotspots`); with Gi*,
         ``gi_z``, ``gi_p`` and ``gi_hot`` of the grid cell the point lies in.
     areas : GeoDataFrame
-        Layer ``hotspot_areas`` (Polygon): each hot point's catchment (its
+        Layer ``hotspot_areas`` (Polygon or MultiPolygon): each hot point's catchment (its
         Voronoi cell clipped to the study area) with ``point_id``, ``rank``,
         ``score``, ``area_m2``, ``features``, ``weight``, ``intensity_per_ha``.
     features : GeoDataFrame
         The input features that were used, with ``hotspot_id`` (the point
         serving each) and ``hotspot_rank``.
     gi_cells : GeoDataFrame or None
-        Layer ``gi_star_cells`` (Polygon): the grid Gi* was computed on, with
+        Layer ``gi_star_cells`` (Polygon or MultiPolygon): the grid Gi* was computed on, with
         ``weight`` (summed value), ``gi_z``, ``gi_p`` (two-sided p-value) and
         ``gi_hot`` (a significant hot cluster); None without Gi*.
     metrics : dict
@@ -175,21 +177,26 @@ def hotspots(
         Polygons (buildings, parcels, blocks) or points (activities,
         incidents), e.g. from :func:`urbangng.load_buildings`.
     n_points : int
-        Number of hot points, 3 <= n_points < the number of distinct feature
-        centroids. A few, as the paper intends (e.g. 5-20 for a historic centre).
+        Number of hot points, 3 <= n_points < the number of distinct centroids
+        of features with a positive value (inside the study area). A few, as
+        the paper intends (e.g. 5-20 for a historic centre). Points GNG2D puts
+        on the very spot of another are merged, with a warning.
     value : str or None
         Numeric, non-negative column calling for intervention. None counts
         features, so the hot points follow building density.
     study_area : (Multi)Polygon or polygon GeoDataFrame, optional
         The area the hot-point areas tile; features whose centroid lies
-        outside it are left out. Default: the region the features' mesh
+        outside it are left out (on its edge counts as in). A shapely polygon
+        is in the CRS of ``layer``; a GeoDataFrame is reprojected from its
+        own. Default: the region the features' mesh
         covers together with their own ground.
     gi_star : bool or None
         Validate with Getis-Ord Gi* (needs ``esda``: ``pip install
         urbangng[stats]``). None (default): when ``esda`` is installed.
     gi_cell_m : float, optional
-        Side of the square cells Gi* works on. Default: the side of
-        ``clip(25 * n_points, 100, 2500)`` equal cells over the study area, so
+        Side of the square cells Gi* works on (at most 250,000 cells). Default:
+        the side of ``clip(25 * n_points, 100, 2500)`` squares of the study
+        area's size (the cells that meet the area are kept, so about as many), so
         a cell's Gi* neighbourhood (itself and its 8 neighbours) spans about
         0.6 of a hot point's area across.
     gi_permutations : int
@@ -239,7 +246,8 @@ def hotspots(
     use_gi = _gi_available(gi_star)
     if not isinstance(gi_permutations, (int, np.integer)) or gi_permutations < 0:
         raise ParameterError(f"gi_permutations must be a whole number >= 0, got {gi_permutations!r}")
-    if gi_cell_m is not None and not (np.isfinite(gi_cell_m) and gi_cell_m > 0):
+    if gi_cell_m is not None and not (isinstance(gi_cell_m, (int, float)) and np.isfinite(gi_cell_m)
+                                      and gi_cell_m > 0):
         raise ParameterError(f"gi_cell_m must be a positive cell side in metres, got {gi_cell_m!r}")
     features = feature_layer(layer, "layer", POLYGONAL + PUNCTUAL)
     values = numeric_column(features, value, role="value")
@@ -247,12 +255,12 @@ def hotspots(
     if "n_iter" not in params and isinstance(n_points, (int, np.integer)) and not isinstance(n_points, bool):
         params["n_iter"] = HOTSPOT_GNG["signals_per_point"] * int(n_points)
     s = serve(features, values, n_points, study_area=study_area, random_state=random_state, progress=progress,
-              gng_params=params)
+              gng_params=params, count_name="n_points")
     k, total = len(s.nodes), float(s.values.sum())
     area_m2 = shapely.area(s.cells)
     with np.errstate(divide="ignore", invalid="ignore"):
         intensity = s.load / (area_m2 / 1e4)
-    common = {"point_id": np.arange(k), "rank": s.rank, "score": s.load / (total / k)}
+    common = {"point_id": s.node_ids, "rank": s.rank, "score": s.load / (total / k)}
     points = {**common, "weight": s.load, "share": s.load / total, "features": s.count,
               "intensity_per_ha": intensity}
     metrics: dict[str, Any] = {
@@ -280,7 +288,7 @@ def hotspots(
     points_gdf = gpd.GeoDataFrame(points, geometry=shapely.points(s.nodes), crs=s.layer.crs).iloc[order]
     areas = gpd.GeoDataFrame({**common, "area_m2": area_m2, "features": s.count, "weight": s.load,
                               "intensity_per_ha": intensity}, geometry=s.cells, crs=s.layer.crs).iloc[order]
-    served = s.layer.assign(hotspot_id=s.node, hotspot_rank=s.rank[s.node])
+    served = s.served_layer().rename(columns={"node_id": "hotspot_id", "node_rank": "hotspot_rank"})
     return HotspotResult(points_gdf.reset_index(drop=True), areas.reset_index(drop=True), served, gi_cells,
                          metrics, s.simplification, s.area)
 
@@ -319,6 +327,11 @@ def _gi_star(s: Service, cell_m: float | None, permutations: int, random_state: 
     if cell_m is None:
         grid = square_grid(s.area, n_cells=int(np.clip(25 * k, 100, 2500)))
     else:
+        lo_x, lo_y, hi_x, hi_y = s.area.bounds
+        if (hi_x - lo_x) * (hi_y - lo_y) / cell_m**2 > GI_MAX_CELLS:
+            smallest = np.sqrt((hi_x - lo_x) * (hi_y - lo_y) / GI_MAX_CELLS)
+            raise ParameterError(f"gi_cell_m={cell_m!r} makes more than {GI_MAX_CELLS:,} Gi* cells over the study "
+                                 f"area: give at least {np.ceil(smallest):.0f} m")
         grid = square_grid(s.area, side=cell_m)
     n = len(grid.cells)
     cell = grid.locate(s.centroids)
@@ -404,7 +417,7 @@ def hotspot_stability(
     drop: float = 0.0,
     value: str | None = None,
     study_area: Any = None,
-    random_state: int = 0,
+    random_state: int | np.random.Generator = 0,
     **gng_params: Any,
 ) -> StabilityReport:
     """Run :func:`hotspots` ``runs`` times and measure how much the ``top_k`` hot points move.
@@ -423,8 +436,8 @@ def hotspot_stability(
         Number of runs, at least 2.
     drop : float
         Share of the features each run leaves out, 0 <= drop < 0.5.
-    random_state : int
-        Seed of the seeds.
+    random_state : int or Generator
+        Seed of the seeds (the report is reproducible with an integer).
 
     Returns
     -------
@@ -433,6 +446,8 @@ def hotspot_stability(
     import geopandas as gpd
     import pandas as pd
 
+    if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)):
+        raise ParameterError(f"n_points must be an integer >= 3, got {n_points!r}")
     if not isinstance(runs, (int, np.integer)) or runs < 2:
         raise ParameterError(f"runs must be a whole number >= 2, got {runs!r}")
     if not isinstance(top_k, (int, np.integer)) or not 1 <= top_k <= n_points:
@@ -441,7 +456,12 @@ def hotspot_stability(
         raise ParameterError(f"drop must be a share of the features from 0 to below 0.5, got {drop!r}")
     features = feature_layer(layer, "layer", POLYGONAL + PUNCTUAL)
     features = features.assign(_fid=np.arange(len(features)))
-    seeds = np.random.SeedSequence(random_state).generate_state(runs)
+    if isinstance(random_state, np.random.Generator):
+        seeds = random_state.integers(2**32, size=runs, dtype=np.uint64)
+    elif isinstance(random_state, (int, np.integer)) and not isinstance(random_state, bool) and random_state >= 0:
+        seeds = np.random.SeedSequence(int(random_state)).generate_state(runs)
+    else:
+        raise ParameterError(f"random_state must be a non-negative integer or a Generator, got {random_state!r}")
     tops, sets, present, frames, area = [], [], [], [], None
     for run, seed in enumerate(seeds):
         subset = features

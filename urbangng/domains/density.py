@@ -21,10 +21,12 @@ from urbangng.domains._catchments import (
     cv,
     feature_layer,
     gini,
-    grid_points,
+    cut_by_cells,
+    even_points,
     ground_in,
     nearest,
     numeric_column,
+    optional_column,
     serve,
 )
 from urbangng.simplify import Simplification
@@ -49,15 +51,21 @@ class DensityResult:
         Layer ``density_nodes`` (Point): ``node_id``, ``rank`` (1 = the most
         weight served), ``weight`` served, ``buildings`` served, ``dwellings``
         served (when the layer has a ``dwellings`` column), ``share`` of the
-        total weight.
+        total weight. A building is served whole by the node nearest its
+        centroid.
     catchments : GeoDataFrame
-        Layer ``density_catchments`` (Polygon): ``node_id``, ``rank``,
-        ``area_m2``, ``buildings``, ``weight``, ``footprint_m2`` (built-up
-        ground in the catchment),
-        ``floor_area_m2`` (when known), ``far`` (floor area over catchment
-        area), ``coverage`` (built-up ground, the dissolved footprints inside
-        the catchment, over its area), ``dwellings_per_ha``
-        (when known).
+        Layer ``density_catchments`` (Polygon or MultiPolygon): ``node_id``,
+        ``rank``, ``area_m2``, ``buildings`` and ``weight`` served,
+        ``footprint_m2`` (the built-up ground inside the catchment, building
+        parts that overlap counted once), ``floor_area_m2`` (when known; a
+        building crossing the catchment's edge counts by the part of its
+        footprint inside), ``far`` (floor area over catchment area),
+        ``coverage`` (built-up ground over catchment area), so ``far`` /
+        ``coverage`` is the mean number of storeys; ``dwellings_per_ha``
+        (dwellings served per hectare, when known).
+    buildings : GeoDataFrame
+        The buildings used, with the ``node_id`` and ``node_rank`` of the node
+        serving each.
     metrics : dict
         See :func:`concentration_nodes`.
     simplification : Simplification
@@ -68,6 +76,7 @@ class DensityResult:
 
     nodes: "gpd.GeoDataFrame"
     catchments: "gpd.GeoDataFrame"
+    buildings: "gpd.GeoDataFrame" = field(repr=False)
     metrics: dict[str, float]
     simplification: Simplification = field(repr=False)
     study_area: shapely.Geometry = field(repr=False)
@@ -115,13 +124,19 @@ def concentration_nodes(
     buildings : GeoDataFrame
         Building footprints (or parcels), e.g. from :func:`urbangng.load_buildings`.
     n_nodes : int
-        Number of nodes, 3 <= n_nodes < the number of distinct building centroids.
+        Number of nodes, 3 <= n_nodes < the number of distinct centroids of
+        buildings with a positive weight (inside the study area). Nodes that
+        GNG2D puts on the very point of another (one building with much of
+        the weight can pull several) are merged, with a warning, so there
+        can be fewer.
     weight : str or None
         Numeric, non-negative column the nodes follow (default ``floor_area_m2``);
         None weighs every building alike.
     study_area : (Multi)Polygon or polygon GeoDataFrame, optional
         The area to tile with catchments; buildings whose centroid lies outside
-        it are left out. Default: the region the buildings' mesh covers
+        it are left out (on its edge counts as in). A shapely polygon is in the
+        CRS of ``buildings``; a GeoDataFrame is reprojected from its own.
+        Default: the region the buildings' mesh covers
         (``mesh_from(..., clip="auto")``: holes and the built-up limit kept)
         together with the footprints themselves.
     random_state : int, Generator or None
@@ -139,11 +154,12 @@ def concentration_nodes(
         building centroid to its node), ``mean_distance_m`` (weighted mean
         distance from a building to its node); and the same four figures,
         prefixed ``baseline_``, for the buildings as they are, with no
-        concentration: served by an even grid of as many points over the
-        study area (one in each of as many equal square cells), so the load
-        figures are those of the original distribution over equal areas and
-        the rebalancing shows as the difference; ``n_nodes``, ``n_buildings``,
-        ``total_weight``, ``study_area_m2``.
+        concentration: served by as many points spread evenly over the study
+        area (:func:`~urbangng.domains._catchments.even_points`, each serving
+        about the same area), so the load figures are those of the original
+        distribution over equal areas and the rebalancing shows as the
+        difference; ``n_nodes``, ``n_buildings``, ``total_weight``,
+        ``study_area_m2``.
 
     Examples
     --------
@@ -161,29 +177,31 @@ def concentration_nodes(
     s = serve(layer, values, n_nodes, study_area=study_area, random_state=random_state, progress=progress,
               gng_params=gng_params)
     layer, values, m = s.layer, s.values, len(s.nodes)
-    node_cols: dict[str, Any] = {"node_id": np.arange(m), "rank": s.rank, "weight": s.load, "buildings": s.count}
-    dwellings = "dwellings" in layer.columns
-    if dwellings:
-        node_cols["dwellings"] = s.node_sum("dwellings")
+    geoms = np.asarray(layer.geometry.values)
+    node_cols: dict[str, Any] = {"node_id": s.node_ids, "rank": s.rank, "weight": s.load, "buildings": s.count}
+    dwellings = s.node_sum("dwellings")
+    if dwellings is not None:
+        node_cols["dwellings"] = dwellings
     node_cols["share"] = s.load / s.load.sum()
     nodes_gdf = gpd.GeoDataFrame(node_cols, geometry=shapely.points(s.nodes), crs=layer.crs)
 
     cell_area = shapely.area(s.cells)
-    # Built-up ground: building parts (Catastro) overlap, and a footprint can cross a cell edge.
-    footprint = ground_in(s.cells, np.asarray(layer.geometry.values))
-    cat: dict[str, Any] = {"node_id": np.arange(m), "rank": s.rank, "area_m2": cell_area, "buildings": s.count,
+    cut = cut_by_cells(s.cells, geoms)
+    footprint = ground_in(cut, geoms)
+    cat: dict[str, Any] = {"node_id": s.node_ids, "rank": s.rank, "area_m2": cell_area, "buildings": s.count,
                            "weight": s.load, "footprint_m2": footprint}
+    floor_area = optional_column(layer, "floor_area_m2")
     with np.errstate(divide="ignore", invalid="ignore"):
-        if "floor_area_m2" in layer.columns:
-            cat["floor_area_m2"] = s.node_sum("floor_area_m2")
+        if floor_area is not None:
+            cat["floor_area_m2"] = cut.split(floor_area, geoms)
             cat["far"] = cat["floor_area_m2"] / cell_area
         cat["coverage"] = footprint / cell_area
-        if dwellings:
-            cat["dwellings_per_ha"] = node_cols["dwellings"] / (cell_area / 1e4)
+        if dwellings is not None:
+            cat["dwellings_per_ha"] = dwellings / (cell_area / 1e4)
     catchments = gpd.GeoDataFrame(cat, geometry=s.cells, crs=layer.crs)
 
-    b_node, b_dist = nearest(s.centroids, grid_points(s.area, m))
-    b_load = np.bincount(b_node, weights=values)
+    b_node, b_dist = nearest(s.centroids, even_points(s.area, m))
+    b_load = np.bincount(b_node, weights=values, minlength=m)
     metrics = {
         "n_nodes": m,
         "n_buildings": int(len(layer)),
@@ -198,4 +216,4 @@ def concentration_nodes(
         "baseline_share_within_400m": float(values[b_dist <= WALK_M].sum() / values.sum()),
         "baseline_mean_distance_m": float(np.average(b_dist, weights=values)),
     }
-    return DensityResult(nodes_gdf, catchments, metrics, s.simplification, s.area)
+    return DensityResult(nodes_gdf, catchments, s.served_layer(), metrics, s.simplification, s.area)
