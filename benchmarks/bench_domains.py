@@ -71,7 +71,7 @@ def main() -> None:
     report: dict = {"machine": f"{platform.processor() or platform.machine()}, python {platform.python_version()}",
                     "time": {}, "stability": {}}
     print(f"{'case':48s} {'N':>8s} {'M':>5s} {'density s':>9s} {'K':>3s} {'hotspots s':>10s}  "
-          "load CV (grid)   top-3 share  Gi* hot cells  top 3 in Gi*")
+          "load CV (even)   top-3 share  Gi* hot cells  top 3 in Gi*")
     for name, (layer, value) in cases.items():
         n = len(layer)
         m = max(10, n // 100)

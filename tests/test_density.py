@@ -223,3 +223,18 @@ def test_unusable_dwellings_are_left_out(uniform, caplog):
     result = concentration_nodes(uniform.assign(dwellings="many"), 5, random_state=0)
     assert "dwellings" not in result.nodes and "dwellings_per_ha" not in result.catchments
     assert "'dwellings' is not numeric" in caplog.text
+
+
+def test_cli_study_area(uniform, tmp_path, capsys):
+    from urbangng.cli import main
+
+    src, area, out = tmp_path / "b.gpkg", tmp_path / "area.geojson", tmp_path / "d.gpkg"
+    uniform.to_file(src)
+    gpd.GeoDataFrame(geometry=[shapely.box(-10, -10, 290, 610)], crs=UTM33N).to_file(area)
+    assert main(["density", str(src), "-n", "5", "-o", str(out), "--study-area", str(area), "-q"]) == 0
+    assert "as many points spread evenly" in capsys.readouterr().out
+    nodes = gpd.read_file(out, layer="density_nodes")
+    assert nodes.buildings.sum() == int((uniform.centroid.x < 290).sum())
+    missing = tmp_path / "nope.gpkg"
+    assert main(["density", str(src), "-n", "5", "-o", str(tmp_path / "e.gpkg"), "--study-area", str(missing)]) != 0
+    assert "does not exist" in capsys.readouterr().err and not (tmp_path / "e.gpkg").exists()

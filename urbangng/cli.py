@@ -360,9 +360,9 @@ def _cmd_density(args: argparse.Namespace) -> int:
           f"{r['study_area_m2'] / 1e6:.3f} km² ({layer.crs.to_string()})")
     print(f"nodes:       {r['n_nodes']:,}; heaviest serves {100 * result.nodes['share'].max():.1f}% of the weight")
     print(f"balance:     load CV {r['load_cv']:.3f}, Gini {r['load_gini']:.3f} "
-          f"(even grid of as many points: CV {r['baseline_load_cv']:.3f}, Gini {r['baseline_load_gini']:.3f})")
+          f"(as many points spread evenly: CV {r['baseline_load_cv']:.3f}, Gini {r['baseline_load_gini']:.3f})")
     print(f"access:      {100 * r['share_within_400m']:.1f}% of the weight within 400 m of its node, mean "
-          f"{r['mean_distance_m']:.0f} m (grid: {100 * r['baseline_share_within_400m']:.1f}%, "
+          f"{r['mean_distance_m']:.0f} m (even spread: {100 * r['baseline_share_within_400m']:.1f}%, "
           f"{r['baseline_mean_distance_m']:.0f} m)")
     print(f"time:        {time.perf_counter() - start:.2f} s")
     print("written:     " + ", ".join(paths))
