@@ -158,14 +158,7 @@ def test_bad_input_is_named(uniform):
         hotspots(uniform, 2)
     with pytest.raises(ParameterError, match="n_points must be smaller than the number of distinct points"):
         hotspots(uniform, 10_000)
-    with pytest.raises(ParameterError, match="value column 'nope' not in the layer"):
-        hotspots(uniform, 5, value="nope")
-    with pytest.raises(DataError, match="value column 'kind' is not numeric"):
-        hotspots(uniform.assign(kind="house"), 5, value="kind")
-    with pytest.raises(DataError, match="negative"):
-        hotspots(uniform.assign(v=-1.0), 5, value="v")
-    with pytest.raises(DataError, match="zero everywhere"):
-        hotspots(uniform.assign(v=0.0), 5, value="v")
+    # The weight and value columns: test_density.test_bad_columns_are_named.
     with pytest.raises(DataError, match="does not intersect"):
         hotspots(uniform, 5, study_area=shapely.box(5000, 5000, 6000, 6000))
     lines = gpd.GeoDataFrame(geometry=uniform.boundary, crs=UTM33N)

@@ -11,7 +11,7 @@ import shapely
 from conftest import UTM33N, grid_centres, square_footprints
 
 from urbangng import DataError, ParameterError, datasets, load_buildings
-from urbangng.domains import concentration_nodes
+from urbangng.domains import concentration_nodes, hotspots
 from urbangng.domains._catchments import cv, even_points, nearest, voronoi_catchments
 
 
@@ -105,19 +105,23 @@ def test_layers_written_for_qgis(uniform, tmp_path):
     assert {"node_id", "rank", "area_m2", "buildings", "far", "coverage"} <= set(cells.columns)
 
 
+@pytest.mark.parametrize(("domain", "role"), [(concentration_nodes, "weight"), (hotspots, "value")])
+def test_bad_columns_are_named(uniform, domain, role):
+    bad = [("nope", uniform, ParameterError, f"{role} column 'nope' not in the layer"),
+           ("kind", uniform.assign(kind="house"), DataError, f"{role} column 'kind' is not numeric"),
+           ("w", uniform.assign(w=-1.0), DataError, "negative"),
+           ("w", uniform.assign(w=np.inf), DataError, "infinite"),
+           ("w", uniform.assign(w=0.0), DataError, "zero everywhere")]
+    for column, layer, error, message in bad:
+        with pytest.raises(error, match=message):
+            domain(layer, 5, **{role: column})
+
+
 def test_bad_input_is_named(uniform):
     with pytest.raises(ParameterError, match="n_nodes"):
         concentration_nodes(uniform, 2)
     with pytest.raises(ParameterError, match="n_nodes"):
         concentration_nodes(uniform, 10_000)
-    with pytest.raises(ParameterError, match="'nope' not in the layer"):
-        concentration_nodes(uniform, 5, weight="nope")
-    with pytest.raises(DataError, match="not numeric"):
-        concentration_nodes(uniform.assign(kind="house"), 5, weight="kind")
-    with pytest.raises(DataError, match="negative"):
-        concentration_nodes(uniform.assign(w=-1.0), 5, weight="w")
-    with pytest.raises(DataError, match="zero everywhere"):
-        concentration_nodes(uniform.assign(w=0.0), 5, weight="w")
     with pytest.raises(DataError, match="does not intersect"):
         concentration_nodes(uniform, 5, study_area=shapely.box(5000, 5000, 6000, 6000))
     with pytest.raises(DataError, match="no feature's centroid lies in the study area"):
@@ -129,8 +133,6 @@ def test_bad_input_is_named(uniform):
         concentration_nodes(uniform, 5, study_area=gpd.GeoDataFrame(geometry=[shapely.box(0, 0, 99, 99)]))
     with pytest.raises(ParameterError, match="study_area must be"):
         concentration_nodes(uniform, 5, study_area=shapely.Point(0, 0))
-    with pytest.raises(DataError, match="infinite"):
-        concentration_nodes(uniform.assign(w=np.inf), 5, weight="w")
     with pytest.raises(DataError, match="must be polygons"):
         concentration_nodes(gpd.GeoDataFrame(geometry=uniform.centroid, crs=UTM33N), 5)
     with pytest.raises(DataError, match="GeoDataFrame"):

@@ -101,6 +101,11 @@ def _add_input_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--max-edge", type=float, metavar="METRES", help="drop mesh triangles with a longer edge")
 
 
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=_seed, help="random seed (same seed, same output)")
+    p.add_argument("--progress", action="store_true", help="show a progress bar during training")
+
+
 def _add_output_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, metavar="OUTPUT", help=".gpkg file, or GeoJSON base name")
     p.add_argument("--format", choices=["gpkg", "geojson"], help="output format (default: from OUTPUT's suffix)")
@@ -121,8 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_input_options(s)
     s.add_argument("-n", "--nodes", type=_whole_number, required=True, metavar="M", help="number of nodes")
     _add_output_options(s)
-    s.add_argument("--seed", type=_seed, help="random seed (same seed, same output)")
-    s.add_argument("--progress", action="store_true", help="show a progress bar during training")
+    _add_run_options(s)
     s.add_argument("--reconstruction", choices=["paper", "planar"], default="paper",
                    help="paper: the paper's triangulation, exactly (triangles can fold); planar: a valid, "
                         "non-overlapping triangulation of the nodes over the input's region (default paper)")
@@ -158,8 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "area_m2 for parcels)")
     _add_study_area_options(dn)
     _add_output_options(dn)
-    dn.add_argument("--seed", type=_seed, help="random seed (same seed, same output)")
-    dn.add_argument("--progress", action="store_true", help="show a progress bar during training")
+    _add_run_options(dn)
     _add_gng_options(dn)
 
     h = sub.add_parser("hotspots", parents=[common],
@@ -177,8 +180,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "default: count the features, so the points follow building density")
     _add_study_area_options(h)
     _add_output_options(h)
-    h.add_argument("--seed", type=_seed, help="random seed (same seed, same output)")
-    h.add_argument("--progress", action="store_true", help="show a progress bar during training")
+    _add_run_options(h)
     h.add_argument("--no-gi", action="store_true", help="skip the Getis-Ord Gi* validation")
     h.add_argument("--gi-cell", type=float, metavar="METRES", help="side of the Gi* grid cells (default: from K)")
     h.add_argument("--gi-permutations", type=_whole_number, default=0, metavar="N",
