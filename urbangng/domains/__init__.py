@@ -1,9 +1,12 @@
 """Planning uses of GNG2D: simplified meshes -> planning layers and their metrics."""
 
 from urbangng.domains.acupuncture import HotspotResult, StabilityReport, hotspot_stability, hotspots
+from urbangng.domains.bikepaths import BikeNetwork, design_network
 from urbangng.domains.density import DensityResult, concentration_nodes
 
 __all__ = [
+    "BikeNetwork",
+    "design_network",
     "DensityResult",
     "HotspotResult",
     "StabilityReport",

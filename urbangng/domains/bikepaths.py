@@ -1,0 +1,488 @@
+"""Bike-path networks: key nodes from GNG2D over the weighted street mesh, links along real streets.
+
+GNG2D over the street mesh (the street graph's junctions and dead ends,
+weighted by road importance) places ``n_nodes`` key nodes, denser where the
+important streets are; each is snapped to the nearest street-graph node. The
+key nodes are joined by the simplified mesh's edges (``link="mesh"``) or, as
+baselines, by their minimum spanning tree or their greedy triangulation; every
+link is routed as the cheapest path on the street graph, where a street's
+cost is its length times :data:`BIKE_COST` of its class (cycleways cheap,
+trunk roads dear, motorways closed) and a speed factor.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from os import PathLike
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.spatial import cKDTree
+
+from urbangng._errors import CRSError, DataError, ParameterError
+from urbangng.domains._links import greedy_triangulation_links, mesh_links, mst_links
+
+if TYPE_CHECKING:
+    import geopandas as gpd
+    import pandas as pd
+    from matplotlib.axes import Axes
+
+    from urbangng.loaders.roads import RoadNetwork
+    from urbangng.simplify import Simplification
+
+__all__ = ["BikeNetwork", "design_network", "BIKE_COST", "LINKS", "COVER_M"]
+
+log = logging.getLogger(__name__)
+
+LINKS = ("mesh", "mst", "greedy_triangulation")
+
+#: "Near the network": 300 m, about a minute by bike, as the coverage metrics count it.
+COVER_M = 300.0
+#: The coverage areas are counted on a grid of this many metres: a buffer of a
+#: whole street network by 300 m is too slow in GEOS (minutes for a district).
+COVER_CELL_M = 20.0
+
+#: What a metre of street costs a cyclist, by OSM ``highway`` class (``*_link``
+#: as its road; unknown classes 1): cycleways and quiet streets are preferred,
+#: main roads avoided, motorways closed (infinite). Multiplied by 0.8 where
+#: ``maxspeed`` is at most 30 km/h and by 1.5 where it is 60 km/h or more.
+BIKE_COST = {
+    "cycleway": 0.5, "living_street": 0.7, "residential": 0.8, "path": 0.8, "track": 1.0,
+    "service": 1.0, "unclassified": 1.0, "road": 1.0, "pedestrian": 1.2, "footway": 1.5,
+    "bridleway": 1.5, "corridor": 1.5, "tertiary": 1.1, "secondary": 1.3, "primary": 1.6,
+    "trunk": 3.0, "busway": 3.0, "steps": 5.0, "motorway": np.inf,
+}
+
+
+@dataclass(frozen=True, eq=False)
+class BikeNetwork:
+    """Result of :func:`design_network`.
+
+    Attributes
+    ----------
+    nodes : GeoDataFrame
+        Layer ``bike_nodes`` (Point): ``node_id``, ``osmid`` (the street node
+        it is snapped to), ``weight`` (mesh weight it stands for), ``degree``
+        (links), ``snap_m`` (how far it moved), ``main_component`` (whether it
+        is in the street graph's largest connected part).
+    links : GeoDataFrame
+        Layer ``bike_links`` (LineString along the streets): ``from``, ``to``
+        (node ids), ``length_m`` (routed), ``straight_m``, ``detour``
+        (``length_m / straight_m``), ``bike_cost`` (the routing cost).
+    network : GeoDataFrame
+        Layer ``bike_network``: the links dissolved into one MultiLineString,
+        with ``length_m`` (each street counted once).
+    metrics : dict
+        The chosen design's metrics (see :func:`design_network`).
+    comparison : DataFrame
+        The same metrics for each of :data:`LINKS`, side by side (rows).
+    baseline_links : dict of GeoDataFrame
+        ``bike_links`` of the other two link rules.
+    simplification : Simplification
+        The GNG2D run behind the key nodes.
+    roads : RoadNetwork
+        The street network the links follow.
+    """
+
+    nodes: "gpd.GeoDataFrame"
+    links: "gpd.GeoDataFrame"
+    network: "gpd.GeoDataFrame"
+    metrics: dict[str, Any]
+    comparison: "pd.DataFrame"
+    baseline_links: dict[str, "gpd.GeoDataFrame"] = field(repr=False)
+    simplification: "Simplification" = field(repr=False)
+    roads: "RoadNetwork" = field(repr=False)
+
+    def to_gdfs(self, *, baselines: bool = False) -> dict[str, "gpd.GeoDataFrame"]:
+        """Layers ``bike_nodes``, ``bike_links``, ``bike_network`` (and ``bike_links_<rule>`` of the baselines)."""
+        layers = {"bike_nodes": self.nodes, "bike_links": self.links, "bike_network": self.network}
+        if baselines:
+            layers.update({f"bike_links_{name}": links for name, links in self.baseline_links.items()})
+        return layers
+
+    def to_file(self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False,
+                baselines: bool = False) -> list[str]:
+        """Write the layers (see :func:`urbangng.export.write_layers`); returns the paths written."""
+        from urbangng.export import write_layers
+
+        return write_layers(self.to_gdfs(baselines=baselines), path, driver=driver, overwrite=overwrite)
+
+    def plot(self, ax: "Axes | None" = None) -> "Axes":
+        """The streets faint, the bike network on top, the key nodes sized by weight; north up, in metres."""
+        from urbangng.plot import NODES, ORIGINAL, SIMPLIFIED, _axes, _metric_axes
+
+        ax = _axes(ax)
+        self.roads.edges.plot(ax=ax, color=ORIGINAL, linewidth=0.4, alpha=0.7)
+        self.links.plot(ax=ax, color=SIMPLIFIED, linewidth=2.0)
+        size = 15 + 120 * self.nodes["weight"] / max(float(self.nodes["weight"].max()), 1e-12)
+        self.nodes.plot(ax=ax, color=NODES, markersize=size, edgecolor="black", linewidth=0.4, zorder=3)
+        _metric_axes(ax, self.nodes.crs.name)
+        m = self.metrics
+        ax.set_title(f"{len(self.nodes)} key nodes, {m['length_km']:.1f} km of bike network ({m['link']})")
+        return ax
+
+
+@dataclass(frozen=True, eq=False)
+class _Streets:
+    """The undirected street graph as arrays: node positions, edges, lengths, costs, geometries."""
+
+    osmid: NDArray[np.int64]
+    xy: NDArray[np.float64]
+    u: NDArray[np.int64]
+    v: NDArray[np.int64]
+    length: NDArray[np.float64]
+    cost: NDArray[np.float64]
+    geometry: NDArray[np.object_]  # from u to v
+    crs: Any
+
+    def edge_index(self) -> dict[tuple[int, int], int]:
+        """(u, v) with u < v -> the cheapest street between them (the one a cheapest path takes)."""
+        index: dict[tuple[int, int], int] = {}
+        for e in np.argsort(-self.cost, kind="stable"):  # the cheapest written last
+            index[(int(self.u[e]), int(self.v[e]))] = int(e)
+        return index
+
+    def matrix(self, values: NDArray[np.float64], keep: NDArray[np.bool_] | None = None):
+        keep = np.isfinite(values) if keep is None else keep & np.isfinite(values)
+        n = len(self.xy)
+        # Parallel streets: the cheapest counts (a COO duplicate would add up, so keep the minimum first).
+        order = np.lexsort((values[keep], self.v[keep], self.u[keep]))
+        u, v, w = self.u[keep][order], self.v[keep][order], values[keep][order]
+        first = np.r_[True, (u[1:] != u[:-1]) | (v[1:] != v[:-1])]
+        return coo_matrix((w[first], (u[first], v[first])), shape=(n, n)).tocsr()
+
+
+def _street_arrays(roads: "RoadNetwork") -> _Streets:
+    import osmnx as ox
+
+    undirected = ox.convert.to_undirected(roads.graph)  # cyclists ride both ways; a two-way street once
+    nodes, edges = ox.graph_to_gdfs(undirected)
+    osmid = nodes.index.to_numpy()
+    u = nodes.index.get_indexer(edges.index.get_level_values("u"))
+    v = nodes.index.get_indexer(edges.index.get_level_values("v"))
+    length = edges["length"].to_numpy(dtype=np.float64)
+    geometry = np.asarray(edges.geometry.values)
+    # A street's geometry runs from u to v or the other way: orient every one from u.
+    xy = nodes[["x", "y"]].to_numpy(dtype=np.float64)
+    start = shapely.get_coordinates(shapely.get_point(geometry, 0))
+    flip = np.hypot(*(start - xy[u]).T) > np.hypot(*(start - xy[v]).T)
+    geometry = geometry.copy()
+    geometry[flip] = shapely.reverse(geometry[flip])
+    # Store each edge with u < v, so that a path step (a, b) finds it either way.
+    swap = u > v
+    u, v = np.where(swap, v, u), np.where(swap, u, v)
+    geometry[swap] = shapely.reverse(geometry[swap])
+    return _Streets(osmid, xy, u, v, length, length * _bike_factor(edges), geometry, roads.crs)
+
+
+def _bike_factor(edges: "gpd.GeoDataFrame") -> NDArray[np.float64]:
+    """:data:`BIKE_COST` of each street (the dearest class of a merged one) times its speed factor."""
+    def cost(highway: Any) -> float:
+        classes = highway if isinstance(highway, list) else [highway]
+        return max(BIKE_COST.get(str(c).removesuffix("_link"), 1.0) for c in classes)
+
+    factor = edges["highway"].map(cost).to_numpy(dtype=np.float64) if "highway" in edges else np.ones(len(edges))
+    if "maxspeed" in edges:
+        speed = edges["maxspeed"].map(_speed_kmh).to_numpy(dtype=np.float64)
+        factor = factor * np.where(speed <= 30, 0.8, np.where(speed >= 60, 1.5, 1.0))
+    return factor
+
+
+def _speed_kmh(value: Any) -> float:
+    """An OSM ``maxspeed`` in km/h (the highest of a list; mph converted), NaN if not a number."""
+    values = value if isinstance(value, list) else [value]
+    best = np.nan
+    for v in values:
+        text = str(v).strip().lower()
+        scale = 1.609344 if text.endswith("mph") else 1.0
+        try:
+            best = np.fmax(best, float(text.removesuffix("mph").strip()) * scale)
+        except ValueError:
+            continue
+    return float(best)
+
+
+def _check_roads(roads: Any) -> None:
+    import networkx as nx
+
+    from urbangng.loaders.roads import RoadNetwork
+
+    if isinstance(roads, nx.MultiDiGraph):
+        raise ParameterError("roads must be a RoadNetwork: pass load_roads(graph), which projects an osmnx graph "
+                             "to its UTM zone")
+    if not isinstance(roads, RoadNetwork):
+        raise ParameterError(f"roads must be a RoadNetwork from load_roads, got {type(roads).__name__}")
+    crs = roads.graph.graph.get("crs")
+    from pyproj import CRS
+
+    if crs is None or not CRS.from_user_input(crs).is_projected:
+        raise CRSError(f"the street graph is in {crs or 'no CRS'}, not a metric CRS: load it with load_roads "
+                       "(which projects it) or ox.project_graph it first")
+    if roads.graph.number_of_edges() == 0:
+        raise DataError("the street network has no edges: check network_type (e.g. 'all' instead of 'bike')")
+
+
+def design_network(
+    roads: "RoadNetwork",
+    n_nodes: int,
+    *,
+    weight: str | None = "road_class",
+    link: Literal["mesh", "mst", "greedy_triangulation"] = "mesh",
+    max_link_m: float | None = None,
+    buildings: "gpd.GeoDataFrame | None" = None,
+    random_state: int | np.random.Generator | None = None,
+    progress: bool = False,
+    **gng_params: Any,
+) -> BikeNetwork:
+    """A bike network over a street graph: GNG2D key nodes joined along real streets.
+
+    Parameters
+    ----------
+    roads : RoadNetwork
+        The streets, from :func:`urbangng.load_roads` (projected).
+    n_nodes : int
+        Number of key nodes, 3 <= n_nodes < the number of street nodes. Key
+        nodes that snap to the same street node are merged (logged).
+    weight : "road_class", column or None
+        Importance of a street for the key nodes: ``"road_class"``
+        (:data:`urbangng.layers.ROAD_CLASS_WEIGHTS`: motorway 6 ... residential
+        1, paths 0.5, each street's weight shared by its two end nodes, so
+        big junctions of main roads weigh the most), a numeric edge
+        attribute, or None (every junction alike).
+    link : {"mesh", "mst", "greedy_triangulation"}
+        Which key nodes to join: the edges of the GNG2D simplified mesh (joined
+        by their shortest spanning-tree edges where the mesh falls apart), their
+        Euclidean minimum spanning tree, or their greedy triangulation (Szell
+        et al. 2022). All three are computed; this one is the result, the
+        others are its ``comparison`` and ``baseline_links``.
+    max_link_m : float, optional
+        Leave out links whose end points are farther apart than this (straight).
+    buildings : GeoDataFrame, optional
+        Buildings, for the share of them within 300 m of the network.
+    random_state : int, Generator or None
+        Seed: the same seed gives the same network.
+    progress : bool
+        Show a progress bar during training.
+    **gng_params
+        Other :class:`urbangng.GNG2D` parameters.
+
+    Returns
+    -------
+    BikeNetwork
+        Its ``metrics``: ``link``, ``n_nodes``, ``n_links``, ``n_unrouted``
+        (links with no street path, e.g. between disconnected parts),
+        ``length_km`` (the dissolved network), ``n_components`` (connected
+        parts of the network, key nodes with no link each one),
+        ``coverage_km2`` (area within 300 m of the network),
+        ``coverage_share`` (of the area within 300 m of any street),
+        ``buildings_within_300m`` (share, when ``buildings`` are given),
+        ``directness`` (mean over the links of straight / routed length) and
+        ``efficiency`` (global efficiency as in Szell et al.: the mean over
+        all ordered pairs of key nodes of straight distance over distance on
+        the network, 0 for pairs it does not connect).
+
+    Examples
+    --------
+    >>> from urbangng import datasets, load_roads
+    >>> from urbangng.domains import design_network
+    >>> roads = load_roads(datasets.get_path("leeds"))
+    >>> net = design_network(roads, 8, random_state=0)
+    >>> list(net.comparison.index)
+    ['mesh', 'mst', 'greedy_triangulation']
+    """
+    import geopandas as gpd
+    import pandas as pd
+
+    from urbangng.layers import mesh_from
+    from urbangng.simplify import simplify
+
+    _check_roads(roads)
+    if link not in LINKS:
+        raise ParameterError(f"link must be one of {', '.join(LINKS)}, got {link!r}")
+    if max_link_m is not None and not (isinstance(max_link_m, (int, float)) and max_link_m > 0):
+        raise ParameterError(f"max_link_m must be a positive distance in metres, got {max_link_m!r}")
+    centroids = None
+    if buildings is not None:
+        from urbangng.domains._catchments import feature_layer
+
+        b = feature_layer(buildings, "buildings").to_crs(roads.crs)
+        centroids = np.asarray(shapely.centroid(np.asarray(b.geometry.values)))
+    streets = _street_arrays(roads)
+    mesh = mesh_from(roads, weight=weight)
+    result = simplify(mesh, n_nodes, random_state=random_state, progress=progress, **gng_params)
+
+    # Key nodes: each GNG2D node snapped to the nearest street node; two on one street node are one.
+    snap_m, street_node = cKDTree(streets.xy).query(result.nodes)
+    key_street, key_of = np.unique(street_node, return_inverse=True)
+    if len(key_street) < len(result.nodes):
+        log.warning("%d key node(s) snapped to the street node of another: %d distinct key nodes",
+                    len(result.nodes) - len(key_street), len(key_street))
+    k = len(key_street)
+    key_xy = streets.xy[key_street]
+    length_graph = streets.matrix(streets.length)
+    n_parts, part = connected_components(length_graph, directed=False)
+    main = part == np.bincount(part).argmax()
+    off_main = ~main[key_street]
+    if off_main.any():
+        log.warning("%d key node(s) lie in a part of the street graph cut off from its largest part: links to "
+                    "them cannot be routed", int(off_main.sum()))
+    key_weight = np.bincount(key_of, weights=result.simplified.weights if result.simplified.weights is not None
+                             else np.ones(len(result.nodes)), minlength=k)
+
+    candidates = {
+        "mesh": mesh_links(result.simplified.edges, key_of, key_xy),
+        "mst": mst_links(key_xy),
+        "greedy_triangulation": greedy_triangulation_links(key_xy, max_link_m),
+    }
+    if max_link_m is not None:
+        for name, pairs in candidates.items():
+            candidates[name] = pairs[np.hypot(*(key_xy[pairs[:, 0]] - key_xy[pairs[:, 1]]).T) <= max_link_m]
+    routes = _route(streets, key_street, np.unique(np.concatenate(list(candidates.values())), axis=0))
+    edge_of = streets.edge_index()
+
+    grid = _cover_grid(streets)
+    near_streets = _covered_area(grid, streets.geometry)
+    designs, rows = {}, {}
+    for name, pairs in candidates.items():
+        links, used_edges = _links_layer(streets, edge_of, key_xy, pairs, routes)
+        metrics = _metrics(streets, key_street, key_xy, links, used_edges, grid, near_streets, centroids)
+        designs[name], rows[name] = links, {"link": name, "n_nodes": k, **metrics}
+    links = designs[link]
+    node_gdf = gpd.GeoDataFrame(
+        {"node_id": np.arange(k), "osmid": streets.osmid[key_street], "weight": key_weight,
+         "degree": np.bincount(np.r_[links["from"], links["to"]].astype(np.int64), minlength=k),
+         "snap_m": np.bincount(key_of, weights=snap_m, minlength=k) / np.bincount(key_of, minlength=k),
+         "main_component": ~off_main},
+        geometry=shapely.points(key_xy), crs=roads.crs)
+    dissolved = shapely.line_merge(shapely.union_all(np.asarray(links.geometry.values))) if len(links) else \
+        shapely.MultiLineString()
+    network = gpd.GeoDataFrame({"link": [link], "length_m": [rows[link]["length_km"] * 1000]},
+                               geometry=[dissolved], crs=roads.crs)
+    metrics = dict(rows[link])
+    comparison = pd.DataFrame.from_dict(rows, orient="index").drop(columns="link")
+    return BikeNetwork(node_gdf, links, network, metrics, comparison,
+                       {name: d for name, d in designs.items() if name != link}, result, roads)
+
+
+def _route(streets: _Streets, key_street: NDArray[np.int64], pairs: NDArray[np.int64],
+           batch: int = 32) -> dict[tuple[int, int], NDArray[np.int64] | None]:
+    """key pair -> the street nodes of its cheapest path (bike cost), None when there is none.
+
+    Dijkstra from each pair's first key node, a batch of sources at a time.
+    """
+    graph = streets.matrix(streets.cost)
+    out: dict[tuple[int, int], NDArray[np.int64] | None] = {}
+    sources = np.unique(pairs[:, 0])
+    for start in range(0, len(sources), batch):
+        chunk = sources[start:start + batch]
+        dist, pred = dijkstra(graph, directed=False, indices=key_street[chunk], return_predecessors=True)
+        row_of = {int(s): r for r, s in enumerate(chunk)}
+        for a, b in pairs[np.isin(pairs[:, 0], chunk)]:
+            r, target = row_of[int(a)], key_street[b]
+            if not np.isfinite(dist[r, target]):
+                out[(int(a), int(b))] = None
+                continue
+            path = [target]
+            while path[-1] != key_street[a]:
+                path.append(pred[r, path[-1]])
+            out[(int(a), int(b))] = np.array(path[::-1], dtype=np.int64)
+    return out
+
+
+def _links_layer(streets: _Streets, edge_of: dict[tuple[int, int], int], key_xy, pairs, routes):
+    """``bike_links`` of one link rule, and the street edges it uses."""
+    import geopandas as gpd
+
+    rows, geoms, used = [], [], set()
+    n_unrouted = 0
+    for a, b in pairs:
+        path = routes[(int(a), int(b))]
+        if path is None:
+            n_unrouted += 1
+            continue
+        coords, length, cost = [], 0.0, 0.0
+        for p, q in zip(path[:-1], path[1:], strict=True):
+            e = edge_of[(min(p, q), max(p, q))]
+            used.add(e)
+            c = shapely.get_coordinates(streets.geometry[e])
+            coords.append(c if p < q else c[::-1])
+            length += streets.length[e]
+            cost += streets.cost[e]
+        line = np.concatenate([coords[0]] + [c[1:] for c in coords[1:]]) if coords else key_xy[[a, a]]
+        straight = float(np.hypot(*(key_xy[a] - key_xy[b])))
+        rows.append((int(a), int(b), length, straight, length / straight if straight > 0 else 1.0, cost))
+        geoms.append(shapely.linestrings(line))
+    cols = ["from", "to", "length_m", "straight_m", "detour", "bike_cost"]
+    data = {c: [r[i] for r in rows] for i, c in enumerate(cols)}
+    links = gpd.GeoDataFrame(data, geometry=gpd.GeoSeries(geoms, crs=streets.crs), crs=streets.crs)
+    links = links.astype({"from": np.int64, "to": np.int64, "length_m": float, "straight_m": float,
+                          "detour": float, "bike_cost": float})
+    links.attrs["n_unrouted"] = n_unrouted
+    return links, np.array(sorted(used), dtype=np.int64)
+
+
+def _cover_grid(streets: _Streets) -> NDArray[np.object_]:
+    """Centres of :data:`COVER_CELL_M` cells over the streets' bounds grown by :data:`COVER_M`."""
+    lo = streets.xy.min(axis=0) - COVER_M
+    hi = streets.xy.max(axis=0) + COVER_M
+    xs = np.arange(lo[0], hi[0], COVER_CELL_M) + COVER_CELL_M / 2
+    ys = np.arange(lo[1], hi[1], COVER_CELL_M) + COVER_CELL_M / 2
+    gx, gy = np.meshgrid(xs, ys)
+    return shapely.points(gx.ravel(), gy.ravel())
+
+
+def _covered_area(grid: NDArray[np.object_], lines: NDArray[np.object_]) -> float:
+    """Area (m²) of the grid cells whose centre lies within :data:`COVER_M` of a line (exact distances)."""
+    if len(lines) == 0:
+        return 0.0
+    near = shapely.STRtree(lines).query(grid, predicate="dwithin", distance=COVER_M)[0]
+    return float(len(np.unique(near)) * COVER_CELL_M**2)
+
+
+def _metrics(streets: _Streets, key_street, key_xy, links, used_edges, grid, near_streets: float, centroids):
+    k = len(key_street)
+    on = np.zeros(len(streets.u), bool)
+    on[used_edges] = True
+    length_m = float(streets.length[on].sum())
+    network_graph = streets.matrix(streets.length, keep=on)
+    # Parts of the network: street nodes joined by used edges; a key node with no link is a part of its own.
+    _, part = connected_components(network_graph, directed=False)
+    touched = np.zeros(len(streets.xy), bool)
+    touched[streets.u[on]] = touched[streets.v[on]] = True
+    touched[key_street] = True
+    n_components = len(np.unique(part[touched]))
+    coverage = _covered_area(grid, streets.geometry[on])
+    metrics: dict[str, Any] = {
+        "n_links": int(len(links)),
+        "n_unrouted": int(links.attrs["n_unrouted"]),
+        "length_km": length_m / 1000,
+        "n_components": int(n_components),
+        "coverage_km2": coverage / 1e6,
+        "coverage_share": coverage / near_streets if near_streets > 0 else 0.0,
+    }
+    if centroids is not None:
+        if not on.any():
+            metrics["buildings_within_300m"] = 0.0
+        else:
+            tree = shapely.STRtree(streets.geometry[on])
+            near = tree.query(centroids, predicate="dwithin", distance=COVER_M)[0]
+            metrics["buildings_within_300m"] = float(len(np.unique(near)) / len(centroids))
+    metrics["directness"] = float(np.mean(links["straight_m"] / links["length_m"])) if len(links) else 0.0
+    # Global efficiency: straight over network distance for every ordered pair of key nodes,
+    # on the network's own nodes only (the street graph can be far larger).
+    nodes = np.flatnonzero(touched)
+    local = np.full(len(streets.xy), -1, np.int64)
+    local[nodes] = np.arange(len(nodes))
+    sub = network_graph[nodes][:, nodes]
+    d_net = dijkstra(sub, directed=False, indices=local[key_street])[:, local[key_street]]
+    d_straight = np.hypot(*(key_xy[:, None, :] - key_xy[None, :, :]).transpose(2, 0, 1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(np.isfinite(d_net) & (d_net > 0), d_straight / d_net, 0.0)
+    np.fill_diagonal(ratio, 0.0)
+    metrics["efficiency"] = float(ratio.sum() / (k * (k - 1)))
+    return metrics
