@@ -96,3 +96,10 @@ def test_line_layer_network_type_needs_highway_tags():
         load_roads(lines.drop(columns="highway"), network_type="drive")
     with pytest.raises(DataError, match="no street for network_type='drive'"):
         load_roads(lines[lines.highway == "footway"], network_type="drive")
+
+
+def test_parallel_lines_between_the_same_ends_are_two_streets():
+    lines = [shapely.LineString([(0, 0), (100, 0)]), shapely.LineString([(0, 0), (50, 30), (100, 0)])]
+    roads = load_roads(gpd.GeoDataFrame(geometry=lines, crs=32633))
+    assert roads.graph.number_of_nodes() == 2 and roads.graph.number_of_edges() == 4  # both ways each
+    assert sorted(round(d["length"]) for _, _, d in roads.graph.edges(data=True)) == [100, 100, 117, 117]

@@ -190,6 +190,42 @@ def build_parser() -> argparse.ArgumentParser:
                         "much the top 3 move")
     _add_gng_options(h, n_iter="30000 x K", schedule="exponential")
 
+    b = sub.add_parser("bikepaths", parents=[common],
+                       help="a bike network: GNG2D key nodes over the weighted streets, links routed along them")
+    _add_source_options(b, "streets: an OSM extract or a line layer")
+    b.add_argument("-n", "--nodes", type=_whole_number, required=True, metavar="M", help="number of key nodes")
+    b.add_argument("--link", choices=["mesh", "mst", "greedy"], default="mesh",
+                   help="join the key nodes by the simplified mesh's edges (default), their minimum spanning tree "
+                        "or their greedy triangulation; the other two are printed beside it")
+    b.add_argument("--weight", default="road_class", metavar="COLUMN",
+                   help="road_class (default), a numeric street attribute, or none")
+    b.add_argument("--network-type", choices=["all", "drive", "bike", "walk"], default="all",
+                   help="which ways are streets, as osmnx filters them (default all)")
+    b.add_argument("--max-link", type=float, metavar="METRES", help="leave out links longer than this (straight)")
+    b.add_argument("--buildings", metavar="FILE", help="buildings, for the share within 300 m of the network")
+    b.add_argument("--buildings-layer", metavar="NAME", help="layer of --buildings (needed when it has several)")
+    b.add_argument("--baselines", action="store_true", help="also write the links of the other two rules")
+    _add_output_options(b)
+    _add_run_options(b)
+    _add_gng_options(b)
+
+    w = sub.add_parser("wifi", parents=[common],
+                       help="Wi-Fi access points over the inhabited buildings, denser where housing is denser")
+    _add_source_options(w, "building footprints (any polygon layer, OSM extract)")
+    w.add_argument("--radius", type=float, required=True, metavar="METRES", help="range of an access point")
+    count = w.add_mutually_exclusive_group()
+    count.add_argument("--aps", type=_whole_number, metavar="M", help="number of access points")
+    count.add_argument("--coverage", type=float, default=0.95, metavar="SHARE",
+                       help="find the fewest access points covering this share of the weight (default 0.95)")
+    w.add_argument("--weight", default="dwellings", metavar="COLUMN",
+                   help="what the access points follow and coverage counts: dwellings (default), floor_area_m2, "
+                        "another column, or none (buildings)")
+    w.add_argument("--capacity", type=float, metavar="LOAD", help="most weight one access point may serve")
+    _add_study_area_options(w)
+    _add_output_options(w)
+    _add_run_options(w)
+    _add_gng_options(w)
+
     sub.add_parser("datasets", parents=[common], help="list the bundled city samples and where they are")
 
     d = sub.add_parser("demo", parents=[common], help="simplify the bundled Bubeneč (Prague) parcels and plot the result")
@@ -421,6 +457,79 @@ def _cmd_hotspots(args: argparse.Namespace) -> int:
     return 0
 
 
+def _none(text: str | None) -> str | None:
+    return None if text is None or text.lower() == "none" else text
+
+
+def _cmd_bikepaths(args: argparse.Namespace) -> int:
+    from urbangng.domains import design_network
+    from urbangng.export import check_writable, write_layers
+    from urbangng.loaders import load_buildings, load_roads
+
+    link = "greedy_triangulation" if args.link == "greedy" else args.link
+    names = ["bike_nodes", "bike_links", "bike_network"]
+    if args.baselines:
+        names += [f"bike_links_{other}" for other in ("mesh", "mst", "greedy_triangulation") if other != link]
+    check_writable(names, args.output, driver=args.format, overwrite=args.overwrite)
+    if args.buildings_layer is not None and args.buildings is None:
+        raise UrbanGNGError("--buildings-layer needs --buildings FILE")
+    start = time.perf_counter()
+    roads = load_roads(args.input, network_type=args.network_type, layer=args.layer, assume_crs=args.assume_crs)
+    buildings = load_buildings(args.buildings, layer=args.buildings_layer) if args.buildings else None
+    net = design_network(roads, args.nodes, weight=_none(args.weight), link=link, max_link_m=args.max_link,
+                         buildings=buildings, random_state=args.seed, progress=args.progress,
+                         **_gng_params(args))
+    paths = write_layers(net.to_gdfs(baselines=args.baselines), args.output, driver=args.format,
+                         overwrite=args.overwrite)
+    g = roads.graph
+    print(f"streets:     {g.number_of_nodes():,} nodes, {g.number_of_edges():,} edges ({args.network_type}, "
+          f"{roads.crs.to_string()})")
+    print(f"key nodes:   {len(net.nodes)}")
+    header = f"{'':22s}{'links':>6s} {'km':>7s} {'parts':>5s} {'cover km²':>9s} {'directness':>10s} " \
+             f"{'efficiency':>10s}" + (f" {'bldgs 300 m':>11s}" if buildings is not None else "")
+    print(header)
+    for name, row in net.comparison.iterrows():
+        mark = "*" if name == link else " "
+        line = (f"{mark}{name:21s}{int(row['n_links']):6d} {row['length_km']:7.2f} {int(row['n_components']):5d} "
+                f"{row['coverage_km2']:9.2f} {row['directness']:10.3f} {row['efficiency']:10.3f}")
+        if buildings is not None:
+            line += f" {100 * row['buildings_within_300m']:10.1f}%"
+        print(line)
+    if net.metrics["n_unrouted"]:
+        print(f"unrouted:    {net.metrics['n_unrouted']} link(s) join parts of the street graph with no path between")
+    print(f"time:        {time.perf_counter() - start:.2f} s")
+    print("written:     " + ", ".join(paths))
+    return 0
+
+
+def _cmd_wifi(args: argparse.Namespace) -> int:
+    from urbangng.domains import site_access_points
+    from urbangng.export import check_writable, write_layers
+    from urbangng.loaders import load_buildings
+
+    check_writable(["wifi_aps", "wifi_coverage"], args.output, driver=args.format, overwrite=args.overwrite)
+    start = time.perf_counter()
+    layer = load_buildings(args.input, layer=args.layer, assume_crs=args.assume_crs)
+    wifi = site_access_points(layer, radius_m=args.radius, n_aps=args.aps, target_coverage=args.coverage,
+                              weight=_none(args.weight), capacity=args.capacity, study_area=_study_area(args),
+                              random_state=args.seed, progress=args.progress, **_gng_params(args))
+    paths = write_layers(wifi.to_gdfs(), args.output, driver=args.format, overwrite=args.overwrite)
+    r = wifi.metrics
+    how = "asked" if args.aps else f"fewest found for {100 * args.coverage:.0f}% ({len(wifi.search)} runs)"
+    print(f"access pts:  {r['n_aps']} of {r['radius_m']:.0f} m ({how}), {r['aps_per_km2']:.1f} per km²")
+    dw = f", dwellings {100 * r['dwellings_covered']:.1f}%" if "dwellings_covered" in r and r["weight"] != \
+        "dwellings" else ""
+    print(f"covered:     {r['weight']} {100 * r['weight_covered']:.1f}%, buildings "
+          f"{100 * r['buildings_covered']:.1f}%{dw}")
+    print(f"load:        mean {r['mean_load']:.1f}, max {r['max_load']:.1f} per access point")
+    if r["uncovered_buildings"]:
+        print(f"uncovered:   {r['uncovered_buildings']} buildings, {r['uncovered_mean_m']:.0f} m from an access "
+              f"point on average (at most {r['uncovered_max_m']:.0f} m)")
+    print(f"time:        {time.perf_counter() - start:.2f} s")
+    print("written:     " + ", ".join(paths))
+    return 0
+
+
 def _cmd_mesh(args: argparse.Namespace) -> int:
     from urbangng.export import check_writable, write_layers
 
@@ -509,7 +618,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     logger.addHandler(handler)
     logger.setLevel(logging.WARNING if args.quiet else logging.INFO)
     commands = {"simplify": _cmd_simplify, "mesh": _cmd_mesh, "evaluate": _cmd_evaluate, "density": _cmd_density,
-                "hotspots": _cmd_hotspots, "demo": _cmd_demo, "datasets": _cmd_datasets}
+                "hotspots": _cmd_hotspots, "bikepaths": _cmd_bikepaths, "wifi": _cmd_wifi, "demo": _cmd_demo,
+                "datasets": _cmd_datasets}
     try:
         return commands[args.command](args)
     except UrbanGNGError as exc:

@@ -316,7 +316,10 @@ def _graph_from_lines(lines: "gpd.GeoDataFrame", network_type: str, crs: Any, as
     backward = gpd.GeoDataFrame(attrs.assign(u=node_of[:, 1], v=node_of[:, 0], key=1, length=length,
                                              oneway=False, reversed=True), geometry=shapely.reverse(geoms),
                                 crs=lines.crs)
-    edges = pd.concat([forward, backward]).set_index(["u", "v", "key"])
+    edges = pd.concat([forward, backward], ignore_index=True)
+    # Lines with the same two end points are parallel streets: number them apart.
+    edges["key"] = edges.groupby(["u", "v"]).cumcount()
+    edges = edges.set_index(["u", "v", "key"])
     if "highway" not in edges.columns:
         edges["highway"] = "unclassified"
     log.info("street network from %d lines: %d nodes", len(lines), len(nodes))

@@ -1,0 +1,275 @@
+"""Wi-Fi access points over inhabited areas, closer together where houses are denser.
+
+GNG2D over the mesh of the buildings weighted by dwellings (or floor area)
+places the access points: node density grows with about the square root of
+the weight's density, so the points end closer together where housing is
+denser. A building is covered when its centroid lies within ``radius_m`` of
+an access point, and served by the nearest one.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from os import PathLike
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import shapely
+
+from urbangng._errors import DataError, ParameterError
+from urbangng.domains._catchments import Service, feature_layer, numeric_column, optional_column, serve
+
+if TYPE_CHECKING:
+    import geopandas as gpd
+    from matplotlib.axes import Axes
+
+    from urbangng.simplify import Simplification
+
+__all__ = ["AccessPoints", "site_access_points"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, eq=False)
+class AccessPoints:
+    """Result of :func:`site_access_points`.
+
+    Attributes
+    ----------
+    aps : GeoDataFrame
+        Layer ``wifi_aps`` (Point): ``ap_id``, ``buildings`` (covered buildings
+        it serves: within the radius, nearest to it), ``dwellings`` (theirs,
+        when known), ``load`` (their weight), ``over_capacity`` (when a
+        capacity is given).
+    coverage : GeoDataFrame
+        Layer ``wifi_coverage`` (Polygon or MultiPolygon): the coverage discs,
+        dissolved, clipped to the study area, with ``area_m2``.
+    buildings : GeoDataFrame
+        The buildings with ``ap_id`` (the nearest access point), ``distance_m``
+        and ``covered``.
+    metrics : dict
+        See :func:`site_access_points`.
+    search : list of dict
+        With ``n_aps=None``: every number of access points tried, with the
+        coverage it reached.
+    simplification : Simplification
+        The GNG2D run behind the access points.
+    study_area : shapely Geometry
+        The area the coverage is clipped to.
+    """
+
+    aps: "gpd.GeoDataFrame"
+    coverage: "gpd.GeoDataFrame"
+    buildings: "gpd.GeoDataFrame" = field(repr=False)
+    metrics: dict[str, Any]
+    search: list[dict[str, float]] = field(repr=False)
+    simplification: "Simplification" = field(repr=False)
+    study_area: shapely.Geometry = field(repr=False)
+
+    def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
+        """Layers ``wifi_aps`` and ``wifi_coverage``."""
+        return {"wifi_aps": self.aps, "wifi_coverage": self.coverage}
+
+    def to_file(self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False) -> list[str]:
+        """Write the layers (see :func:`urbangng.export.write_layers`); returns the paths written."""
+        from urbangng.export import write_layers
+
+        return write_layers(self.to_gdfs(), path, driver=driver, overwrite=overwrite)
+
+    def plot(self, ax: "Axes | None" = None) -> "Axes":
+        """Coverage translucent, buildings covered or not, access points on top; north up, in metres."""
+        from urbangng.plot import NODES, SIMPLIFIED, _axes, _metric_axes
+
+        ax = _axes(ax)
+        self.coverage.plot(ax=ax, color=SIMPLIFIED, alpha=0.2, edgecolor=SIMPLIFIED, linewidth=0.6)
+        covered = self.buildings["covered"].to_numpy(bool)
+        self.buildings[covered].plot(ax=ax, color="#444444", linewidth=0)
+        if (~covered).any():
+            self.buildings[~covered].plot(ax=ax, color="#CC79A7", linewidth=0)  # Okabe-Ito reddish purple
+        self.aps.plot(ax=ax, color=NODES, markersize=30, edgecolor="black", linewidth=0.5, zorder=3)
+        _metric_axes(ax, self.aps.crs.name)
+        m = self.metrics
+        ax.set_title(f"{m['n_aps']} access points of {m['radius_m']:.0f} m: "
+                     f"{100 * m['weight_covered']:.1f}% of the {m['weight']} covered")
+        return ax
+
+
+def site_access_points(
+    buildings: "gpd.GeoDataFrame",
+    *,
+    radius_m: float,
+    n_aps: int | None = None,
+    target_coverage: float = 0.95,
+    weight: str | None = "dwellings",
+    capacity: float | None = None,
+    study_area: Any = None,
+    random_state: int | np.random.Generator | None = None,
+    progress: bool = False,
+    **gng_params: Any,
+) -> AccessPoints:
+    """Access points over the inhabited buildings, denser where housing is denser.
+
+    Parameters
+    ----------
+    buildings : GeoDataFrame
+        Building footprints, e.g. from :func:`urbangng.load_buildings`.
+    radius_m : float
+        Range of an access point (m): a building is covered when its centroid
+        is within it.
+    n_aps : int, optional
+        Number of access points (>= 3). None: the smallest number found that
+        covers ``target_coverage`` of the weight (and keeps every load within
+        ``capacity``). The search doubles from 3 until the target is met, then
+        bisects between the last number that failed and the first that met
+        it, each number a GNG2D run with the same seed. Coverage grows with
+        the number of access points but not strictly (each run places them
+        anew), so this is the smallest number the search met, not a proven
+        minimum; ``search`` lists every number tried.
+    target_coverage : float
+        Share of the weight to cover, in (0, 1]. With a fixed ``n_aps``, a
+        shortfall is a warning that says what was reached.
+    weight : "dwellings", "floor_area_m2", column or None
+        What the access points follow and what coverage counts; None counts
+        buildings. Buildings of weight 0 (uninhabited) draw no access point.
+    capacity : float, optional
+        Most weight one access point may serve (e.g. dwellings per AP). With
+        ``n_aps=None`` the search also requires every load within it; with a
+        fixed ``n_aps`` the overloaded points are flagged (``over_capacity``).
+    study_area : (Multi)Polygon or polygon GeoDataFrame, optional
+        As in :func:`urbangng.domains.concentration_nodes`; the coverage layer
+        is clipped to it.
+    random_state : int, Generator or None
+        Seed: the same seed gives the same access points.
+    progress : bool
+        Show a progress bar during training.
+    **gng_params
+        Other :class:`urbangng.GNG2D` parameters.
+
+    Returns
+    -------
+    AccessPoints
+        Its ``metrics``: ``n_aps``, ``radius_m``, ``weight`` (the column),
+        ``weight_covered``, ``buildings_covered`` and ``dwellings_covered``
+        (shares; dwellings when known), ``mean_load`` and ``max_load`` (weight
+        per access point), ``aps_per_km2`` (over the study area),
+        ``uncovered_buildings``, ``uncovered_mean_m`` and ``uncovered_max_m``
+        (distance from an uncovered building to the nearest access point),
+        ``target_coverage``, ``target_met``.
+
+    Examples
+    --------
+    >>> from urbangng import datasets, load_buildings
+    >>> from urbangng.domains import site_access_points
+    >>> homes = load_buildings(datasets.get_path("catastro-tenerife"))
+    >>> wifi = site_access_points(homes, radius_m=150, random_state=0)
+    >>> wifi.metrics["weight_covered"] >= 0.95
+    True
+    """
+    if not (isinstance(radius_m, (int, float)) and np.isfinite(radius_m) and radius_m > 0):
+        raise ParameterError(f"radius_m must be a positive distance in metres, got {radius_m!r}")
+    if not (isinstance(target_coverage, (int, float)) and 0 < target_coverage <= 1):
+        raise ParameterError(f"target_coverage must be a share in (0, 1], got {target_coverage!r}")
+    if capacity is not None and not (isinstance(capacity, (int, float)) and capacity > 0):
+        raise ParameterError(f"capacity must be a positive weight per access point, got {capacity!r}")
+    if n_aps is not None and (isinstance(n_aps, bool) or not isinstance(n_aps, (int, np.integer))):
+        raise ParameterError(f"n_aps must be a whole number >= 3 or None, got {n_aps!r}")
+    layer = feature_layer(buildings, "buildings")
+    values = numeric_column(layer, weight)
+
+    def run(n: int) -> tuple[Service, dict[str, Any]]:
+        s = serve(layer, values, n, study_area=study_area, random_state=random_state, progress=progress,
+                  gng_params=gng_params, count_name="n_aps")
+        return s, _coverage(s, radius_m, capacity)
+
+    search: list[dict[str, float]] = []
+    if n_aps is not None:
+        s, cover = run(int(n_aps))
+        if cover["weight_covered"] < target_coverage:
+            log.warning("%d access points of %g m cover %.1f%% of the %s, short of the %.1f%% asked: give more "
+                        "access points or a larger radius", len(s.nodes), radius_m, 100 * cover["weight_covered"],
+                        weight or "buildings", 100 * target_coverage)
+    else:
+        s, cover = _search(run, target_coverage, capacity, search)
+    return _result(s, cover, radius_m, weight, target_coverage, capacity, search)
+
+
+def _meets(cover: dict[str, Any], target: float, capacity: float | None) -> bool:
+    return cover["weight_covered"] >= target and (capacity is None or cover["max_load"] <= capacity)
+
+
+def _search(run, target: float, capacity: float | None, search: list[dict[str, float]]):
+    """Doubling from 3, then bisection: the smallest number of access points found that meets the target."""
+    tried: dict[int, tuple[Service, dict[str, Any]]] = {}
+
+    def attempt(n: int) -> bool:
+        s, cover = tried[n] = run(n)
+        search.append({"n_aps": n, "weight_covered": cover["weight_covered"], "max_load": cover["max_load"]})
+        return _meets(cover, target, capacity)
+
+    low, n = 2, 3  # low: the largest number known to fail
+    while True:
+        try:
+            if attempt(n):
+                break
+        except ParameterError:  # more access points than distinct inhabited buildings
+            best = max(tried.values(), key=lambda t: t[1]["weight_covered"], default=None)
+            reached = f"{100 * best[1]['weight_covered']:.1f}% with {len(best[0].nodes)}" if best else "nothing"
+            raise DataError(f"the target coverage {100 * target:.1f}% cannot be reached: at most {reached} access "
+                            "points (one per inhabited building); give a larger radius_m or a lower target") from None
+        low, n = n, 2 * n
+    high = n
+    while high - low > 1:
+        mid = (low + high) // 2
+        if attempt(mid):
+            high = mid
+        else:
+            low = mid
+    return tried[high]
+
+
+def _coverage(s: Service, radius_m: float, capacity: float | None) -> dict[str, Any]:
+    covered = s.distance <= radius_m
+    load = np.bincount(s.node[covered], weights=s.values[covered], minlength=len(s.nodes))
+    return {"covered": covered, "load": load, "weight_covered": float(s.values[covered].sum() / s.values.sum()),
+            "max_load": float(load.max())}
+
+
+def _result(s: Service, cover: dict[str, Any], radius_m: float, weight: str | None, target: float,
+            capacity: float | None, search: list[dict[str, float]]) -> AccessPoints:
+    import geopandas as gpd
+
+    covered, load, k = cover["covered"], cover["load"], len(s.nodes)
+    ap_cols: dict[str, Any] = {"ap_id": s.node_ids, "buildings": np.bincount(s.node[covered], minlength=k)}
+    dwellings = optional_column(s.layer, "dwellings")
+    if dwellings is not None:
+        ap_cols["dwellings"] = np.bincount(s.node[covered], weights=dwellings[covered], minlength=k)
+    ap_cols["load"] = load
+    if capacity is not None:
+        ap_cols["over_capacity"] = load > capacity
+    aps = gpd.GeoDataFrame(ap_cols, geometry=shapely.points(s.nodes), crs=s.layer.crs)
+    discs = shapely.intersection(shapely.union_all(shapely.buffer(shapely.points(s.nodes), radius_m)), s.area)
+    coverage = gpd.GeoDataFrame({"radius_m": [float(radius_m)], "area_m2": [float(discs.area)]}, geometry=[discs],
+                                crs=s.layer.crs)
+    served = s.layer.assign(ap_id=s.node_ids[s.node], distance_m=s.distance, covered=covered)
+    gap = s.distance[~covered]
+    metrics: dict[str, Any] = {
+        "n_aps": k,
+        "radius_m": float(radius_m),
+        "weight": weight or "buildings",
+        "weight_covered": cover["weight_covered"],
+        "buildings_covered": float(covered.mean()),
+    }
+    if dwellings is not None and dwellings.sum() > 0:
+        metrics["dwellings_covered"] = float(dwellings[covered].sum() / dwellings.sum())
+    metrics.update({
+        "mean_load": float(load.mean()),
+        "max_load": float(load.max()),
+        "aps_per_km2": k / (s.area.area / 1e6),
+        "uncovered_buildings": int((~covered).sum()),
+        "uncovered_mean_m": float(gap.mean()) if len(gap) else 0.0,
+        "uncovered_max_m": float(gap.max()) if len(gap) else 0.0,
+        "target_coverage": float(target),
+        "target_met": _meets(cover, target, capacity),
+    })
+    return AccessPoints(aps, coverage, served, metrics, search, s.simplification, s.area)
