@@ -25,22 +25,29 @@ def _pairs(pairs: NDArray[np.int64]) -> NDArray[np.int64]:
     return np.unique(pairs, axis=0) if len(pairs) else pairs
 
 
-def mesh_links(edges: NDArray[np.int64], key_of: NDArray[np.int64], xy: NDArray[np.float64]) -> NDArray[np.int64]:
-    """The simplified mesh's edges between key nodes, joined into one piece.
+def _same_group(pairs: NDArray[np.int64], group: NDArray[np.int64] | None) -> NDArray[np.int64]:
+    return pairs if group is None else pairs[group[pairs[:, 0]] == group[pairs[:, 1]]]
 
-    ``key_of`` maps a mesh node to its key node, ``xy`` are the key nodes.
-    Where the simplified mesh falls apart (it follows the street mesh, whose
-    clipping can leave gaps), the shortest edges of the key nodes' minimum
-    spanning tree that join two of its parts are added (Kruskal's rule), so
-    the links connect every key node.
+
+def mesh_links(edges: NDArray[np.int64], key_of: NDArray[np.int64], xy: NDArray[np.float64],
+               group: NDArray[np.int64] | None = None) -> NDArray[np.int64]:
+    """The simplified mesh's edges between key nodes of one group, joined into one piece per group.
+
+    ``key_of`` maps a mesh node to its key node, ``xy`` are the key nodes and
+    ``group`` the part of the street graph each lies in (pairs across parts
+    have no street path, so they are left out). Where the simplified mesh
+    falls apart (it follows the street mesh, whose clipping can leave gaps),
+    the shortest edges of the key nodes' minimum spanning tree that join two
+    of its parts are added (Kruskal's rule), so the links connect every key
+    node of a group.
     """
-    pairs = _pairs(key_of[np.asarray(edges, dtype=np.int64)])
+    pairs = _same_group(_pairs(key_of[np.asarray(edges, dtype=np.int64)]), group)
     n = len(xy)
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     n_parts, part = connected_components(graph, directed=False)
     if n_parts == 1:
         return pairs
-    tree = mst_links(xy)
+    tree = mst_links(xy, group)
     order = np.argsort(np.hypot(*(xy[tree[:, 0]] - xy[tree[:, 1]]).T), kind="stable")
     parent = np.arange(n_parts)
 
@@ -69,8 +76,19 @@ def _candidate_pairs(xy: NDArray[np.float64]) -> NDArray[np.int64]:
         return np.column_stack([i, j])
 
 
-def mst_links(xy: NDArray[np.float64]) -> NDArray[np.int64]:
-    """The Euclidean minimum spanning tree of the points."""
+def mst_links(xy: NDArray[np.float64], group: NDArray[np.int64] | None = None) -> NDArray[np.int64]:
+    """The Euclidean minimum spanning tree of the points (a forest: one tree per group)."""
+    if group is not None and len(np.unique(group)) > 1:
+        trees = []
+        for g in np.unique(group):
+            members = np.flatnonzero(group == g)
+            if len(members) > 1:
+                trees.append(members[mst_links(xy[members])])
+        return _pairs(np.concatenate(trees)) if trees else np.zeros((0, 2), np.int64)
+    if len(xy) < 2:
+        return np.zeros((0, 2), np.int64)
+    if len(xy) == 2:
+        return np.array([[0, 1]], np.int64)
     pairs = _candidate_pairs(xy)
     length = np.hypot(*(xy[pairs[:, 0]] - xy[pairs[:, 1]]).T)
     n = len(xy)
@@ -79,13 +97,17 @@ def mst_links(xy: NDArray[np.float64]) -> NDArray[np.int64]:
     return _pairs(np.column_stack([tree.row, tree.col]))
 
 
-def greedy_triangulation_links(xy: NDArray[np.float64], max_length: float | None = None) -> NDArray[np.int64]:
+def greedy_triangulation_links(xy: NDArray[np.float64], max_length: float | None = None,
+                               group: NDArray[np.int64] | None = None) -> NDArray[np.int64]:
     """The greedy triangulation: pairs by increasing distance, each kept unless it crosses one kept before.
 
     Pairs sharing an end point do not cross. With ``max_length`` only pairs
-    at most that far apart are considered. Ties in distance go by pair order.
+    at most that far apart are considered; with ``group`` only pairs within a
+    group. Ties in distance go by pair order.
     """
     i, j = np.triu_indices(len(xy), k=1)
+    if group is not None:
+        i, j = _same_group(np.column_stack([i, j]), group).T
     length = np.hypot(*(xy[i] - xy[j]).T)
     if max_length is not None:
         keep = length <= max_length

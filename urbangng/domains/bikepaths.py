@@ -274,8 +274,12 @@ def design_network(
     Returns
     -------
     BikeNetwork
-        Its ``metrics``: ``link``, ``n_nodes``, ``n_links``, ``n_unrouted``
-        (links with no street path, e.g. between disconnected parts),
+        Its ``metrics``: ``link``, ``n_nodes``, ``n_street_parts`` (parts of
+        the street graph holding key nodes: links stay within a part, so the
+        network is connected wherever the street graph is), ``n_links``,
+        ``n_unrouted`` (links with no street path; 0 unless a street is
+        closed, e.g. a motorway-only connection), ``n_across_parts`` (mesh
+        edges left out because their ends lie in different parts),
         ``length_km`` (the dissolved network), ``n_components`` (connected
         parts of the network, key nodes with no link each one),
         ``coverage_km2`` (area within 300 m of the network),
@@ -329,15 +333,19 @@ def design_network(
     main = part == np.bincount(part).argmax()
     off_main = ~main[key_street]
     if off_main.any():
-        log.warning("%d key node(s) lie in a part of the street graph cut off from its largest part: links to "
-                    "them cannot be routed", int(off_main.sum()))
+        log.warning("%d key node(s) lie in a part of the street graph cut off from its largest part: they are "
+                    "linked only within their part", int(off_main.sum()))
     key_weight = np.bincount(key_of, weights=result.simplified.weights if result.simplified.weights is not None
                              else np.ones(len(result.nodes)), minlength=k)
 
+    # Links stay within a part of the street graph: across parts no street path exists.
+    group = part[key_street]
+    mesh_pairs = mesh_links(result.simplified.edges, key_of, key_xy)
+    n_across = int((group[mesh_pairs[:, 0]] != group[mesh_pairs[:, 1]]).sum())
     candidates = {
-        "mesh": mesh_links(result.simplified.edges, key_of, key_xy),
-        "mst": mst_links(key_xy),
-        "greedy_triangulation": greedy_triangulation_links(key_xy, max_link_m),
+        "mesh": mesh_links(result.simplified.edges, key_of, key_xy, group),
+        "mst": mst_links(key_xy, group),
+        "greedy_triangulation": greedy_triangulation_links(key_xy, max_link_m, group),
     }
     if max_link_m is not None:
         for name, pairs in candidates.items():
@@ -351,7 +359,10 @@ def design_network(
     for name, pairs in candidates.items():
         links, used_edges = _links_layer(streets, edge_of, key_xy, pairs, routes)
         metrics = _metrics(streets, key_street, key_xy, links, used_edges, grid, near_streets, centroids)
-        designs[name], rows[name] = links, {"link": name, "n_nodes": k, **metrics}
+        designs[name], rows[name] = links, {"link": name, "n_nodes": k, "n_street_parts": len(np.unique(group)),
+                                            **metrics}
+    for name in rows:  # the baselines are built within parts: nothing of theirs is left out
+        rows[name]["n_across_parts"] = n_across if name == "mesh" else 0
     links = designs[link]
     node_gdf = gpd.GeoDataFrame(
         {"node_id": np.arange(k), "osmid": streets.osmid[key_street], "weight": key_weight,
