@@ -10,6 +10,7 @@ import logging
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
+import pandas as pd
 import shapely
 from scipy.spatial import cKDTree
 
@@ -148,8 +149,15 @@ def _road_points(roads: "RoadNetwork", weight: str | None, densify: float | None
 
     if densify is not None and not (np.isfinite(densify) and densify > 0):
         raise ParameterError(f"densify must be a positive spacing in metres, got {densify!r}")
-    undirected = ox.convert.to_undirected(roads.graph)  # a two-way street counts once
-    nodes, edges = ox.graph_to_gdfs(undirected)
+    nodes, edges = ox.graph_to_gdfs(roads.graph)
+    # A two-way street counts once: its two directions are the same OSM way(s) between the same
+    # two nodes, with the same length (to rounding). ox.convert.to_undirected keeps the same
+    # edges, but takes minutes on 100,000 streets.
+    u_id, v_id = edges.index.get_level_values("u"), edges.index.get_level_values("v")
+    pair = pd.DataFrame({"a": np.minimum(u_id, v_id), "b": np.maximum(u_id, v_id),
+                         "way": edges["osmid"].map(_way_key).to_numpy() if "osmid" in edges else "",
+                         "length": np.round(edges["length"].to_numpy(dtype=np.float64), 3)})
+    edges = edges[~pair.duplicated().to_numpy()]
     xy = nodes[["x", "y"]].to_numpy(dtype=np.float64)
     street_w = _street_weights(edges, weight)
     w = None
@@ -169,6 +177,11 @@ def _road_points(roads: "RoadNetwork", weight: str | None, densify: float | None
         if w is not None:
             w = np.concatenate([w, street_w[owner]])
     return xy, w, roads.crs
+
+
+def _way_key(osmid) -> str:
+    """The OSM way(s) of a street, in an order both its directions share."""
+    return ",".join(sorted(map(str, osmid))) if isinstance(osmid, list) else str(osmid)
 
 
 def _street_weights(edges: "gpd.GeoDataFrame", weight: str | None) -> np.ndarray | None:

@@ -43,8 +43,9 @@ LINKS = ("mesh", "mst", "greedy_triangulation")
 
 #: "Near the network": 300 m, about a minute by bike, as the coverage metrics count it.
 COVER_M = 300.0
-#: The coverage areas are counted on a grid of this many metres: a buffer of a
-#: whole street network by 300 m is too slow in GEOS (minutes for a district).
+#: The coverage areas are counted on a raster of cells this many metres wide
+#: (a distance transform), exact to about a cell at the edge: a GEOS buffer of
+#: a whole street network by 300 m takes minutes for a district.
 COVER_CELL_M = 20.0
 
 #: What a metre of street costs a cyclist, by OSM ``highway`` class (``*_link``
@@ -160,8 +161,10 @@ class _Streets:
 def _street_arrays(roads: "RoadNetwork") -> _Streets:
     import osmnx as ox
 
-    undirected = ox.convert.to_undirected(roads.graph)  # cyclists ride both ways; a two-way street once
-    nodes, edges = ox.graph_to_gdfs(undirected)
+    # Cyclists ride both ways: the edges are taken undirected. A two-way street's two
+    # directions fall on one node pair, where the matrix and the edge index keep one.
+    # (ox.convert.to_undirected would do the same, but takes minutes on 100,000 streets.)
+    nodes, edges = ox.graph_to_gdfs(roads.graph)
     osmid = nodes.index.to_numpy()
     u = nodes.index.get_indexer(edges.index.get_level_values("u"))
     v = nodes.index.get_indexer(edges.index.get_level_values("v"))
@@ -282,7 +285,8 @@ def design_network(
         edges left out because their ends lie in different parts),
         ``length_km`` (the dissolved network), ``n_components`` (connected
         parts of the network, key nodes with no link each one),
-        ``coverage_km2`` (area within 300 m of the network),
+        ``coverage_km2`` (area within 300 m of the network, on a 20 m
+        raster),
         ``coverage_share`` (of the area within 300 m of any street),
         ``buildings_within_300m`` (share, when ``buildings`` are given),
         ``directness`` (mean over the links of straight / routed length) and
@@ -354,7 +358,7 @@ def design_network(
     edge_of = streets.edge_index()
 
     grid = _cover_grid(streets)
-    near_streets = _covered_area(grid, streets.geometry)
+    near_streets = grid.covered_area(streets.geometry)
     designs, rows = {}, {}
     for name, pairs in candidates.items():
         links, used_edges = _links_layer(streets, edge_of, key_xy, pairs, routes)
@@ -437,22 +441,36 @@ def _links_layer(streets: _Streets, edge_of: dict[tuple[int, int], int], key_xy,
     return links, np.array(sorted(used), dtype=np.int64)
 
 
-def _cover_grid(streets: _Streets) -> NDArray[np.object_]:
-    """Centres of :data:`COVER_CELL_M` cells over the streets' bounds grown by :data:`COVER_M`."""
-    lo = streets.xy.min(axis=0) - COVER_M
-    hi = streets.xy.max(axis=0) + COVER_M
-    xs = np.arange(lo[0], hi[0], COVER_CELL_M) + COVER_CELL_M / 2
-    ys = np.arange(lo[1], hi[1], COVER_CELL_M) + COVER_CELL_M / 2
-    gx, gy = np.meshgrid(xs, ys)
-    return shapely.points(gx.ravel(), gy.ravel())
+@dataclass(frozen=True, eq=False)
+class _Raster:
+    """Cells of :data:`COVER_CELL_M` over the streets' bounds grown by :data:`COVER_M`."""
+
+    origin: NDArray[np.float64]
+    shape: tuple[int, int]
+
+    def covered_area(self, lines: NDArray[np.object_]) -> float:
+        """Area (m²) of the cells whose centre lies within :data:`COVER_M` of a line."""
+        from scipy.ndimage import distance_transform_edt
+
+        if len(lines) == 0:
+            return 0.0
+        xy = shapely.get_coordinates(shapely.segmentize(lines, COVER_CELL_M / 2))
+        col, row = np.floor((xy - self.origin) / COVER_CELL_M).astype(np.int64).T
+        free = np.ones(self.shape, bool)
+        free[row, col] = False
+        distance = distance_transform_edt(free, sampling=COVER_CELL_M)
+        return float((distance <= COVER_M).sum() * COVER_CELL_M**2)
 
 
-def _covered_area(grid: NDArray[np.object_], lines: NDArray[np.object_]) -> float:
-    """Area (m²) of the grid cells whose centre lies within :data:`COVER_M` of a line (exact distances)."""
-    if len(lines) == 0:
-        return 0.0
-    near = shapely.STRtree(lines).query(grid, predicate="dwithin", distance=COVER_M)[0]
-    return float(len(np.unique(near)) * COVER_CELL_M**2)
+def _cover_grid(streets: _Streets) -> _Raster:
+    lo = streets.xy.min(axis=0) - COVER_M - COVER_CELL_M
+    hi = streets.xy.max(axis=0) + COVER_M + COVER_CELL_M
+    # Street geometries can bulge past their end nodes: grow the raster to their bounds too.
+    bounds = shapely.bounds(streets.geometry)
+    lo = np.minimum(lo, bounds[:, :2].min(axis=0) - COVER_M - COVER_CELL_M)
+    hi = np.maximum(hi, bounds[:, 2:].max(axis=0) + COVER_M + COVER_CELL_M)
+    n_cols, n_rows = np.ceil((hi - lo) / COVER_CELL_M).astype(int)
+    return _Raster(lo, (int(n_rows), int(n_cols)))
 
 
 def _metrics(streets: _Streets, key_street, key_xy, links, used_edges, grid, near_streets: float, centroids):
@@ -467,7 +485,7 @@ def _metrics(streets: _Streets, key_street, key_xy, links, used_edges, grid, nea
     touched[streets.u[on]] = touched[streets.v[on]] = True
     touched[key_street] = True
     n_components = len(np.unique(part[touched]))
-    coverage = _covered_area(grid, streets.geometry[on])
+    coverage = grid.covered_area(streets.geometry[on])
     metrics: dict[str, Any] = {
         "n_links": int(len(links)),
         "n_unrouted": int(links.attrs["n_unrouted"]),
