@@ -71,7 +71,7 @@ def bike(repeat: int, grid_n: int) -> dict:
     print(f"{'case':45s} {'edges':>8s} {'design s':>9s}   link                   km  parts  directness  efficiency")
     for name, (roads, k) in cases.items():
         net, med, runs = timed(lambda: design_network(roads, k, random_state=0), repeat)
-        edges = roads.graph.number_of_edges() // 2  # two-way streets: both directions in the graph
+        edges = roads.graph.number_of_edges() // 2  # directed edges / 2: a two-way street is two
         report[name] = {"undirected_edges": edges, "design_s": med, "runs_s": runs,
                         "comparison": net.comparison.to_dict(orient="index")}
         if "grid" in name:
@@ -141,7 +141,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--grid", type=int, default=224, help="junctions per side of the synthetic grid (224: "
-                        "100,128 streets)")
+                        "99,904 two-way streets)")
     parser.add_argument("--skip-wifi", action="store_true")
     args = parser.parse_args()
     report = {"machine": f"{platform.processor() or platform.machine()}, python {platform.python_version()}",

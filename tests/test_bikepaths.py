@@ -109,6 +109,10 @@ def test_helsinki_with_buildings(helsinki, tmp_path):
     assert net.metrics["n_components"] == 1  # the street graph is connected where the key nodes are
     assert 0 < net.metrics["efficiency"] <= 1 and 0 < net.metrics["directness"] <= 1
     assert 0.5 < net.metrics["buildings_within_300m"] <= 1
+    # With more key nodes one lands on a street island: every design is connected within each part.
+    many = design_network(helsinki, 60, random_state=0)
+    assert (many.comparison["n_components"] == many.comparison["n_street_parts"]).all()
+    assert (many.comparison["n_unrouted"] == 0).all()
     out = tmp_path / "bike.gpkg"
     net.to_file(out, baselines=True)
     kinds = dict(pyogrio.list_layers(out))
@@ -182,3 +186,14 @@ def test_routes_prefer_cycleways():
     far_apart = net.links[net.links.straight_m > 900]
     assert len(far_apart) and all(shapely.distance(cycle, g.interpolate(0.5, normalized=True)) < 1
                                   for g in far_apart.geometry)
+
+
+def test_plot(grid):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ax = design_network(grid, 8, random_state=0).plot()
+    assert "8 key nodes" in ax.get_title() and ax.get_aspect() == 1.0
+    plt.close("all")

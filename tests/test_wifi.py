@@ -128,3 +128,14 @@ def test_cli(tmp_path, capsys):
     assert main(["wifi", src, "--radius", "-1", "-o", str(tmp_path / "c.gpkg"), "-q"]) != 0
     err = capsys.readouterr().err
     assert "radius_m must be a positive distance" in err and not (tmp_path / "c.gpkg").exists()
+
+
+def test_plot(town):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ax = site_access_points(town, radius_m=80, n_aps=8, random_state=0).plot()
+    assert "8 access points of 80 m" in ax.get_title() and ax.get_aspect() == 1.0
+    plt.close("all")
