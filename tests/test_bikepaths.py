@@ -100,12 +100,17 @@ def test_greedy_triangulation_and_tree_on_known_points():
         crossing = shapely.crosses(s, others) & ~np.delete(shares_end, i)
         assert not crossing.any()
     assert len(links) <= 3 * len(pts) - 6
+    # Three key nodes on a line and one above: the long pair on the line would overlap the two short ones.
+    line = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [1.0, 5.0]])
+    assert greedy_triangulation_links(line).tolist() == [[0, 1], [0, 3], [1, 2], [1, 3], [2, 3]]
 
 
 def test_helsinki_with_buildings(helsinki, tmp_path):
     buildings = load_buildings(datasets.get_path("helsinki"))
     net = design_network(helsinki, 25, buildings=buildings, random_state=0)
     assert on_streets(net.links, helsinki) < 1.0
+    # Each link's geometry is its route: as long as the streets it follows, in order.
+    np.testing.assert_allclose(net.links.length, net.links.length_m, rtol=0.01)
     assert net.metrics["n_components"] == 1  # the street graph is connected where the key nodes are
     assert 0 < net.metrics["efficiency"] <= 1 and 0 < net.metrics["directness"] <= 1
     assert 0.5 < net.metrics["buildings_within_300m"] <= 1
@@ -140,9 +145,30 @@ def test_disconnected_parts_are_reported_not_crashed():
             data["geometry"] = shapely.affinity.translate(data["geometry"], 3000.0)
     both = load_roads(nx.compose(left.graph, right))
     net = design_network(both, 10, random_state=0)
-    assert net.metrics["n_unrouted"] >= 1 or not net.nodes.main_component.all()
-    assert net.metrics["n_components"] >= 2
+    assert net.metrics["n_street_parts"] == 2 and not net.nodes.main_component.all()
+    assert (net.comparison["n_components"] == 2).all() and (net.comparison["n_unrouted"] == 0).all()
+    assert net.metrics["n_across_parts"] >= 1  # the simplified mesh joined the parts; no street does
     assert on_streets(net.links, both) < 1.0
+
+
+def test_no_key_node_on_a_street_closed_to_bikes(grid):
+    # A motorway beside the grid, weighing the most, joined to it by a link road only.
+    lines = [shapely.LineString([(x, -300), (x + 200, -300)]) for x in range(0, 1100, 200)]
+    extra = gpd.GeoDataFrame({"highway": ["motorway"] * len(lines) + ["motorway_link"]},
+                             geometry=lines + [shapely.LineString([(0, -300), (0, 0)])], crs=UTM33N)
+    streets = gpd.GeoDataFrame(
+        {"highway": list(grid.edges["highway"].astype(str))[::2] + list(extra.highway)},
+        geometry=list(grid.edges.geometry.values[::2]) + list(extra.geometry), crs=UTM33N)
+    roads = load_roads(streets)
+    net = design_network(roads, 12, random_state=0)
+    assert (net.nodes.geometry.y > -250).all()  # none on the motorway
+    assert net.metrics["n_components"] == net.metrics["n_street_parts"] == 1
+
+
+def test_a_design_with_no_link_is_reported(grid):
+    net = design_network(grid, 8, max_link_m=1.0, random_state=0)
+    assert net.metrics["n_links"] == 0 and net.metrics["length_km"] == 0
+    assert net.metrics["n_components"] == 8 and net.metrics["efficiency"] == 0
 
 
 def test_bad_input_is_named(grid):
@@ -152,6 +178,8 @@ def test_bad_input_is_named(grid):
         design_network(grid, 5, link="star")
     with pytest.raises(ParameterError, match="max_link_m"):
         design_network(grid, 5, max_link_m=-1)
+    with pytest.raises(ParameterError, match="max_link_m"):
+        design_network(grid, 5, max_link_m=True)
     with pytest.raises(ParameterError, match="n_nodes"):
         design_network(grid, 2)
     geographic = type(grid)(grid.graph.copy())

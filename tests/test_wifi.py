@@ -35,7 +35,7 @@ def test_the_target_coverage_is_reached_with_the_fewest_found(town):
     assert m["target_met"] and m["weight_covered"] >= 0.95
     # The search met the target at n and failed one below (the bisection's bracket).
     tried = {row["n_aps"]: row["weight_covered"] for row in wifi.search}
-    assert m["n_aps"] in tried and tried.get(m["n_aps"] - 1, 0) < 0.95
+    assert m["n_aps"] > 3 and tried[m["n_aps"]] >= 0.95 and tried[m["n_aps"] - 1] < 0.95
     covered = wifi.buildings["covered"].to_numpy()
     assert (wifi.buildings.distance_m[covered] <= 80).all() and (wifi.buildings.distance_m[~covered] > 80).all()
     assert m["weight_covered"] == pytest.approx(town.dwellings[covered].sum() / town.dwellings.sum())
@@ -65,14 +65,21 @@ def test_capacity(town):
 
 def test_an_unreachable_target_says_what_was_reached():
     few = square_footprints(grid_centres(600, 150), size=8)  # 16 buildings far apart
-    with pytest.raises(DataError, match="cannot be reached: at most"):
+    with pytest.raises(DataError, match=r"cannot be reached: 15 access points \(the most.*\) cover 6.2%"):
         site_access_points(few, radius_m=1, weight=None, target_coverage=1.0, random_state=0)
+    # The doubling stops at the most (31 here), not past it: a target reachable only near it is found.
+    pairs = square_footprints(np.repeat(grid_centres(600, 150), 2, axis=0) + np.tile([[0, 0], [0, 20]], (16, 1)),
+                              size=4)  # 16 pairs of buildings 20 m apart: 32 distinct centroids
+    found = site_access_points(pairs, radius_m=25, weight=None, target_coverage=1.0, random_state=0)
+    assert found.metrics["target_met"] and 16 <= found.metrics["n_aps"] <= 31
+    assert max(row["n_aps"] for row in found.search) <= 31
 
 
 def test_catastro_dwellings_written_for_qgis(catastro, tmp_path):
     wifi = site_access_points(catastro, radius_m=150, random_state=0)
     assert wifi.metrics["dwellings_covered"] >= 0.95
-    assert wifi.aps["buildings"].sum() == int(wifi.buildings["covered"].sum())
+    inhabited = np.nan_to_num(catastro.dwellings.to_numpy(dtype=float)) > 0
+    assert wifi.aps["buildings"].sum() == int((wifi.buildings["covered"].to_numpy() & inhabited).sum())
     assert wifi.aps["dwellings"].sum() == pytest.approx(np.nansum(catastro.dwellings[wifi.buildings["covered"]]))
     out = tmp_path / "wifi.gpkg"
     wifi.to_file(out)
@@ -139,3 +146,20 @@ def test_plot(town):
     ax = site_access_points(town, radius_m=80, n_aps=8, random_state=0).plot()
     assert "8 access points of 80 m" in ax.get_title() and ax.get_aspect() == 1.0
     plt.close("all")
+
+
+def test_capacity_no_number_can_meet_is_refused_at_once(town):
+    with pytest.raises(DataError, match="one building alone weighs 8, more than capacity=5"):
+        site_access_points(town, radius_m=80, capacity=5)
+
+
+def test_bad_training_parameters_are_not_taken_for_an_unreachable_target(town):
+    with pytest.raises(ParameterError, match="eps_winner"):
+        site_access_points(town, radius_m=80, eps_winner=5.0)
+
+
+def test_a_generator_seed_gives_one_seed_to_every_run(town):
+    a = site_access_points(town, radius_m=80, random_state=np.random.default_rng(3))
+    again = site_access_points(town, radius_m=80, n_aps=a.metrics["n_aps"],
+                               random_state=int(np.random.default_rng(3).integers(2**63)))
+    np.testing.assert_array_equal(a.aps.get_coordinates(), again.aps.get_coordinates())

@@ -496,7 +496,10 @@ def _cmd_bikepaths(args: argparse.Namespace) -> int:
             line += f" {100 * row['buildings_within_300m']:10.1f}%"
         print(line)
     if net.metrics["n_unrouted"]:
-        print(f"unrouted:    {net.metrics['n_unrouted']} link(s) join parts of the street graph with no path between")
+        print(f"unrouted:    {net.metrics['n_unrouted']} link(s) found no street path open to bikes")
+    if net.metrics["n_street_parts"] > 1:
+        print(f"parts:       the key nodes lie in {net.metrics['n_street_parts']} parts of the street graph that "
+              "no bikeable street joins; links stay within a part")
     print(f"time:        {time.perf_counter() - start:.2f} s")
     print("written:     " + ", ".join(paths))
     return 0

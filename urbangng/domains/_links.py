@@ -101,7 +101,9 @@ def greedy_triangulation_links(xy: NDArray[np.float64], max_length: float | None
                                group: NDArray[np.int64] | None = None) -> NDArray[np.int64]:
     """The greedy triangulation: pairs by increasing distance, each kept unless it crosses one kept before.
 
-    Pairs sharing an end point do not cross. With ``max_length`` only pairs
+    Pairs sharing an end point do not cross unless they overlap on one line.
+    (A pair passing exactly through a third key node that has no link yet is
+    not caught.) With ``max_length`` only pairs
     at most that far apart are considered; with ``group`` only pairs within a
     group. Ties in distance go by pair order.
     """
@@ -143,9 +145,19 @@ def _greedy(xy, a, b, most):
             if lo[e, 0] > chi_x or hi[e, 0] < clo_x or lo[e, 1] > chi_y or hi[e, 1] < clo_y:
                 continue
             r, s = a[kept[e]], b[kept[e]]
-            if r == p or r == q or s == p or s == q:
-                continue  # a shared end point
             rx, ry, sx, sy = xy[r, 0], xy[r, 1], xy[s, 0], xy[s, 1]
+            if r == p or r == q or s == p or s == q:
+                # A shared end point c is no crossing, unless the two pairs run along one line
+                # from c the same way (one overlaps the other).
+                sh = r if (r == p or r == q) else s
+                o = s if sh == r else r
+                m = q if sh == p else p
+                cx, cy = xy[sh, 0], xy[sh, 1]
+                if o != m and _orient(cx, cy, xy[m, 0], xy[m, 1], xy[o, 0], xy[o, 1]) == 0 and \
+                        (xy[m, 0] - cx) * (xy[o, 0] - cx) + (xy[m, 1] - cy) * (xy[o, 1] - cy) > 0:
+                    crosses = True
+                    break
+                continue
             o1 = _orient(px, py, qx, qy, rx, ry)
             o2 = _orient(px, py, qx, qy, sx, sy)
             o3 = _orient(rx, ry, sx, sy, px, py)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
+from numbers import Real
 from os import PathLike
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -53,7 +54,7 @@ COVER_CELL_M = 20.0
 #: main roads avoided, motorways closed (infinite). Multiplied by 0.8 where
 #: ``maxspeed`` is at most 30 km/h and by 1.5 where it is 60 km/h or more.
 BIKE_COST = {
-    "cycleway": 0.5, "living_street": 0.7, "residential": 0.8, "path": 0.8, "track": 1.0,
+    "cycleway": 0.5, "living_street": 0.7, "residential": 0.8, "path": 0.8, "trail": 0.8, "track": 1.0,
     "service": 1.0, "unclassified": 1.0, "road": 1.0, "pedestrian": 1.2, "footway": 1.5,
     "bridleway": 1.5, "corridor": 1.5, "tertiary": 1.1, "secondary": 1.3, "primary": 1.6,
     "trunk": 3.0, "busway": 3.0, "steps": 5.0, "motorway": np.inf,
@@ -154,7 +155,7 @@ class _Streets:
         # Parallel streets: the cheapest counts (a COO duplicate would add up, so keep the minimum first).
         order = np.lexsort((values[keep], self.v[keep], self.u[keep]))
         u, v, w = self.u[keep][order], self.v[keep][order], values[keep][order]
-        first = np.r_[True, (u[1:] != u[:-1]) | (v[1:] != v[:-1])]
+        first = np.r_[True, (u[1:] != u[:-1]) | (v[1:] != v[:-1])][:len(u)]
         return coo_matrix((w[first], (u[first], v[first])), shape=(n, n)).tocsr()
 
 
@@ -249,8 +250,10 @@ def design_network(
     roads : RoadNetwork
         The streets, from :func:`urbangng.load_roads` (projected).
     n_nodes : int
-        Number of key nodes, 3 <= n_nodes < the number of street nodes. Key
-        nodes that snap to the same street node are merged (logged).
+        Number of key nodes, 3 <= n_nodes < the number of street nodes. Each
+        snaps to the nearest street node with a street open to bikes (not
+        only motorways); key nodes that snap to the same street node are
+        merged (logged).
     weight : "road_class", column or None
         Importance of a street for the key nodes: ``"road_class"``
         (:data:`urbangng.layers.ROAD_CLASS_WEIGHTS`: motorway 6 ... residential
@@ -280,8 +283,8 @@ def design_network(
         Its ``metrics``: ``link``, ``n_nodes``, ``n_street_parts`` (parts of
         the street graph holding key nodes: links stay within a part, so the
         network is connected wherever the street graph is), ``n_links``,
-        ``n_unrouted`` (links with no street path; 0 unless a street is
-        closed, e.g. a motorway-only connection), ``n_across_parts`` (mesh
+        ``n_unrouted`` (links with no street path; 0, since links stay
+        within a part of the bikeable street graph), ``n_across_parts`` (mesh
         edges left out because their ends lie in different parts),
         ``length_km`` (the dissolved network), ``n_components`` (connected
         parts of the network, key nodes with no link each one),
@@ -290,9 +293,10 @@ def design_network(
         ``coverage_share`` (of the area within 300 m of any street),
         ``buildings_within_300m`` (share, when ``buildings`` are given),
         ``directness`` (mean over the links of straight / routed length) and
-        ``efficiency`` (global efficiency as in Szell et al.: the mean over
-        all ordered pairs of key nodes of straight distance over distance on
-        the network, 0 for pairs it does not connect).
+        ``efficiency`` (global efficiency as in Szell et al., after Latora and
+        Marchiori: over all pairs of key nodes, the sum of 1 / distance on the
+        network over the sum of 1 / straight distance; a pair the network does
+        not join adds 0).
 
     Examples
     --------
@@ -312,7 +316,8 @@ def design_network(
     _check_roads(roads)
     if link not in LINKS:
         raise ParameterError(f"link must be one of {', '.join(LINKS)}, got {link!r}")
-    if max_link_m is not None and not (isinstance(max_link_m, (int, float)) and max_link_m > 0):
+    if max_link_m is not None and not (isinstance(max_link_m, Real) and not isinstance(max_link_m, bool)
+                                       and np.isfinite(max_link_m) and max_link_m > 0):
         raise ParameterError(f"max_link_m must be a positive distance in metres, got {max_link_m!r}")
     centroids = None
     if buildings is not None:
@@ -324,16 +329,22 @@ def design_network(
     mesh = mesh_from(roads, weight=weight)
     result = simplify(mesh, n_nodes, random_state=random_state, progress=progress, **gng_params)
 
-    # Key nodes: each GNG2D node snapped to the nearest street node; two on one street node are one.
-    snap_m, street_node = cKDTree(streets.xy).query(result.nodes)
+    # Key nodes: each GNG2D node snapped to the nearest street node a cyclist can use (one with a
+    # street that is not closed to bikes); two on one street node are one.
+    cost_graph = streets.matrix(streets.cost)
+    bikeable = np.flatnonzero(np.diff(cost_graph.indptr) + np.diff(cost_graph.tocsc().indptr) > 0)
+    if len(bikeable) == 0:
+        raise DataError("every street of the network is closed to bikes (motorways): give a network with others")
+    snap_m, nearest_bikeable = cKDTree(streets.xy[bikeable]).query(result.nodes)
+    street_node = bikeable[nearest_bikeable]
     key_street, key_of = np.unique(street_node, return_inverse=True)
     if len(key_street) < len(result.nodes):
         log.warning("%d key node(s) snapped to the street node of another: %d distinct key nodes",
                     len(result.nodes) - len(key_street), len(key_street))
     k = len(key_street)
     key_xy = streets.xy[key_street]
-    length_graph = streets.matrix(streets.length)
-    n_parts, part = connected_components(length_graph, directed=False)
+    # Parts of the street graph as a cyclist can ride it: closed streets (motorways) do not join.
+    n_parts, part = connected_components(cost_graph, directed=False)
     main = part == np.bincount(part).argmax()
     off_main = ~main[key_street]
     if off_main.any():
@@ -376,6 +387,8 @@ def design_network(
         geometry=shapely.points(key_xy), crs=roads.crs)
     dissolved = shapely.line_merge(shapely.union_all(np.asarray(links.geometry.values))) if len(links) else \
         shapely.MultiLineString()
+    if dissolved.geom_type == "LineString":  # one geometry type for the layer
+        dissolved = shapely.MultiLineString([dissolved])
     network = gpd.GeoDataFrame({"link": [link], "length_m": [rows[link]["length_km"] * 1000]},
                                geometry=[dissolved], crs=roads.crs)
     metrics = dict(rows[link])
@@ -502,16 +515,18 @@ def _metrics(streets: _Streets, key_street, key_xy, links, used_edges, grid, nea
             near = tree.query(centroids, predicate="dwithin", distance=COVER_M)[0]
             metrics["buildings_within_300m"] = float(len(np.unique(near)) / len(centroids))
     metrics["directness"] = float(np.mean(links["straight_m"] / links["length_m"])) if len(links) else 0.0
-    # Global efficiency: straight over network distance for every ordered pair of key nodes,
-    # on the network's own nodes only (the street graph can be far larger).
+    # Global efficiency (Latora and Marchiori, as Szell et al. compute it): the sum of 1 / network
+    # distance over every pair of key nodes, over the same sum for straight lines (0 where the
+    # network does not join a pair). On the network's own nodes only: the street graph can be far larger.
     nodes = np.flatnonzero(touched)
     local = np.full(len(streets.xy), -1, np.int64)
     local[nodes] = np.arange(len(nodes))
     sub = network_graph[nodes][:, nodes]
     d_net = dijkstra(sub, directed=False, indices=local[key_street])[:, local[key_street]]
     d_straight = np.hypot(*(key_xy[:, None, :] - key_xy[None, :, :]).transpose(2, 0, 1))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(np.isfinite(d_net) & (d_net > 0), d_straight / d_net, 0.0)
-    np.fill_diagonal(ratio, 0.0)
-    metrics["efficiency"] = float(ratio.sum() / (k * (k - 1)))
+    off_diagonal = ~np.eye(k, dtype=bool)
+    with np.errstate(divide="ignore"):
+        inv_net = np.where(np.isfinite(d_net) & (d_net > 0) & off_diagonal, 1.0 / d_net, 0.0)
+        inv_straight = np.where((d_straight > 0) & off_diagonal, 1.0 / d_straight, 0.0)
+    metrics["efficiency"] = float(inv_net.sum() / inv_straight.sum()) if inv_straight.sum() > 0 else 0.0
     return metrics

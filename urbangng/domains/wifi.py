@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
+from numbers import Real
 from os import PathLike
 from typing import TYPE_CHECKING, Any
 
@@ -38,8 +39,8 @@ class AccessPoints:
     Attributes
     ----------
     aps : GeoDataFrame
-        Layer ``wifi_aps`` (Point): ``ap_id``, ``buildings`` (covered buildings
-        it serves: within the radius, nearest to it), ``dwellings`` (theirs,
+        Layer ``wifi_aps`` (Point): ``ap_id``, ``buildings`` (covered
+        inhabited buildings it serves: within the radius, nearest to it), ``dwellings`` (theirs,
         when known), ``load`` (their weight), ``over_capacity`` (when a
         capacity is given).
     coverage : GeoDataFrame
@@ -125,7 +126,8 @@ def site_access_points(
         it, each number a GNG2D run with the same seed. Coverage grows with
         the number of access points but not strictly (each run places them
         anew), so this is the smallest number the search met, not a proven
-        minimum; ``search`` lists every number tried.
+        minimum; ``search`` lists every number tried. The most is one fewer
+        than the distinct centroids of buildings of positive weight.
     target_coverage : float
         Share of the weight to cover, in (0, 1]. With a fixed ``n_aps``, a
         shortfall is a warning that says what was reached.
@@ -133,9 +135,12 @@ def site_access_points(
         What the access points follow and what coverage counts; None counts
         buildings. Buildings of weight 0 (uninhabited) draw no access point.
     capacity : float, optional
-        Most weight one access point may serve (e.g. dwellings per AP). With
-        ``n_aps=None`` the search also requires every load within it; with a
-        fixed ``n_aps`` the overloaded points are flagged (``over_capacity``).
+        Most weight one access point may serve (e.g. dwellings per AP). An
+        access point's load is the weight of the covered buildings nearest to
+        it (no building is moved to another point in range to balance loads).
+        With ``n_aps=None`` the search also requires every load within the
+        capacity; with a fixed ``n_aps`` the overloaded points are flagged
+        (``over_capacity``).
     study_area : (Multi)Polygon or polygon GeoDataFrame, optional
         As in :func:`urbangng.domains.concentration_nodes`; the coverage layer
         is clipped to it.
@@ -151,7 +156,8 @@ def site_access_points(
     AccessPoints
         Its ``metrics``: ``n_aps``, ``radius_m``, ``weight`` (the column),
         ``weight_covered``, ``buildings_covered`` and ``dwellings_covered``
-        (shares; dwellings when known), ``mean_load`` and ``max_load`` (weight
+        (shares; dwellings when known; the building figures count the
+        buildings of positive weight only), ``mean_load`` and ``max_load`` (weight
         per access point), ``aps_per_km2`` (over the study area),
         ``uncovered_buildings``, ``uncovered_mean_m`` and ``uncovered_max_m``
         (distance from an uncovered building to the nearest access point),
@@ -166,16 +172,22 @@ def site_access_points(
     >>> wifi.metrics["weight_covered"] >= 0.95
     True
     """
-    if not (isinstance(radius_m, (int, float)) and np.isfinite(radius_m) and radius_m > 0):
+    if not (_real(radius_m) and radius_m > 0):
         raise ParameterError(f"radius_m must be a positive distance in metres, got {radius_m!r}")
-    if not (isinstance(target_coverage, (int, float)) and 0 < target_coverage <= 1):
+    if not (_real(target_coverage) and 0 < target_coverage <= 1):
         raise ParameterError(f"target_coverage must be a share in (0, 1], got {target_coverage!r}")
-    if capacity is not None and not (isinstance(capacity, (int, float)) and capacity > 0):
+    if capacity is not None and not (_real(capacity) and capacity > 0):
         raise ParameterError(f"capacity must be a positive weight per access point, got {capacity!r}")
     if n_aps is not None and (isinstance(n_aps, bool) or not isinstance(n_aps, (int, np.integer))):
         raise ParameterError(f"n_aps must be a whole number >= 3 or None, got {n_aps!r}")
     layer = feature_layer(buildings, "buildings")
     values = numeric_column(layer, weight)
+    if capacity is not None and values.max() > capacity:
+        raise DataError(f"one building alone weighs {values.max():g}, more than capacity={capacity:g}: no number "
+                        "of access points keeps every load within it; raise the capacity")
+    if isinstance(random_state, np.random.Generator):
+        # Every number of access points tried runs from the same seed, as with an integer.
+        random_state = int(random_state.integers(2**63))
 
     def run(n: int) -> tuple[Service, dict[str, Any]]:
         s = serve(layer, values, n, study_area=study_area, random_state=random_state, progress=progress,
@@ -190,16 +202,27 @@ def site_access_points(
                         "access points or a larger radius", len(s.nodes), radius_m, 100 * cover["weight_covered"],
                         weight or "buildings", 100 * target_coverage)
     else:
-        s, cover = _search(run, target_coverage, capacity, search)
+        from urbangng._validation import count_distinct
+
+        centroids = shapely.get_coordinates(shapely.centroid(np.asarray(layer.geometry.values)))
+        most = count_distinct(centroids[values > 0]) - 1  # GNG2D needs fewer nodes than distinct points
+        s, cover = _search(run, target_coverage, capacity, most, search)
     return _result(s, cover, radius_m, weight, target_coverage, capacity, search)
+
+
+def _real(value: Any) -> bool:
+    return isinstance(value, Real) and not isinstance(value, bool) and bool(np.isfinite(value))
 
 
 def _meets(cover: dict[str, Any], target: float, capacity: float | None) -> bool:
     return cover["weight_covered"] >= target and (capacity is None or cover["max_load"] <= capacity)
 
 
-def _search(run, target: float, capacity: float | None, search: list[dict[str, float]]):
-    """Doubling from 3, then bisection: the smallest number of access points found that meets the target."""
+def _search(run, target: float, capacity: float | None, most: int, search: list[dict[str, float]]):
+    """Doubling from 3 (capped at ``most``), then bisection: the fewest access points found meeting the target."""
+    if most < 3:
+        raise DataError(f"the buildings of positive weight have {most + 1} distinct centroids: too few to site "
+                        "3 access points")
     tried: dict[int, tuple[Service, dict[str, Any]]] = {}
 
     def attempt(n: int) -> bool:
@@ -208,16 +231,14 @@ def _search(run, target: float, capacity: float | None, search: list[dict[str, f
         return _meets(cover, target, capacity)
 
     low, n = 2, 3  # low: the largest number known to fail
-    while True:
-        try:
-            if attempt(n):
-                break
-        except ParameterError:  # more access points than distinct inhabited buildings
-            best = max(tried.values(), key=lambda t: t[1]["weight_covered"], default=None)
-            reached = f"{100 * best[1]['weight_covered']:.1f}% with {len(best[0].nodes)}" if best else "nothing"
-            raise DataError(f"the target coverage {100 * target:.1f}% cannot be reached: at most {reached} access "
-                            "points (one per inhabited building); give a larger radius_m or a lower target") from None
-        low, n = n, 2 * n
+    while not attempt(n):
+        if n == most:
+            best = tried[n][1]
+            load = f", largest load {best['max_load']:g}" if capacity is not None else ""
+            raise DataError(f"the target coverage {100 * target:.1f}% cannot be reached: {most} access points "
+                            f"(the most, one fewer than the distinct inhabited buildings) cover "
+                            f"{100 * best['weight_covered']:.1f}%{load}; give a larger radius_m or a lower target")
+        low, n = n, min(2 * n, most)
     high = n
     while high - low > 1:
         mid = (low + high) // 2
@@ -240,7 +261,10 @@ def _result(s: Service, cover: dict[str, Any], radius_m: float, weight: str | No
     import geopandas as gpd
 
     covered, load, k = cover["covered"], cover["load"], len(s.nodes)
-    ap_cols: dict[str, Any] = {"ap_id": s.node_ids, "buildings": np.bincount(s.node[covered], minlength=k)}
+    # The building figures count inhabited buildings (weight > 0): a shed needs no access point.
+    inhabited = s.values > 0
+    ap_cols: dict[str, Any] = {"ap_id": s.node_ids,
+                               "buildings": np.bincount(s.node[covered & inhabited], minlength=k)}
     dwellings = optional_column(s.layer, "dwellings")
     if dwellings is not None:
         ap_cols["dwellings"] = np.bincount(s.node[covered], weights=dwellings[covered], minlength=k)
@@ -248,17 +272,19 @@ def _result(s: Service, cover: dict[str, Any], radius_m: float, weight: str | No
     if capacity is not None:
         ap_cols["over_capacity"] = load > capacity
     aps = gpd.GeoDataFrame(ap_cols, geometry=shapely.points(s.nodes), crs=s.layer.crs)
-    discs = shapely.intersection(shapely.union_all(shapely.buffer(shapely.points(s.nodes), radius_m)), s.area)
+    # 32 segments a quarter: the drawn disc is within 0.05% of the true radius.
+    discs = shapely.intersection(shapely.union_all(shapely.buffer(shapely.points(s.nodes), radius_m, quad_segs=32)),
+                                 s.area)
     coverage = gpd.GeoDataFrame({"radius_m": [float(radius_m)], "area_m2": [float(discs.area)]}, geometry=[discs],
                                 crs=s.layer.crs)
     served = s.layer.assign(ap_id=s.node_ids[s.node], distance_m=s.distance, covered=covered)
-    gap = s.distance[~covered]
+    gap = s.distance[~covered & inhabited]
     metrics: dict[str, Any] = {
         "n_aps": k,
         "radius_m": float(radius_m),
         "weight": weight or "buildings",
         "weight_covered": cover["weight_covered"],
-        "buildings_covered": float(covered.mean()),
+        "buildings_covered": float(covered[inhabited].mean()),
     }
     if dwellings is not None and dwellings.sum() > 0:
         metrics["dwellings_covered"] = float(dwellings[covered].sum() / dwellings.sum())
@@ -266,7 +292,7 @@ def _result(s: Service, cover: dict[str, Any], radius_m: float, weight: str | No
         "mean_load": float(load.mean()),
         "max_load": float(load.max()),
         "aps_per_km2": k / (s.area.area / 1e6),
-        "uncovered_buildings": int((~covered).sum()),
+        "uncovered_buildings": int((~covered & inhabited).sum()),
         "uncovered_mean_m": float(gap.mean()) if len(gap) else 0.0,
         "uncovered_max_m": float(gap.max()) if len(gap) else 0.0,
         "target_coverage": float(target),
