@@ -20,13 +20,14 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import statistics
 import time
 from pathlib import Path
 
 import geopandas as gpd
 import numpy as np
 import shapely
+
+from _timing import timed
 
 from urbangng import datasets, load_buildings, load_roads
 from urbangng.domains import design_network, site_access_points
@@ -44,16 +45,6 @@ def street_grid(n: int, step: float = 80.0):
     along = np.r_[i, i]
     highway = np.where(along % 5 == 0, "primary", "residential")
     return gpd.GeoDataFrame({"highway": highway}, geometry=shapely.linestrings(ends), crs="EPSG:25830")
-
-
-def timed(job, repeat: int):
-    job()
-    times, out = [], None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = job()
-        times.append(time.perf_counter() - t)
-    return out, statistics.median(times), times
 
 
 def bike(repeat: int, grid_n: int) -> dict:

@@ -17,12 +17,12 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import statistics
-import time
 from pathlib import Path
 
 import geopandas as gpd
 import shapely
+
+from _timing import timed
 
 from urbangng import datasets, load_buildings, load_parcels
 from urbangng.domains import concentration_nodes, hotspot_stability, hotspots
@@ -47,16 +47,6 @@ def samples() -> dict[str, tuple[gpd.GeoDataFrame, str | None]]:
         "Bubeneč plots (count)": (load_parcels(get("bubenec"), layer="plots"), None),
         "Catastro Tenerife (dwellings)": (load_buildings(get("catastro-tenerife")), "dwellings"),
     }
-
-
-def timed(job, repeat: int):
-    job()  # warm-up: imports, numba cache
-    times, result = [], None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        result = job()
-        times.append(time.perf_counter() - start)
-    return result, statistics.median(times), times
 
 
 def main() -> None:
