@@ -344,7 +344,7 @@ def design_network(
     k = len(key_street)
     key_xy = streets.xy[key_street]
     # Parts of the street graph as a cyclist can ride it: closed streets (motorways) do not join.
-    n_parts, part = connected_components(cost_graph, directed=False)
+    _, part = connected_components(cost_graph, directed=False)
     main = part == np.bincount(part).argmax()
     off_main = ~main[key_street]
     if off_main.any():
