@@ -47,3 +47,10 @@ def grid_centres(side: float = 600.0, step: float = 20.0):
     """Centres of a regular grid over a ``side`` x ``side`` square from the origin."""
     xs, ys = np.meshgrid(np.arange(0, side, step), np.arange(0, side, step))
     return np.column_stack([xs.ravel(), ys.ravel()])
+
+
+def spatial_layers(path) -> dict[str, str]:
+    """Layer name -> geometry type of the layers with geometry (the style table has none)."""
+    import pyogrio
+
+    return {str(name): str(kind) for name, kind in pyogrio.list_layers(path) if kind is not None}

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import geopandas as gpd
 import numpy as np
-import pyogrio
 import pytest
 import shapely
-from conftest import UTM33N, grid_centres, square_footprints
+from conftest import UTM33N, grid_centres, spatial_layers, square_footprints
 
 from urbangng import DataError, ParameterError, datasets, load_buildings, load_parcels
 from urbangng.cli import main
@@ -115,7 +114,7 @@ def test_without_gi_there_are_two_layers(uniform, tmp_path):
     result = hotspots(uniform, 5, gi_star=False, random_state=0)
     assert "gi_z" not in result.points and "gi_hot_share" not in result.metrics
     result.to_file(tmp_path / "h.gpkg")
-    assert dict(pyogrio.list_layers(tmp_path / "h.gpkg")) == {"hotspots": "Point", "hotspot_areas": "Polygon"}
+    assert spatial_layers(tmp_path / "h.gpkg") == {"hotspots": "Point", "hotspot_areas": "Polygon"}
 
 
 def test_point_features(districts):
@@ -135,7 +134,7 @@ def test_real_samples_written_for_qgis(name, layer, loader, value, tmp_path):
     result = hotspots(features, 8, value=value, random_state=0)
     out = tmp_path / "hot.gpkg"
     result.to_file(out)
-    kinds = dict(pyogrio.list_layers(out))  # clipped cells can have two parts: then the layer is multi
+    kinds = spatial_layers(out)  # clipped cells can have two parts: then the layer is multi
     assert kinds.keys() == {"hotspots", "hotspot_areas", "gi_star_cells"} and kinds["hotspots"] == "Point"
     assert {kinds["hotspot_areas"], kinds["gi_star_cells"]} <= {"Polygon", "MultiPolygon"}
     points = gpd.read_file(out, layer="hotspots")
@@ -191,7 +190,7 @@ def test_cli_prints_the_metrics_and_refuses_to_overwrite(tmp_path, capsys):
     assert main(args) == 0
     printed = capsys.readouterr().out
     assert "Gi*:" in printed and "100% of the top 3" in printed
-    assert set(pyogrio.list_layers(out)[:, 0]) == {"hotspots", "hotspot_areas", "gi_star_cells"}
+    assert set(spatial_layers(out)) == {"hotspots", "hotspot_areas", "gi_star_cells"}
     before = out.read_bytes()
     assert main(args) != 0
     assert "already has layer(s)" in capsys.readouterr().err

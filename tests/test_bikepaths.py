@@ -5,10 +5,9 @@ from __future__ import annotations
 import geopandas as gpd
 import networkx as nx
 import numpy as np
-import pyogrio
 import pytest
 import shapely
-from conftest import UTM33N
+from conftest import UTM33N, spatial_layers
 
 from urbangng import CRSError, DataError, ParameterError, datasets, load_buildings, load_roads
 from urbangng.cli import main
@@ -120,7 +119,7 @@ def test_helsinki_with_buildings(helsinki, tmp_path):
     assert (many.comparison["n_unrouted"] == 0).all()
     out = tmp_path / "bike.gpkg"
     net.to_file(out, baselines=True)
-    kinds = dict(pyogrio.list_layers(out))
+    kinds = spatial_layers(out)
     assert kinds["bike_nodes"] == "Point" and kinds["bike_links"] == "LineString"
     assert {"bike_network", "bike_links_mst", "bike_links_greedy_triangulation"} <= kinds.keys()
     links = gpd.read_file(out, layer="bike_links")

@@ -13,6 +13,8 @@ import pyogrio
 import pytest
 import shapely
 
+from conftest import spatial_layers
+
 from urbangng import datasets, load_buildings
 from urbangng.cli import main
 
@@ -34,7 +36,7 @@ def test_simplify_bundled_parcels_end_to_end(bubenec_path, tmp_path, capsys):
     assert rc == 0
     summary = capsys.readouterr().out
     assert "120 nodes" in summary and "EPSG:32633" in summary and str(out) in summary
-    layers = dict(pyogrio.list_layers(out))
+    layers = spatial_layers(out)
     assert set(layers) == {"nodes", "edges", "triangles"}
     nodes = gpd.read_file(out, layer="nodes")
     # Web Mercator input is reprojected to UTM 33N, where Prague is.
@@ -54,7 +56,8 @@ def test_simplify_to_geojson(bubenec_path, tmp_path):
     rc = main(["simplify", str(bubenec_path), "--layer", "buildings", "-n", "50", "-o", str(tmp_path / "b"),
                "--format", "geojson", "--seed", "0", "-q"])
     assert rc == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["b_edges.geojson", "b_nodes.geojson", "b_triangles.geojson"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b_edges.geojson", "b_edges.qml", "b_nodes.geojson",
+                                                          "b_nodes.qml", "b_triangles.geojson", "b_triangles.qml"]
 
 
 def test_demo_writes_geopackage_and_plot(tmp_path):
@@ -155,7 +158,7 @@ def test_mesh_command_writes_a_weighted_mesh_of_catastro_buildings(tmp_path, cap
     cons = str(datasets.get_path("catastro-tenerife"))
     assert main(["mesh", cons, "--kind", "buildings", "--weight", "dwellings", "-o", str(out), "-q"]) == 0
     assert "weighted (EPSG:32628)" in capsys.readouterr().out
-    assert {str(n) for n, _ in pyogrio.list_layers(out)} == {"vertices", "edges", "triangles"}
+    assert set(spatial_layers(out)) == {"vertices", "edges", "triangles"}
     vertices = gpd.read_file(out, layer="vertices")
     raw = gpd.read_file(cons)
     assert vertices["weight"].sum() == pytest.approx(raw["dwellings"].fillna(0).sum())
@@ -219,7 +222,7 @@ def test_simplify_prints_quality_and_evaluate_reads_it_back(bubenec_path, tmp_pa
                  "--max-edge", "80", "--reconstruction", "planar", "--with-mesh", "-q"]) == 0
     summary = capsys.readouterr().out
     assert "planar reconstruction" in summary and "area IoU" in summary and "overlap 0.000%" in summary
-    assert set(dict(pyogrio.list_layers(out))) == {"nodes", "edges", "triangles", "mesh_vertices", "mesh_triangles"}
+    assert set(spatial_layers(out)) == {"nodes", "edges", "triangles", "mesh_vertices", "mesh_triangles"}
     assert main(["evaluate", str(out)]) == 0
     evaluated = capsys.readouterr().out
     # The same measures, from the files, as printed at the end of the run.
@@ -283,7 +286,7 @@ def test_density_command_writes_nodes_and_catchments(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "load CV" in printed and "within 400 m" in printed
     # Cells clipped to a study area with holes can have several parts: the layer is promoted to multi.
-    assert dict(pyogrio.list_layers(out)) == {"density_nodes": "Point", "density_catchments": "MultiPolygon"}
+    assert spatial_layers(out) == {"density_nodes": "Point", "density_catchments": "MultiPolygon"}
     proc = run("density", cons, "-n", "10", "--weight", "nope", "-o", str(tmp_path / "other.gpkg"), "-q")
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "'nope' not in the layer" in proc.stderr
     assert not (tmp_path / "other.gpkg").exists()

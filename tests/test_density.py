@@ -5,10 +5,9 @@ from __future__ import annotations
 import geopandas as gpd
 import numpy as np
 import pandas as pd
-import pyogrio
 import pytest
 import shapely
-from conftest import UTM33N, grid_centres, square_footprints
+from conftest import UTM33N, grid_centres, spatial_layers, square_footprints
 
 from urbangng import DataError, ParameterError, datasets, load_buildings
 from urbangng.domains import concentration_nodes, hotspots
@@ -99,7 +98,7 @@ def test_a_study_area_leaves_out_the_buildings_outside(uniform):
 def test_layers_written_for_qgis(uniform, tmp_path):
     out = tmp_path / "density.gpkg"
     concentration_nodes(uniform, 5, random_state=0).to_file(out)
-    assert dict(pyogrio.list_layers(out)) == {"density_nodes": "Point", "density_catchments": "Polygon"}
+    assert spatial_layers(out) == {"density_nodes": "Point", "density_catchments": "Polygon"}
     cells = gpd.read_file(out, layer="density_catchments")
     assert cells.crs.to_epsg() == UTM33N
     assert {"node_id", "rank", "area_m2", "buildings", "far", "coverage"} <= set(cells.columns)

@@ -18,7 +18,7 @@ def result(uniform_mesh):
 
 
 def _layers(path):
-    return {str(name): str(kind) for name, kind in pyogrio.list_layers(path)}
+    return {str(name): str(kind) for name, kind in pyogrio.list_layers(path) if kind is not None}
 
 
 def test_geopackage_layers_fields_and_crs(result, tmp_path):
@@ -62,7 +62,7 @@ def test_existing_layer_is_refused_then_replaced_on_request(result, tmp_path, un
 def test_geojson_writes_one_file_per_layer(result, tmp_path):
     paths = result.to_file(tmp_path / "out.geojson")
     assert sorted(p.rsplit("/", 1)[1] for p in paths) == [
-        "out_edges.geojson", "out_nodes.geojson", "out_triangles.geojson"]
+        "out_edges.geojson", "out_nodes.geojson", "out_triangles.geojson"]  # styles: out_nodes.qml, ...
     nodes = gpd.read_file(tmp_path / "out_nodes.geojson")
     assert nodes.crs.to_epsg() == UTM33N
     with pytest.raises(OutputExistsError, match="out_nodes.geojson"):

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import geopandas as gpd
 import numpy as np
-import pyogrio
 import pytest
 import shapely
-from conftest import UTM33N, grid_centres, square_footprints
+from conftest import UTM33N, grid_centres, spatial_layers, square_footprints
 
 from urbangng import DataError, ParameterError, datasets, load_buildings
 from urbangng.cli import main
@@ -83,7 +82,7 @@ def test_catastro_dwellings_written_for_qgis(catastro, tmp_path):
     assert wifi.aps["dwellings"].sum() == pytest.approx(np.nansum(catastro.dwellings[wifi.buildings["covered"]]))
     out = tmp_path / "wifi.gpkg"
     wifi.to_file(out)
-    kinds = dict(pyogrio.list_layers(out))
+    kinds = spatial_layers(out)
     assert kinds["wifi_aps"] == "Point" and kinds["wifi_coverage"] in {"Polygon", "MultiPolygon"}
     coverage = gpd.read_file(out, layer="wifi_coverage")
     assert coverage.crs.to_epsg() == 32628

@@ -6,6 +6,8 @@ Rules every writer in urbangng follows:
   renamed over the target, so a failure never leaves a half-written output;
 * writing layers into an existing GeoPackage keeps its other layers (the file is
   copied, the layers are added to the copy, the copy replaces the original);
+* every layer carries a default QGIS style (:mod:`urbangng.styles`): in the
+  GeoPackage's ``layer_styles`` table, or as a ``.qml`` file beside a GeoJSON;
 * an existing file (GeoJSON) or layer (GeoPackage) is never replaced unless
   ``overwrite=True``; an existing file that is not a GeoPackage, or one that
   another program has open (a ``-wal``/``-journal`` file beside it), is never
@@ -164,6 +166,7 @@ def _write_geopackage(layers: Mapping[str, "gpd.GeoDataFrame"], path: Path) -> s
         for name, gdf in layers.items():
             # OVERWRITE also replaces a layer whose name differs only in case.
             pyogrio.write_dataframe(gdf, tmp, layer=name, driver="GPKG", layer_options={"OVERWRITE": "YES"})
+        _write_styles(tmp, layers)
         os.replace(tmp, path)
     except BaseException as exc:  # leave no temporary file behind, whatever happened
         tmp.unlink(missing_ok=True)
@@ -174,15 +177,53 @@ def _write_geopackage(layers: Mapping[str, "gpd.GeoDataFrame"], path: Path) -> s
     return str(path)
 
 
+#: Columns of the ``layer_styles`` table, as QGIS creates and reads it.
+_STYLE_COLUMNS = ("f_table_catalog", "f_table_schema", "f_table_name", "f_geometry_column", "styleName",
+                  "styleQML", "styleSLD", "useAsDefault", "description", "owner", "ui", "update_time")
+
+
+def _write_styles(gpkg: Path, layers: Mapping[str, "gpd.GeoDataFrame"]) -> None:
+    """Each layer's default QGIS style into ``layer_styles``, keeping the styles of the other layers."""
+    import pandas as pd
+
+    from urbangng.styles import qml
+
+    rows = []
+    for name, gdf in layers.items():
+        style = qml(name, gdf)
+        if style is not None:
+            rows.append({"f_table_catalog": "", "f_table_schema": "", "f_table_name": name,
+                         "f_geometry_column": pyogrio.read_info(gpkg, layer=name)["geometry_name"] or "geom",
+                         "styleName": name, "styleQML": style, "styleSLD": "", "useAsDefault": True,
+                         "description": "urbangng default style", "owner": "", "ui": "",
+                         "update_time": pd.Timestamp.now("UTC").strftime("%Y-%m-%dT%H:%M:%S")})
+    if not rows:
+        return
+    table = pd.DataFrame(rows, columns=list(_STYLE_COLUMNS))
+    if "layer_styles" in {str(n) for n, _ in pyogrio.list_layers(gpkg)}:
+        kept = pyogrio.read_dataframe(gpkg, layer="layer_styles")
+        mine = {name.casefold() for name in layers}
+        kept = kept[~kept["f_table_name"].astype(str).str.casefold().isin(mine)]
+        table = pd.concat([kept[[c for c in _STYLE_COLUMNS if c in kept.columns]], table], ignore_index=True)
+    pyogrio.write_dataframe(table, gpkg, layer="layer_styles", driver="GPKG", layer_options={"OVERWRITE": "YES"})
+
+
 def _write_geojson(layers: Mapping[str, "gpd.GeoDataFrame"], path: Path) -> list[str]:
+    from urbangng.styles import qml
+
     targets = _geojson_targets(list(layers), path)
-    temps: dict[str, Path] = {}
+    temps: dict[Path, Path] = {}
     try:
         for name, gdf in layers.items():
-            temps[name] = _temporary_sibling(targets[name])
-            pyogrio.write_dataframe(gdf, temps[name], driver="GeoJSON")
-        for name, tmp in temps.items():
-            os.replace(tmp, targets[name])
+            temps[targets[name]] = tmp = _temporary_sibling(targets[name])
+            pyogrio.write_dataframe(gdf, tmp, driver="GeoJSON")
+            style = qml(name, gdf)
+            if style is not None:  # QGIS loads <name>.qml beside <name>.geojson as its default style
+                sidecar = targets[name].with_suffix(".qml")
+                temps[sidecar] = _temporary_sibling(sidecar)
+                temps[sidecar].write_text(style, encoding="utf-8")
+        for target, tmp in temps.items():
+            os.replace(tmp, target)
     except BaseException as exc:
         for tmp in temps.values():
             tmp.unlink(missing_ok=True)

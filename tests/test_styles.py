@@ -1,0 +1,71 @@
+"""Default QGIS styles: in the GeoPackage's layer_styles table and beside GeoJSON, read back from the files."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import geopandas as gpd
+import numpy as np
+import pyogrio
+import pytest
+import shapely
+from conftest import UTM33N
+
+from urbangng import write_layers
+from urbangng.styles import RULES, qml
+
+
+def points(n=20, **columns):
+    xy = np.random.default_rng(0).random((n, 2)) * 500
+    return gpd.GeoDataFrame(columns, geometry=shapely.points(xy), crs=UTM33N)
+
+
+def renderer(style: str) -> ET.Element:
+    return ET.fromstring(style.split("\n", 1)[1]).find("renderer-v2")
+
+
+def test_graduated_by_the_layers_field_in_five_quantile_classes():
+    hot = points(score=np.linspace(0.2, 3.0, 20))
+    r = renderer(qml("hotspots", hot))
+    assert r.get("type") == "graduatedSymbol" and r.get("attr") == "score"
+    ranges = r.find("ranges").findall("range")
+    assert len(ranges) == 5
+    assert float(ranges[0].get("lower")) == pytest.approx(0.2) and float(ranges[-1].get("upper")) == pytest.approx(3.0)
+    assert len(r.find("symbols").findall("symbol")) == 5
+    assert {s.get("type") for s in r.find("symbols")} == {"marker"}
+
+
+def test_plain_styles_where_nothing_varies_or_no_rule_applies():
+    assert renderer(qml("hotspots", points(score=np.ones(20)))).get("type") == "singleSymbol"
+    lines = gpd.GeoDataFrame(geometry=[shapely.LineString([(0, 0), (5, 5)])], crs=UTM33N)
+    r = renderer(qml("bike_network", lines))
+    width = r.find(".//Option[@name='line_width']").get("value")
+    assert r.get("type") == "singleSymbol" and float(width) == RULES["bike_network"].size
+    assert renderer(qml("anything", lines)).find(".//layer").get("class") == "SimpleLine"
+    translucent = qml("wifi_coverage", gpd.GeoDataFrame(geometry=[shapely.box(0, 0, 1, 1)], crs=UTM33N))
+    assert "<layerOpacity>0.3</layerOpacity>" in translucent
+
+
+def test_geopackage_layers_carry_their_default_style(tmp_path):
+    out = tmp_path / "out.gpkg"
+    write_layers({"wifi_aps": points(load=np.arange(20.0)), "wifi_coverage": gpd.GeoDataFrame(
+        geometry=[shapely.box(0, 0, 100, 100)], crs=UTM33N)}, out)
+    styles = pyogrio.read_dataframe(out, layer="layer_styles")
+    assert sorted(styles.f_table_name) == ["wifi_aps", "wifi_coverage"]
+    assert styles.useAsDefault.all() and (styles.f_geometry_column == "geom").all()
+    aps = styles.set_index("f_table_name").styleQML["wifi_aps"]
+    assert renderer(aps).get("attr") == "load"
+    # Writing another layer keeps these styles; writing one again replaces its style, never doubles it.
+    write_layers({"bike_links": gpd.GeoDataFrame(geometry=[shapely.LineString([(0, 0), (9, 9)])], crs=UTM33N)}, out)
+    write_layers({"wifi_aps": points(load=np.arange(20.0) * 2)}, out, overwrite=True)
+    styles = pyogrio.read_dataframe(out, layer="layer_styles")
+    assert sorted(styles.f_table_name) == ["bike_links", "wifi_aps", "wifi_coverage"]
+    assert "upper=\"38\"" in styles.set_index("f_table_name").styleQML["wifi_aps"]
+
+
+def test_geojson_gets_a_qml_sidecar(tmp_path):
+    paths = write_layers({"nodes": points(weight=np.arange(20.0))}, tmp_path / "out.geojson")
+    sidecar = tmp_path / "out_nodes.qml"
+    assert paths == [str(tmp_path / "out_nodes.geojson")] and sidecar.exists()
+    assert renderer(sidecar.read_text(encoding="utf-8")).get("attr") == "weight"
+    assert not list(tmp_path.glob(".*tmp*"))

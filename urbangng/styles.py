@@ -1,0 +1,140 @@
+"""Default QGIS styles (QML) for the layers urbangng writes.
+
+Every layer gets a style chosen by its name (:data:`RULES`): graduated colours
+for ranks, scores and loads (five quantile classes, colour-blind-safe ramps),
+line widths for networks, translucent fills for catchments and coverage; any
+other layer a plain style for its geometry type. :mod:`urbangng.export` stores
+them in the GeoPackage's ``layer_styles`` table (QGIS applies the default one
+when the layer is opened) and beside GeoJSON files as ``.qml`` sidecars.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import geopandas as gpd
+
+__all__ = ["RULES", "Style", "qml"]
+
+# Colour-blind-safe ramps: viridis and cividis (sequential), and a blue-red diverging one.
+VIRIDIS = ("#440154", "#3b528b", "#21918c", "#5ec962", "#fde725")
+CIVIDIS = ("#00224e", "#414d6b", "#7c7b78", "#bcaf6f", "#fee838")
+BLUE_RED = ("#2166ac", "#92c5de", "#f7f7f7", "#f4a582", "#b2182b")
+BLUE = "#0072B2"  # Okabe-Ito
+SKY = "#56B4E9"
+GREY = "#999999"
+VERMILION = "#D55E00"
+
+
+@dataclass(frozen=True)
+class Style:
+    """How one layer is drawn: a colour, or a ramp over a field; opacity; a size or line width (mm)."""
+
+    color: str = GREY
+    field: str | None = None
+    ramp: tuple[str, ...] = VIRIDIS
+    opacity: float = 1.0
+    size: float = 0.6
+    outline_only: bool = False
+    dashed: bool = False
+
+
+#: Layer name -> style. A name not listed gets a plain style for its geometry.
+RULES: dict[str, Style] = {
+    "nodes": Style(field="weight", size=2.0),
+    "edges": Style(color=BLUE, size=0.4),
+    "triangles": Style(color=BLUE, outline_only=True, size=0.3),
+    "vertices": Style(color=GREY, size=1.0),
+    "mesh_vertices": Style(color=GREY, size=0.8),
+    "mesh_triangles": Style(color=GREY, outline_only=True, size=0.15),
+    "density_nodes": Style(field="weight", size=3.0),
+    "density_catchments": Style(field="weight", opacity=0.55),
+    "hotspots": Style(field="score", ramp=CIVIDIS, size=3.5),
+    "hotspot_areas": Style(field="score", ramp=CIVIDIS, opacity=0.55),
+    "gi_star_cells": Style(field="gi_z", ramp=BLUE_RED, opacity=0.5),
+    "bike_nodes": Style(field="weight", size=2.5),
+    "bike_links": Style(color=BLUE, size=0.9),
+    "bike_network": Style(color=BLUE, size=1.4),
+    "bike_links_mst": Style(color=GREY, size=0.5, dashed=True),
+    "bike_links_greedy_triangulation": Style(color=GREY, size=0.5, dashed=True),
+    "bike_links_mesh": Style(color=GREY, size=0.5, dashed=True),
+    "wifi_aps": Style(field="load", size=3.0),
+    "wifi_coverage": Style(color=SKY, opacity=0.3),
+}
+
+_KIND = {"Point": "marker", "MultiPoint": "marker", "LineString": "line", "MultiLineString": "line",
+         "Polygon": "fill", "MultiPolygon": "fill"}
+
+
+def qml(name: str, gdf: "gpd.GeoDataFrame") -> str | None:
+    """The QML style of layer ``name``, or None for a layer without geometry."""
+    kinds = {_KIND.get(t) for t in gdf.geom_type.dropna().unique()} - {None}
+    if not kinds:
+        return None
+    kind = sorted(kinds)[0]
+    style = RULES.get(name, Style(color=VERMILION if kind == "marker" else BLUE))
+    breaks = _breaks(gdf, style.field) if style.field else None
+    if breaks is None:
+        renderer = (f'<renderer-v2 type="singleSymbol" symbollevels="0" enableorderby="0" forceraster="0">'
+                    f'<symbols>{_symbol(kind, "0", style.color, style)}</symbols></renderer-v2>')
+    else:
+        colors = _pick(style.ramp, len(breaks) - 1)
+        ranges = "".join(
+            f'<range render="true" symbol="{i}" lower="{lo:.15g}" upper="{hi:.15g}" '
+            f'label={quoteattr(f"{lo:.4g} – {hi:.4g}")}/>'
+            for i, (lo, hi) in enumerate(zip(breaks[:-1], breaks[1:], strict=True)))
+        symbols = "".join(_symbol(kind, str(i), c, style) for i, c in enumerate(colors))
+        renderer = (f'<renderer-v2 type="graduatedSymbol" attr={quoteattr(style.field)} '
+                    f'graduatedMethod="GraduatedColor" symbollevels="0" enableorderby="0" forceraster="0">'
+                    f'<ranges>{ranges}</ranges><symbols>{symbols}</symbols></renderer-v2>')
+    return ("<!DOCTYPE qgis PUBLIC 'http://mrcc.com/qgis.dtd' 'SYSTEM'>\n"
+            f'<qgis version="3.28.0" styleCategories="Symbology">{renderer}'
+            f'<layerOpacity>{style.opacity:g}</layerOpacity></qgis>\n')
+
+
+def _breaks(gdf: "gpd.GeoDataFrame", field: str) -> np.ndarray | None:
+    """Five quantile classes of ``field`` (fewer where values repeat); None if it does not vary."""
+    if field not in gdf.columns:
+        return None
+    values = np.asarray(gdf[field].to_numpy(), dtype=np.float64)
+    values = values[np.isfinite(values)]
+    if len(values) == 0 or values.min() == values.max():
+        return None
+    return np.unique(np.quantile(values, np.linspace(0, 1, 6)))
+
+
+def _pick(ramp: tuple[str, ...], n: int) -> list[str]:
+    """``n`` colours spread over the ramp, its ends included."""
+    return [ramp[i] for i in np.round(np.linspace(0, len(ramp) - 1, n)).astype(int)]
+
+
+def _rgba(color: str, alpha: float = 1.0) -> str:
+    r, g, b = (int(color[i:i + 2], 16) for i in (1, 3, 5))
+    return f"{r},{g},{b},{round(255 * alpha)}"
+
+
+def _option(name: str, value: str) -> str:
+    return f'<Option type="QString" name="{name}" value={quoteattr(value)}/>'
+
+
+def _symbol(kind: str, name: str, color: str, style: Style) -> str:
+    if kind == "marker":
+        layer = ("SimpleMarker", [("name", "circle"), ("color", _rgba(color)), ("outline_color", "35,35,35,255"),
+                                  ("outline_width", "0.2"), ("size", f"{style.size:g}")])
+    elif kind == "line":
+        layer = ("SimpleLine", [("line_color", _rgba(color)), ("line_width", f"{style.size:g}"),
+                                ("line_style", "dash" if style.dashed else "solid"), ("capstyle", "round")])
+    else:
+        layer = ("SimpleFill", [("color", _rgba(color)), ("style", "no" if style.outline_only else "solid"),
+                                ("outline_color", _rgba(color if style.outline_only else "#ffffff")),
+                                ("outline_width", f"{style.size if style.outline_only else 0.2:g}")])
+    cls, props = layer
+    options = "".join(_option(k, v) for k, v in props)
+    return (f'<symbol type="{kind}" name="{name}" alpha="1" clip_to_extent="1" force_rhr="0">'
+            f'<layer class="{cls}" enabled="1" locked="0" pass="0"><Option type="Map">{options}</Option>'
+            f'</layer></symbol>')
