@@ -69,3 +69,24 @@ def test_geojson_gets_a_qml_sidecar(tmp_path):
     assert paths == [str(tmp_path / "out_nodes.geojson")] and sidecar.exists()
     assert renderer(sidecar.read_text(encoding="utf-8")).get("attr") == "weight"
     assert not list(tmp_path.glob(".*tmp*"))
+
+
+def test_every_result_explores_as_a_web_map(tmp_path):
+    from urbangng import TriangleMesh, simplify
+    from urbangng.plot import plot_convergence
+
+    pts = np.random.default_rng(1).random((400, 2)) * 500
+    result = simplify(TriangleMesh.from_points(pts, crs=UTM33N), 30, random_state=0)
+    m = result.explore()
+    html = tmp_path / "map.html"
+    m.save(html)
+    text = html.read_text(encoding="utf-8")
+    assert "nodes" in text and "triangles" in text and "leaflet" in text.lower()
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ax = plot_convergence(result)
+    assert len(ax.lines[0].get_xdata()) == len(result.model.history_) and ax.get_yscale() == "log"
+    plt.close("all")

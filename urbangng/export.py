@@ -33,11 +33,28 @@ from urbangng._errors import OutputExistsError, ParameterError, UrbanGNGError
 if TYPE_CHECKING:
     import geopandas as gpd
 
-__all__ = ["write_layers", "check_writable", "driver_for"]
+__all__ = ["write_layers", "check_writable", "driver_for", "LayeredResult"]
 
 log = logging.getLogger(__name__)
 
 _DRIVERS = {".gpkg": "GPKG", ".geojson": "GeoJSON", ".json": "GeoJSON"}
+
+
+class LayeredResult:
+    """What every urbangng result offers once it has :meth:`to_gdfs`: files and a web map of its layers."""
+
+    def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
+        raise NotImplementedError
+
+    def to_file(self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False) -> list[str]:
+        """Write the layers of :meth:`to_gdfs` (see :func:`write_layers`, styles included); the paths written."""
+        return write_layers(self.to_gdfs(), path, driver=driver, overwrite=overwrite)
+
+    def explore(self, **kwargs):
+        """An interactive web map of the layers (:func:`urbangng.plot.explore`; needs ``urbangng[maps]``)."""
+        from urbangng.plot import explore
+
+        return explore(self.to_gdfs(), **kwargs)
 
 
 def driver_for(path: str | PathLike[str], driver: str | None = None) -> str:

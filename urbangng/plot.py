@@ -1,16 +1,20 @@
-"""Static maps of meshes and simplifications (matplotlib)."""
+"""Maps and figures: static maps (matplotlib), web maps (folium, extra ``[maps]``), training convergence."""
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    import folium
+    import geopandas as gpd
     from matplotlib.axes import Axes
 
     from urbangng.mesh import TriangleMesh
     from urbangng.simplify import Simplification
 
-__all__ = ["plot_mesh", "plot_simplification"]
+__all__ = ["plot_mesh", "plot_simplification", "plot_convergence", "explore"]
 
 # Okabe-Ito colours: distinguishable with every common colour-vision deficiency.
 ORIGINAL = "#999999"
@@ -60,3 +64,40 @@ def plot_simplification(result: "Simplification", ax: "Axes | None" = None, *, s
     ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
     ax.set_title(title or f"GNG2D simplification: {result.original.n_vertices} → {len(result.nodes)} nodes")
     return ax
+
+
+def plot_convergence(result: "Simplification", ax: "Axes | None" = None) -> "Axes":
+    """Training convergence: GNG2D's quantization-error estimate per epoch (``model.history_``), log scale."""
+    ax = _axes(ax, figsize=(7.0, 4.0))
+    history = result.model.history_
+    ax.plot(range(1, len(history) + 1), history, color=SIMPLIFIED, linewidth=1.2, marker="o", markersize=2.5)
+    ax.set_yscale("log")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("quantization error (m², online estimate)")
+    ax.set_title(f"GNG2D training: {len(result.nodes)} nodes, {len(history)} epochs")
+    ax.grid(True, which="both", alpha=0.3)
+    return ax
+
+
+def explore(layers: "Mapping[str, gpd.GeoDataFrame]", *, tiles: str | None = "OpenStreetMap") -> "folium.Map":
+    """An interactive web map of the layers, one toggle each (geopandas ``explore``; needs ``urbangng[maps]``).
+
+    Layers are drawn in order, so give the background first. A layer with a
+    ``rank``, ``score``, ``weight`` or ``load`` column is coloured by it
+    (viridis); the others in the house colours.
+    """
+    from urbangng._errors import ParameterError
+
+    try:
+        import folium
+    except ImportError:
+        raise ParameterError("explore() needs folium: pip install 'urbangng[maps]'") from None
+    if not layers:
+        raise ParameterError("no layers to explore")
+    m = None
+    for name, gdf in layers.items():
+        column = next((c for c in ("score", "weight", "load", "rank") if c in gdf.columns), None)
+        style = {"cmap": "viridis", "column": column} if column else {"color": SIMPLIFIED}
+        m = gdf.explore(m=m, name=name, tiles=tiles if m is None else None, legend=column is not None, **style)
+    folium.LayerControl().add_to(m)
+    return m

@@ -5,7 +5,6 @@ from __future__ import annotations
 import inspect
 import logging
 from dataclasses import dataclass
-from os import PathLike
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -13,6 +12,7 @@ import pandas as pd
 import shapely
 from numpy.typing import NDArray
 
+from urbangng.export import LayeredResult
 from urbangng._errors import DataError, ParameterError
 from urbangng.gng import GNG2D
 from urbangng.mesh import TriangleMesh
@@ -28,7 +28,7 @@ log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, eq=False)
-class Simplification:
+class Simplification(LayeredResult):
     """A mesh simplified by GNG2D.
 
     Attributes
@@ -102,17 +102,6 @@ class Simplification:
         from urbangng.metrics import evaluate
 
         return evaluate(self)
-
-    def to_file(
-        self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False
-    ) -> list[str]:
-        """Write the layers of :meth:`to_gdfs` (see :func:`urbangng.export.write_layers`).
-
-        Returns the paths written.
-        """
-        from urbangng.export import write_layers
-
-        return write_layers(self.to_gdfs(), path, driver=driver, overwrite=overwrite)
 
     def plot(self, ax: "Axes | None" = None, **kwargs: Any) -> "Axes":
         """Original mesh (faint) under the simplified mesh and its nodes."""

@@ -18,12 +18,12 @@ from __future__ import annotations
 import logging
 import warnings
 from dataclasses import dataclass, field
-from os import PathLike
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
 
+from urbangng.export import LayeredResult
 from urbangng._errors import ParameterError
 from urbangng.domains._catchments import (
     POLYGONAL,
@@ -62,7 +62,7 @@ HOTSPOT_GNG = {"schedule": "exponential", "signals_per_point": 30_000}
 
 
 @dataclass(frozen=True, eq=False)
-class HotspotResult:
+class HotspotResult(LayeredResult):
     """Result of :func:`hotspots`.
 
     Attributes
@@ -105,14 +105,6 @@ class HotspotResult:
         if self.gi_cells is not None:
             layers["gi_star_cells"] = self.gi_cells
         return layers
-
-    def to_file(
-        self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False
-    ) -> list[str]:
-        """Write the layers (see :func:`urbangng.export.write_layers`); returns the paths written."""
-        from urbangng.export import write_layers
-
-        return write_layers(self.to_gdfs(), path, driver=driver, overwrite=overwrite)
 
     def plot(self, ax: "Axes | None" = None, *, label: int = 10) -> "Axes":
         """Hot-point areas shaded by score, Gi* hot clusters outlined, the top ``label`` points numbered."""

@@ -25,6 +25,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
+from urbangng.export import LayeredResult
 from urbangng._errors import CRSError, DataError, ParameterError
 from urbangng.domains._links import greedy_triangulation_links, mesh_links, mst_links
 
@@ -62,7 +63,7 @@ BIKE_COST = {
 
 
 @dataclass(frozen=True, eq=False)
-class BikeNetwork:
+class BikeNetwork(LayeredResult):
     """Result of :func:`design_network`.
 
     Attributes

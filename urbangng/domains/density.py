@@ -11,12 +11,12 @@ by exactly one node.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from os import PathLike
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
 
+from urbangng.export import LayeredResult
 from urbangng.domains._catchments import (
     cv,
     feature_layer,
@@ -42,7 +42,7 @@ WALK_M = 400.0
 
 
 @dataclass(frozen=True, eq=False)
-class DensityResult:
+class DensityResult(LayeredResult):
     """Result of :func:`concentration_nodes`.
 
     Attributes
@@ -84,14 +84,6 @@ class DensityResult:
     def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
         """Layers ``density_nodes`` and ``density_catchments``."""
         return {"density_nodes": self.nodes, "density_catchments": self.catchments}
-
-    def to_file(
-        self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False
-    ) -> list[str]:
-        """Write the layers (see :func:`urbangng.export.write_layers`); returns the paths written."""
-        from urbangng.export import write_layers
-
-        return write_layers(self.to_gdfs(), path, driver=driver, overwrite=overwrite)
 
     def plot(self, ax: "Axes | None" = None) -> "Axes":
         """Catchments shaded by the weight they serve, nodes sized by it, north up, in metres."""

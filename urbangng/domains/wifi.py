@@ -12,12 +12,12 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from numbers import Real
-from os import PathLike
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
 
+from urbangng.export import LayeredResult
 from urbangng._errors import DataError, ParameterError
 from urbangng.domains._catchments import Service, feature_layer, numeric_column, optional_column, serve
 
@@ -33,7 +33,7 @@ log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, eq=False)
-class AccessPoints:
+class AccessPoints(LayeredResult):
     """Result of :func:`site_access_points`.
 
     Attributes
@@ -71,12 +71,6 @@ class AccessPoints:
     def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
         """Layers ``wifi_aps`` and ``wifi_coverage``."""
         return {"wifi_aps": self.aps, "wifi_coverage": self.coverage}
-
-    def to_file(self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False) -> list[str]:
-        """Write the layers (see :func:`urbangng.export.write_layers`); returns the paths written."""
-        from urbangng.export import write_layers
-
-        return write_layers(self.to_gdfs(), path, driver=driver, overwrite=overwrite)
 
     def plot(self, ax: "Axes | None" = None) -> "Axes":
         """Coverage translucent, buildings covered or not, access points on top; north up, in metres."""
