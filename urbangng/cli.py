@@ -226,6 +226,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_options(w)
     _add_gng_options(w)
 
+    r = sub.add_parser("run", parents=[common],
+                       help="run a case study (TOML): every analysis into one GeoPackage, an HTML report beside it")
+    r.add_argument("case", metavar="CASE.toml", help="the study: inputs, analyses, output (see docs/case_studies.md)")
+    r.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier run")
+
     sub.add_parser("datasets", parents=[common], help="list the bundled city samples and where they are")
 
     d = sub.add_parser("demo", parents=[common], help="simplify the bundled Bubeneč (Prague) parcels and plot the result")
@@ -533,6 +538,21 @@ def _cmd_wifi(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from urbangng.casestudy import load_case, run_case, write_report
+
+    start = time.perf_counter()
+    case = load_case(args.case)  # every key checked before any work
+    run = run_case(case, overwrite=args.overwrite, progress=not args.quiet)
+    written = run.paths + write_report(run)
+    print(f"study:       {case.name}: {len(case.analyses)} analyses on {len(case.inputs)} inputs")
+    for prefix, result in run.results:
+        print(f"  {prefix:18s} {', '.join(result.to_gdfs())}")
+    print(f"time:        {time.perf_counter() - start:.2f} s")
+    print("written:     " + ", ".join(written))
+    return 0
+
+
 def _cmd_mesh(args: argparse.Namespace) -> int:
     from urbangng.export import check_writable, write_layers
 
@@ -621,7 +641,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     logger.addHandler(handler)
     logger.setLevel(logging.WARNING if args.quiet else logging.INFO)
     commands = {"simplify": _cmd_simplify, "mesh": _cmd_mesh, "evaluate": _cmd_evaluate, "density": _cmd_density,
-                "hotspots": _cmd_hotspots, "bikepaths": _cmd_bikepaths, "wifi": _cmd_wifi, "demo": _cmd_demo,
+                "hotspots": _cmd_hotspots, "bikepaths": _cmd_bikepaths, "wifi": _cmd_wifi, "run": _cmd_run, "demo": _cmd_demo,
                 "datasets": _cmd_datasets}
     try:
         return commands[args.command](args)

@@ -10,6 +10,7 @@ when the layer is opened) and beside GeoJSON files as ``.qml`` sidecars.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
@@ -77,7 +78,9 @@ def qml(name: str, gdf: "gpd.GeoDataFrame") -> str | None:
     if not kinds:
         return None
     kind = sorted(kinds)[0]
-    style = RULES.get(name, Style(color=VERMILION if kind == "marker" else BLUE))
+    # A case study's second analysis of a kind writes density_nodes_2, ...: styled as density_nodes.
+    style = RULES.get(name) or RULES.get(re.sub(r"_\d+$", "", name)) or \
+        Style(color=VERMILION if kind == "marker" else BLUE)
     breaks = _breaks(gdf, style.field) if style.field else None
     if breaks is None:
         renderer = (f'<renderer-v2 type="singleSymbol" symbollevels="0" enableorderby="0" forceraster="0">'

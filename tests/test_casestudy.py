@@ -1,0 +1,132 @@
+"""Case studies: checked TOML, one GeoPackage with every layer, a self-contained report, the examples run."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import tomllib
+from pathlib import Path
+
+import pyogrio
+import pytest
+from conftest import spatial_layers
+
+from urbangng import InputFileError, OutputExistsError, ParameterError
+from urbangng.casestudy import load_case, run_case, write_report
+from urbangng.cli import main
+
+EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "case_studies").glob("*.toml"))
+EXAMPLES = [p for p in EXAMPLES if not p.name.endswith(".resolved.toml")]
+
+SMALL = """
+[study]
+name = "Tenerife, small"
+output = "out.gpkg"
+seed = 0
+
+[inputs.homes]
+dataset = "catastro-tenerife"
+kind = "buildings"
+
+[[analyses]]
+type = "density"
+input = "homes"
+n_nodes = 6
+weight = "dwellings"
+
+[[analyses]]
+type = "density"
+input = "homes"
+n_nodes = 9
+
+[[analyses]]
+type = "wifi"
+input = "homes"
+radius_m = 200
+"""
+
+
+def case(tmp_path: Path, text: str = SMALL) -> Path:
+    path = tmp_path / "case.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_a_case_writes_every_layer_a_report_and_the_resolved_case(tmp_path):
+    run = run_case(case(tmp_path))
+    layers = spatial_layers(tmp_path / "out.gpkg")
+    assert {"density_nodes", "density_catchments", "density_nodes_2", "density_catchments_2", "wifi_aps",
+            "wifi_coverage"} == set(layers)
+    styles = pyogrio.read_dataframe(tmp_path / "out.gpkg", layer="layer_styles")
+    assert set(styles.f_table_name) == set(layers)  # every layer styled, the second density like the first
+    html, resolved = (Path(p) for p in write_report(run))
+    text = html.read_text(encoding="utf-8")
+    assert "Tenerife, small" in text and "Dirección General del Catastro" in text and "load_cv" in text
+    assert text.count("data:image/png;base64,") == 3
+    assert not re.search(r"""(src|href)=["']https?:""", text)  # one self-contained file to e-mail
+    again = load_case(resolved)  # the resolved case is itself a valid case file
+    assert [a["type"] for a in again.analyses] == ["density", "density", "wifi"]
+    assert tomllib.loads(resolved.read_text(encoding="utf-8"))["study"]["seed"] == 0
+
+
+def test_the_same_seed_gives_the_same_layers(tmp_path):
+    first, second = tmp_path / "a", tmp_path / "b"
+    first.mkdir(), second.mkdir()
+    run_case(case(first))
+    run_case(case(second))
+    a = pyogrio.read_dataframe(first / "out.gpkg", layer="wifi_aps")
+    b = pyogrio.read_dataframe(second / "out.gpkg", layer="wifi_aps")
+    assert a.geometry.geom_equals_exact(b.geometry, 0).all()
+
+
+def test_an_existing_output_is_kept_unless_overwrite(tmp_path):
+    path = case(tmp_path)
+    (tmp_path / "out.gpkg").write_bytes(b"precious")
+    with pytest.raises(OutputExistsError, match="out.gpkg"):
+        run_case(path)
+    assert (tmp_path / "out.gpkg").read_bytes() == b"precious"
+
+
+def test_a_run_failing_halfway_leaves_no_geopackage(tmp_path):
+    failing = SMALL.replace("radius_m = 200", "radius_m = 200\nn_aps = 100000")
+    with pytest.raises(ParameterError, match="n_aps"):
+        run_case(case(tmp_path, failing))
+    assert not (tmp_path / "out.gpkg").exists()
+    assert not list(tmp_path.glob(".*tmp*"))
+
+
+@pytest.mark.parametrize(("edit", "error", "message"), [
+    (("n_nodes = 6", "n_nodes = 6\nspeed = 3"), ParameterError, r"unknown key analyses\[1\] \(density\)\.speed"),
+    (('type = "wifi"', 'type = "teleport"'), ParameterError, r"analyses\[3\]\.type 'teleport' is not an analysis"),
+    (("n_nodes = 6", 'n_nodes = "six"'), ParameterError, r"analyses\[1\] \(density\)\.n_nodes must be a whole number, got 'six'"),
+    (('dataset = "catastro-tenerife"', 'path = "nowhere.gpkg"'), InputFileError, r"inputs\.homes\.path: .*nowhere"),
+    (('output = "out.gpkg"', 'output = "no/such/folder/out.gpkg"'), ParameterError, "study.output: the folder"),
+    (('kind = "buildings"', 'kind = "roads"'), ParameterError, r"analyses\[1\]: density takes buildings or parcels"),
+    (("[study]", "[stduy]"), ParameterError, "unknown table 'stduy'"),
+    (('input = "homes"\nradius_m', 'input = "houses"\nradius_m'), ParameterError, r"input 'houses' is not one"),
+    (("radius_m = 200", "weight = 'dwellings'"), ParameterError, r"analyses\[3\] \(wifi\) needs radius_m"),
+])
+def test_bad_case_files_name_the_key_or_path(tmp_path, edit, error, message):
+    with pytest.raises(error, match=message):
+        load_case(case(tmp_path, SMALL.replace(*edit)))
+
+
+def test_cli_run_and_its_one_line_errors(tmp_path, capsys):
+    path = case(tmp_path)
+    assert main(["run", str(path), "-q"]) == 0
+    printed = capsys.readouterr().out
+    assert "3 analyses on 1 inputs" in printed and "out.html" in printed
+    assert main(["run", str(path), "-q"]) != 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--overwrite" in err
+    assert main(["run", str(tmp_path / "missing.toml")]) != 0
+    assert "does not exist" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("example", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+def test_every_example_case_study_runs(tmp_path, example):
+    copy = tmp_path / example.name  # the examples use the bundled samples only: they run from anywhere
+    shutil.copy(example, copy)
+    run = run_case(copy)
+    assert run.paths == [str(load_case(copy).output)]
+    assert len(spatial_layers(run.paths[0])) >= 2 * len(run.case.analyses)

@@ -1,0 +1,366 @@
+"""Scripted case studies: one TOML file describes a study, ``urbangng run`` carries it out.
+
+A case file names its inputs, the analyses to run on them and where to write
+the results::
+
+    [study]
+    name = "Helsinki centre"
+    output = "helsinki.gpkg"        # relative to the case file
+    seed = 0                        # every analysis's random_state
+
+    [inputs.buildings]
+    dataset = "helsinki"            # a bundled sample, or: path = "data/buildings.gpkg"
+    kind = "buildings"              # buildings | parcels | roads | features
+    # layer, assume_crs, network_type (roads) as the loaders take them
+
+    [[analyses]]
+    type = "density"                # simplify | density | hotspots | bikepaths | wifi
+    input = "buildings"
+    n_nodes = 30                    # then the analysis's own parameters
+
+Every key is checked before anything runs (unknown keys and analyses, wrong
+types, missing files each give a one-line error naming the key or path); the
+layers of all analyses are written at the end, in one GeoPackage, under the
+names each analysis gives them (``density_nodes``; ``density_nodes_2`` for a
+second density analysis), so a run that fails halfway leaves nothing at the
+output path.
+"""
+
+from __future__ import annotations
+
+import logging
+import tomllib
+from dataclasses import dataclass, field
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+from urbangng._errors import InputFileError, OutputExistsError, ParameterError
+
+__all__ = ["CaseStudy", "ANALYSES", "load_case", "run_case"]
+
+log = logging.getLogger(__name__)
+
+_TYPE_NAMES = {int: "a whole number", float: "a number", str: "a string"}
+_STUDY_KEYS = {"name": str, "output": str, "seed": int, "description": str}
+_INPUT_KEYS = {"path": str, "dataset": str, "kind": str, "layer": str, "assume_crs": str, "network_type": str}
+_KINDS = ("buildings", "parcels", "roads", "features")
+_GNG_KEYS = {"n_iter": int, "epoch_length": int, "eps_winner": float, "eps_neighbor": float, "init": str,
+             "schedule": str}
+
+#: Analysis type -> (the input kinds it takes, its parameters and their types, those it needs).
+ANALYSES: dict[str, tuple[tuple[str, ...], dict[str, type], tuple[str, ...]]] = {
+    "simplify": (("buildings", "parcels", "roads", "features"),
+                 {"n_nodes": int, "weight": str, "reconstruction": str, **_GNG_KEYS}, ("n_nodes",)),
+    "density": (("buildings", "parcels"), {"n_nodes": int, "weight": str, **_GNG_KEYS}, ("n_nodes",)),
+    "hotspots": (("buildings", "parcels", "features"), {"n_points": int, "value": str, **_GNG_KEYS}, ("n_points",)),
+    "bikepaths": (("roads",), {"n_nodes": int, "weight": str, "link": str, "max_link_m": float,
+                               "buildings": str, **_GNG_KEYS}, ("n_nodes",)),
+    "wifi": (("buildings",), {"radius_m": float, "n_aps": int, "target_coverage": float, "weight": str,
+                              "capacity": float, **_GNG_KEYS}, ("radius_m",)),
+}
+
+
+@dataclass(frozen=True)
+class CaseStudy:
+    """A checked case file: the study, its inputs (resolved paths) and its analyses, in order."""
+
+    source: Path
+    name: str
+    output: Path
+    seed: int | None
+    inputs: dict[str, dict[str, Any]]
+    analyses: list[dict[str, Any]] = field(default_factory=list)
+    description: str = ""
+
+
+def _check_table(table: Any, keys: dict[str, type], where: str) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        raise ParameterError(f"{where} must be a table, got {type(table).__name__}")
+    for key, value in table.items():
+        if key not in keys:
+            raise ParameterError(f"unknown key {where}.{key}; the keys are: {', '.join(sorted(keys))}")
+        want = keys[key]
+        ok = isinstance(value, want) and not (want is int and isinstance(value, bool))
+        if want is float:
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not ok:
+            raise ParameterError(f"{where}.{key} must be {_TYPE_NAMES[want]}, got {value!r}")
+    return table
+
+
+def load_case(path: str | PathLike[str]) -> CaseStudy:
+    """Read and check a case file; every path in it is resolved against the file's folder."""
+    from urbangng import datasets
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputFileError(f"case file {str(path)!r} does not exist")
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{str(path)!r} is not valid TOML: {exc}") from None
+    unknown = set(raw) - {"study", "inputs", "analyses"}
+    if unknown:
+        raise ParameterError(f"unknown table {sorted(unknown)[0]!r} in {path.name}; the tables are: study, inputs, "
+                             "analyses")
+    study = _check_table(raw.get("study", {}), _STUDY_KEYS, "study")
+    if "output" not in study:
+        raise ParameterError(f"study.output is missing in {path.name}: the GeoPackage to write")
+    output = (path.parent / study["output"]).resolve()
+    if output.suffix.lower() != ".gpkg":
+        raise ParameterError(f"study.output must be a .gpkg file, got {study['output']!r}")
+    if not output.parent.is_dir():
+        raise ParameterError(f"study.output: the folder {str(output.parent)!r} does not exist")
+    inputs: dict[str, dict[str, Any]] = {}
+    raw_inputs = raw.get("inputs", {})
+    if not isinstance(raw_inputs, dict) or not raw_inputs:
+        raise ParameterError(f"{path.name} has no [inputs.NAME] table: name at least one input")
+    for name, spec in raw_inputs.items():
+        spec = dict(_check_table(spec, _INPUT_KEYS, f"inputs.{name}"))
+        if ("path" in spec) == ("dataset" in spec):
+            raise ParameterError(f"inputs.{name} needs exactly one of path and dataset")
+        if "dataset" in spec:
+            if spec["dataset"] not in datasets.names():
+                raise ParameterError(f"inputs.{name}.dataset {spec['dataset']!r} is not a bundled sample; they are: "
+                                     f"{', '.join(datasets.names())}")
+            spec["path"] = str(datasets.get_path(spec["dataset"]))
+        else:
+            resolved = (path.parent / spec["path"]).resolve()
+            if not resolved.exists():
+                raise InputFileError(f"inputs.{name}.path: {str(resolved)!r} does not exist")
+            spec["path"] = str(resolved)
+        kind = spec.setdefault("kind", "features")
+        if kind not in _KINDS:
+            raise ParameterError(f"inputs.{name}.kind must be one of {', '.join(_KINDS)}, got {kind!r}")
+        inputs[name] = spec
+    analyses = []
+    raw_analyses = raw.get("analyses", [])
+    if not isinstance(raw_analyses, list) or not raw_analyses:
+        raise ParameterError(f"{path.name} has no [[analyses]]: add at least one")
+    for i, spec in enumerate(raw_analyses, start=1):
+        where = f"analyses[{i}]"
+        if not isinstance(spec, dict) or "type" not in spec or "input" not in spec:
+            raise ParameterError(f"{where} needs a type and an input")
+        kind = spec["type"]
+        if kind not in ANALYSES:
+            raise ParameterError(f"{where}.type {kind!r} is not an analysis; they are: {', '.join(ANALYSES)}")
+        takes, keys, needed = ANALYSES[kind]
+        params = {k: v for k, v in spec.items() if k not in ("type", "input")}
+        _check_table(params, keys, f"{where} ({kind})")
+        for key in needed:
+            if key not in params:
+                raise ParameterError(f"{where} ({kind}) needs {key}")
+        if spec["input"] not in inputs:
+            raise ParameterError(f"{where}.input {spec['input']!r} is not one of the inputs: {', '.join(inputs)}")
+        if inputs[spec["input"]]["kind"] not in takes:
+            raise ParameterError(f"{where}: {kind} takes {' or '.join(takes)}, but input {spec['input']!r} is "
+                                 f"{inputs[spec['input']]['kind']}")
+        if kind == "bikepaths" and "buildings" in params and params["buildings"] not in inputs:
+            raise ParameterError(f"{where}.buildings {params['buildings']!r} is not one of the inputs")
+        analyses.append({"type": kind, "input": spec["input"], **params})
+    return CaseStudy(path.resolve(), study.get("name", path.stem), output, study.get("seed"), inputs, analyses,
+                     study.get("description", ""))
+
+
+def _load(spec: dict[str, Any]):
+    from urbangng.loaders import load_buildings, load_parcels, load_roads, read_layer
+    from urbangng.projection import to_metric
+
+    kind, path = spec["kind"], spec["path"]
+    if kind == "roads":
+        return load_roads(path, network_type=spec.get("network_type", "all"), layer=spec.get("layer"),
+                          assume_crs=spec.get("assume_crs"))
+    if kind == "buildings":
+        return load_buildings(path, layer=spec.get("layer"), assume_crs=spec.get("assume_crs"))
+    if kind == "parcels":
+        return load_parcels(path, layer=spec.get("layer"), assume_crs=spec.get("assume_crs"))
+    return to_metric(read_layer(path, layer=spec.get("layer")), assume_crs=spec.get("assume_crs"))
+
+
+@dataclass
+class CaseRun:
+    """What :func:`run_case` did: each analysis's result and layers, and the files written."""
+
+    case: CaseStudy
+    results: list[tuple[str, Any]]
+    paths: list[str]
+
+
+def run_case(case: CaseStudy | str | PathLike[str], *, overwrite: bool = False, progress: bool = False) -> CaseRun:
+    """Run every analysis of a case study and write its layers to the study's GeoPackage."""
+    from urbangng.domains import concentration_nodes, design_network, hotspots, site_access_points
+    from urbangng.export import write_layers
+    from urbangng.layers import mesh_from
+    from urbangng.simplify import simplify
+
+    case = case if isinstance(case, CaseStudy) else load_case(case)
+    if case.output.exists() and not overwrite:
+        raise OutputExistsError(f"{str(case.output)!r} exists already; pass overwrite=True (--overwrite) to replace "
+                                "the study's layers")
+    loaded: dict[str, Any] = {}
+    results: list[tuple[str, Any]] = []
+    layers: dict[str, Any] = {}
+    counts: dict[str, int] = {}
+    planned = []
+    for spec in case.analyses:  # the second density is density_2, its layers density_nodes_2, ...
+        counts[spec["type"]] = counts.get(spec["type"], 0) + 1
+        planned.append(spec["type"] if counts[spec["type"]] == 1 else f"{spec['type']}_{counts[spec['type']]}")
+    for prefix, spec in zip(planned, case.analyses, strict=True):
+        params = {k: v for k, v in spec.items() if k not in ("type", "input")}
+        name = spec["input"]
+        if name not in loaded:
+            loaded[name] = _load(case.inputs[name])
+        data = loaded[name]
+        log.info("%s: %s on %s", case.name, spec["type"], name)
+        seed = case.seed
+        if spec["type"] == "simplify":
+            n = params.pop("n_nodes")
+            reconstruction = params.pop("reconstruction", "paper")
+            weight = params.pop("weight", None)
+            mesh = mesh_from(data, weight=weight) if case.inputs[name]["kind"] != "features" else mesh_from(data)
+            result = simplify(mesh, n, random_state=seed, progress=progress, reconstruction=reconstruction,
+                              **params)
+        elif spec["type"] == "density":
+            result = concentration_nodes(data, params.pop("n_nodes"), random_state=seed, progress=progress,
+                                         **params)
+        elif spec["type"] == "hotspots":
+            result = hotspots(data, params.pop("n_points"), random_state=seed, progress=progress, **params)
+        elif spec["type"] == "bikepaths":
+            buildings = params.pop("buildings", None)
+            if buildings is not None:
+                if buildings not in loaded:
+                    loaded[buildings] = _load(case.inputs[buildings])
+                buildings = loaded[buildings]
+            result = design_network(data, params.pop("n_nodes"), buildings=buildings, random_state=seed,
+                                    progress=progress, **params)
+        else:
+            result = site_access_points(data, random_state=seed, progress=progress, **params)
+        results.append((prefix, result))
+        suffix = prefix[len(spec["type"]):]  # "" or "_2", ...
+        for layer, gdf in result.to_gdfs().items():
+            layers[layer + suffix] = gdf
+    paths = write_layers(layers, case.output, overwrite=overwrite)
+    return CaseRun(case, results, paths)
+
+
+def _scalar_rows(metrics: dict[str, Any]) -> list[tuple[str, str]]:
+    rows = []
+    for key, value in metrics.items():
+        if key.startswith("_") or isinstance(value, (dict, list, tuple)):
+            continue
+        text = f"{value:.4g}" if isinstance(value, float) else str(value)
+        rows.append((key, text))
+    return rows
+
+
+def _table(rows: list[tuple[str, str]]) -> str:
+    from html import escape
+
+    body = "".join(f"<tr><th>{escape(k)}</th><td>{escape(v)}</td></tr>" for k, v in rows)
+    return f"<table>{body}</table>"
+
+
+def _figure(result: Any) -> str:
+    """The result's own map, as an inline PNG (the report stays one file)."""
+    import base64
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 7.5))
+    try:
+        result.plot(ax=ax)
+        fig.tight_layout()
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=90)
+    finally:
+        plt.close(fig)
+    return f'<img alt="map" src="data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}"/>'
+
+
+def _versions() -> list[tuple[str, str]]:
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    import pyogrio
+
+    rows = [("python", platform.python_version()), ("GDAL", pyogrio.__gdal_version_string__)]
+    for package in ("urbangng", "numpy", "scipy", "shapely", "geopandas", "pyogrio", "pyproj", "osmnx", "networkx",
+                    "numba", "esda"):
+        try:
+            rows.append((package, version(package)))
+        except PackageNotFoundError:
+            rows.append((package, "not installed"))
+    return rows
+
+
+def report_html(run: CaseRun) -> str:
+    """A single self-contained HTML page: inputs and their licences, each analysis's parameters, metrics and map."""
+    from html import escape
+
+    from urbangng import datasets
+
+    case = run.case
+    inputs = []
+    for name, spec in case.inputs.items():
+        source = spec.get("dataset")
+        origin = datasets.describe(source) if source else spec["path"]
+        inputs.append((name, f"{spec['kind']}: {origin}"))
+    parts = [f"<h1>{escape(case.name)}</h1>", f"<p>{escape(case.description)}</p>" if case.description else "",
+             f"<p>Layers: <code>{escape(', '.join(run.paths))}</code>; seed {case.seed}.</p>",
+             "<h2>Inputs and their sources</h2>", _table(inputs)]
+    for (prefix, result), spec in zip(run.results, case.analyses, strict=True):
+        params = [(k, str(v)) for k, v in spec.items()]
+        metrics = getattr(result, "metrics", None)
+        if metrics is None and hasattr(result, "evaluate"):
+            metrics = result.evaluate()
+        parts += [f"<h2>{escape(prefix)}</h2>", "<h3>Parameters</h3>", _table(params),
+                  "<h3>Metrics</h3>", _table(_scalar_rows(metrics or {})), _figure(result)]
+    parts += ["<h2>Software</h2>", _table(_versions())]
+    style = ("body{font-family:sans-serif;max-width:60em;margin:2em auto;color:#222}"
+             "table{border-collapse:collapse;margin:0.5em 0}th,td{border:1px solid #ccc;padding:2px 8px;"
+             "text-align:left;font-size:0.9em}th{background:#f3f3f3}img{max-width:100%}")
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{escape(case.name)}</title>"
+            f"<style>{style}</style></head><body>{''.join(parts)}</body></html>\n")
+
+
+def resolved_toml(case: CaseStudy) -> str:
+    """The case as it ran: every path absolute, the defaults the run used written out."""
+    def value(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        return '"' + str(v).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+    lines = ["# Resolved by urbangng run: the case exactly as it ran.", "[study]",
+             f"name = {value(case.name)}", f"output = {value(str(case.output))}"]
+    if case.seed is not None:
+        lines.append(f"seed = {case.seed}")
+    if case.description:
+        lines.append(f"description = {value(case.description)}")
+    for name, spec in case.inputs.items():
+        lines += ["", f"[inputs.{name}]"] + [f"{k} = {value(v)}" for k, v in spec.items() if k != "dataset"]
+        if "dataset" in spec:
+            lines.append(f"# bundled sample {spec['dataset']!r}")
+    for spec in case.analyses:
+        lines += ["", "[[analyses]]"] + [f"{k} = {value(v)}" for k, v in spec.items()]
+    return "\n".join(lines) + "\n"
+
+
+def write_report(run: CaseRun) -> list[str]:
+    """Write ``<output>.html`` and ``<output>.resolved.toml`` beside the GeoPackage (temporary name, renamed)."""
+    import os
+
+    out = []
+    for suffix, text in ((".html", report_html(run)), (".resolved.toml", resolved_toml(run.case))):
+        target = run.case.output.with_suffix(suffix)
+        tmp = target.with_name(f".{target.name}.tmp")
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, target)
+        out.append(str(target))
+    return out
