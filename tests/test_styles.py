@@ -90,3 +90,22 @@ def test_every_result_explores_as_a_web_map(tmp_path):
     ax = plot_convergence(result)
     assert len(ax.lines[0].get_xdata()) == len(result.model.history_) and ax.get_yscale() == "log"
     plt.close("all")
+
+
+def test_maps_have_one_scale_bar_and_the_input_faint():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from urbangng import datasets, load_buildings
+    from urbangng.domains import concentration_nodes
+    from urbangng.plot import _nice_length
+
+    result = concentration_nodes(load_buildings(datasets.get_path("bubenec"), layer="buildings"), 6, random_state=0)
+    ax = result.plot()
+    bars = [a for a in ax.artists if a.get_gid() == "urbangng-scale-bar"]
+    assert len(bars) == 1  # drawn once, though every layer set the axes
+    assert any(len(c.get_paths()) for c in ax.collections)  # the input mesh and the layers
+    assert _nice_length(1600) == 200 and _nice_length(430) == 50 and _nice_length(12_000) == 2000
+    plt.close("all")

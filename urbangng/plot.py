@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 if TYPE_CHECKING:
     from collections.abc import Mapping
 
@@ -32,11 +34,40 @@ def _axes(ax: "Axes | None", figsize: tuple[float, float] = (8.0, 8.0)) -> "Axes
 
 
 def _metric_axes(ax: "Axes", crs_name: str) -> None:
+    """North up, equal scale, metres on both axes, and a scale bar (one, however often it is called)."""
     ax.set_aspect("equal")
     ax.set_xlabel(f"Easting (m) — {crs_name}")
     ax.set_ylabel("Northing (m)")
     ax.ticklabel_format(style="plain", useOffset=False)
     ax.tick_params(labelsize=8)
+    _scale_bar(ax)
+
+
+def _nice_length(span: float) -> float:
+    """About a fifth of ``span``, rounded down to 1, 2 or 5 times a power of ten."""
+    target = span / 5
+    power = 10 ** np.floor(np.log10(target))
+    return float(max(m for m in (1, 2, 5) if m * power <= target) * power)
+
+
+def _scale_bar(ax: "Axes") -> None:
+    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+
+    for artist in list(ax.artists):
+        if artist.get_gid() == "urbangng-scale-bar":
+            artist.remove()
+    ax.autoscale_view()
+    lo, hi = ax.get_xlim()
+    if not np.isfinite(hi - lo) or hi <= lo:
+        return
+    length = _nice_length(hi - lo)
+    label = f"{length / 1000:g} km" if length >= 1000 else f"{length:g} m"
+    bar = AnchoredSizeBar(ax.transData, length, label, "lower left", pad=0.6, borderpad=0.8, sep=4,
+                          frameon=True, size_vertical=(ax.get_ylim()[1] - ax.get_ylim()[0]) / 250,
+                          fontproperties={"size": 8})
+    bar.patch.set_alpha(0.8)
+    bar.set_gid("urbangng-scale-bar")
+    ax.add_artist(bar)
 
 
 def plot_mesh(mesh: "TriangleMesh", ax: "Axes | None" = None, *, color: str = ORIGINAL, linewidth: float = 0.3,

@@ -108,9 +108,10 @@ class HotspotResult(LayeredResult):
 
     def plot(self, ax: "Axes | None" = None, *, label: int = 10) -> "Axes":
         """Hot-point areas shaded by score, Gi* hot clusters outlined, the top ``label`` points numbered."""
-        from urbangng.plot import NODES, _axes, _metric_axes
+        from urbangng.plot import NODES, _axes, _metric_axes, plot_mesh
 
         ax = _axes(ax)
+        plot_mesh(self.simplification.original, ax, linewidth=0.2, alpha=0.5)  # the input, faint
         self.areas.plot(ax=ax, column="score", cmap="cividis", alpha=0.6, edgecolor="white", linewidth=0.6,
                         legend=True, legend_kwds={"label": "score (1 = an even share)", "shrink": 0.6})
         self.features.plot(ax=ax, color="#444444", markersize=2, linewidth=0)

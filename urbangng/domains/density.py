@@ -87,9 +87,10 @@ class DensityResult(LayeredResult):
 
     def plot(self, ax: "Axes | None" = None) -> "Axes":
         """Catchments shaded by the weight they serve, nodes sized by it, north up, in metres."""
-        from urbangng.plot import NODES, _axes, _metric_axes
+        from urbangng.plot import NODES, _axes, _metric_axes, plot_mesh
 
         ax = _axes(ax)
+        plot_mesh(self.simplification.original, ax, linewidth=0.2, alpha=0.5)  # the input, faint
         self.catchments.plot(ax=ax, column="weight", cmap="viridis", alpha=0.55, edgecolor="white",
                              linewidth=0.6, legend=True, legend_kwds={"label": "weight served", "shrink": 0.6})
         size = 20 + 180 * self.nodes["share"] / max(self.nodes["share"].max(), 1e-12)

@@ -74,9 +74,10 @@ class AccessPoints(LayeredResult):
 
     def plot(self, ax: "Axes | None" = None) -> "Axes":
         """Coverage translucent, buildings covered or not, access points on top; north up, in metres."""
-        from urbangng.plot import NODES, SIMPLIFIED, _axes, _metric_axes
+        from urbangng.plot import NODES, SIMPLIFIED, _axes, _metric_axes, plot_mesh
 
         ax = _axes(ax)
+        plot_mesh(self.simplification.original, ax, linewidth=0.2, alpha=0.5)  # the input, faint
         self.coverage.plot(ax=ax, color=SIMPLIFIED, alpha=0.2, edgecolor=SIMPLIFIED, linewidth=0.6)
         covered = self.buildings["covered"].to_numpy(bool)
         self.buildings[covered].plot(ax=ax, color="#444444", linewidth=0)
