@@ -106,6 +106,6 @@ def test_maps_have_one_scale_bar_and_the_input_faint():
     ax = result.plot()
     bars = [a for a in ax.artists if a.get_gid() == "urbangng-scale-bar"]
     assert len(bars) == 1  # drawn once, though every layer set the axes
-    assert any(len(c.get_paths()) for c in ax.collections)  # the input mesh and the layers
+    assert ax.lines and ax.lines[0].get_alpha() == 0.5  # the input mesh (triplot draws lines), faint
     assert _nice_length(1600) == 200 and _nice_length(430) == 50 and _nice_length(12_000) == 2000
     plt.close("all")
