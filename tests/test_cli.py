@@ -60,13 +60,15 @@ def test_simplify_to_geojson(bubenec_path, tmp_path):
                                                           "b_nodes.qml", "b_triangles.geojson", "b_triangles.qml"]
 
 
-def test_demo_writes_geopackage_and_plot(tmp_path):
-    proc = run("demo", "--out", str(tmp_path / "demo"), "-n", "150")
+def test_demo_runs_the_helsinki_case_study(tmp_path):
+    proc = run("demo", "--out", str(tmp_path / "demo"), "-q")
     assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "demo" / "bubenec_simplified.gpkg").stat().st_size > 0
-    png = (tmp_path / "demo" / "bubenec_simplified.png").read_bytes()
-    assert png[:8] == b"\x89PNG\r\n\x1a\n"
-    again = run("demo", "--out", str(tmp_path / "demo"), "-n", "150")
+    layers = spatial_layers(tmp_path / "demo" / "helsinki.gpkg")
+    assert {"density_nodes", "hotspots", "bike_links", "wifi_aps"} <= set(layers)
+    report = (tmp_path / "demo" / "helsinki.html").read_text(encoding="utf-8")
+    assert "Helsinki centre" in report and "OpenStreetMap" in report
+    assert (tmp_path / "demo" / "helsinki.resolved.toml").exists()
+    again = run("demo", "--out", str(tmp_path / "demo"))
     assert again.returncode == 2 and "--overwrite" in again.stderr
 
 

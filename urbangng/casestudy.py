@@ -37,7 +37,7 @@ from typing import Any
 
 from urbangng._errors import InputFileError, OutputExistsError, ParameterError
 
-__all__ = ["CaseStudy", "ANALYSES", "load_case", "run_case"]
+__all__ = ["CaseStudy", "ANALYSES", "example", "load_case", "run_case", "write_report"]
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +59,16 @@ ANALYSES: dict[str, tuple[tuple[str, ...], dict[str, type], tuple[str, ...]]] = 
     "wifi": (("buildings",), {"radius_m": float, "n_aps": int, "target_coverage": float, "weight": str,
                               "capacity": float, **_GNG_KEYS}, ("radius_m",)),
 }
+
+
+def example(name: str) -> Path:
+    """Path of a bundled example case study (``helsinki``, ``tenerife``, ``bubenec``)."""
+    here = Path(__file__).resolve().parent
+    # Installed wheel: urbangng/case_studies/; source checkout: ../case_studies/.
+    for folder in (here / "case_studies", here.parent / "case_studies"):
+        if (folder / f"{name}.toml").is_file():
+            return folder / f"{name}.toml"
+    raise ParameterError(f"no example case study {name!r}")
 
 
 @dataclass(frozen=True)

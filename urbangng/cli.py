@@ -233,9 +233,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("datasets", parents=[common], help="list the bundled city samples and where they are")
 
-    d = sub.add_parser("demo", parents=[common], help="simplify the bundled Bubeneč (Prague) parcels and plot the result")
+    d = sub.add_parser("demo", parents=[common],
+                       help="run the Helsinki case study: density, hot points, bike network and Wi-Fi, with a report")
     d.add_argument("--out", default="urbangng-demo", metavar="DIR", help="output folder (default: urbangng-demo)")
-    d.add_argument("-n", "--nodes", type=_whole_number, default=300, metavar="M", help="number of nodes (default 300)")
     d.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
     d.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier demo")
     return parser
@@ -569,31 +569,28 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from urbangng import datasets
+    import dataclasses
+
+    from urbangng.casestudy import example, load_case, run_case, write_report
 
     out = Path(args.out)
-    gpkg = out / "bubenec_simplified.gpkg"
-    png = out / "bubenec_simplified.png"
     if out.exists() and not out.is_dir():
         raise UrbanGNGError(f"--out {str(out)!r} is a file; give a folder for the demo outputs")
-    if png.exists() and not args.overwrite:
-        raise UrbanGNGError(f"{str(png)!r} exists already; pass --overwrite to replace the demo outputs")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UrbanGNGError(f"cannot create the output folder {str(out)!r}: {exc.strerror}") from None
-    # Parcel vertices lie on parcel borders only; 80 m spans the larger parcels
-    # while the district's concave edge and the gaps between its blocks stay open.
-    job = argparse.Namespace(
-        input=str(datasets.get_path("bubenec")), layer="plots", assume_crs=None, kind=None, weight=None,
-        points=None, clip="auto", max_edge=80.0, densify=None, network_type="all",
-        output=str(gpkg), format=None, overwrite=args.overwrite,
-        nodes=args.nodes, seed=args.seed,
-    )
-    result, paths, seconds = _simplify_file(job, progress=True, gng_params={})
-    _write_png(result, png)
-    print("demo: Bubeneč (Prague) cadastral parcels, every parcel vertex a mesh point")
-    print(_summary(result, paths + [str(png)], seconds))
+    start = time.perf_counter()
+    case = dataclasses.replace(load_case(example("helsinki")), output=(out / "helsinki.gpkg").resolve(),
+                               seed=args.seed)
+    run = run_case(case, overwrite=args.overwrite, progress=not args.quiet)
+    written = run.paths + write_report(run)
+    print("demo: the Helsinki case study (case_studies/helsinki.toml) on the bundled OpenStreetMap extract")
+    for prefix, result in run.results:
+        print(f"  {prefix:18s} {', '.join(result.to_gdfs())}")
+    print(f"time:        {time.perf_counter() - start:.2f} s")
+    print("written:     " + ", ".join(written))
+    print("open the .gpkg in QGIS (styled layers), or the .html report in a browser")
     return 0
 
 
@@ -603,30 +600,6 @@ def _cmd_datasets(args: argparse.Namespace) -> int:
     for name in datasets.names():
         print(f"{name}\n  {datasets.describe(name)}\n  {datasets.get_path(name)}")
     return 0
-
-
-def _write_png(result, png: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(14, 7), sharex=True, sharey=True)
-    from urbangng.plot import plot_mesh
-
-    plot_mesh(result.original, axes[0], linewidth=0.3)
-    axes[0].set_title(f"original mesh: {result.original.n_vertices:,} vertices")
-    result.plot(ax=axes[1], show_original=True)
-    fig.tight_layout()
-    tmp = png.with_name(f".{png.stem}.tmp.png")
-    try:
-        fig.savefig(tmp, dpi=130)
-        os.replace(tmp, png)
-    except OSError as exc:
-        raise UrbanGNGError(f"could not write {str(png)!r}: {exc}") from None
-    finally:
-        plt.close(fig)
-        tmp.unlink(missing_ok=True)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
