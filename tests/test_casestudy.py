@@ -12,7 +12,7 @@ import pytest
 from conftest import spatial_layers
 
 from urbangng import InputFileError, OutputExistsError, ParameterError
-from urbangng.casestudy import load_case, run_case, write_report
+from urbangng.casestudy import load_case, run_case
 from urbangng.cli import main
 
 EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "case_studies").glob("*.toml"))
@@ -59,7 +59,8 @@ def test_a_case_writes_every_layer_a_report_and_the_resolved_case(tmp_path):
             "wifi_coverage"} == set(layers)
     styles = pyogrio.read_dataframe(tmp_path / "out.gpkg", layer="layer_styles")
     assert set(styles.f_table_name) == set(layers)  # every layer styled, the second density like the first
-    html, resolved = (Path(p) for p in write_report(run))
+    gpkg, html, resolved = (Path(p) for p in run.paths)
+    assert gpkg == tmp_path / "out.gpkg"
     text = html.read_text(encoding="utf-8")
     assert "Tenerife, small" in text and "Dirección General del Catastro" in text and "load_cv" in text
     assert text.count("data:image/png;base64,") == 3
@@ -89,10 +90,27 @@ def test_an_existing_output_is_kept_unless_overwrite(tmp_path):
 
 def test_a_run_failing_halfway_leaves_no_geopackage(tmp_path):
     failing = SMALL.replace("radius_m = 200", "radius_m = 200\nn_aps = 100000")
-    with pytest.raises(ParameterError, match="n_aps"):
+    with pytest.raises(ParameterError, match=r"analyses\[3\] \(wifi\): n_aps must be smaller"):
         run_case(case(tmp_path, failing))
-    assert not (tmp_path / "out.gpkg").exists()
-    assert not list(tmp_path.glob(".*tmp*"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["case.toml"]  # nothing written, no temporary file
+
+
+def test_overwrite_makes_the_geopackage_afresh(tmp_path):
+    run_case(case(tmp_path))
+    one = SMALL.replace("[[analyses]]\ntype = \"density\"\ninput = \"homes\"\nn_nodes = 9\n", "")
+    run_case(case(tmp_path, one), overwrite=True)
+    assert "density_nodes_2" not in spatial_layers(tmp_path / "out.gpkg")  # nothing left of the first run
+
+
+def test_unweighted_and_awkward_names_round_trip(tmp_path):
+    text = (SMALL.replace("[inputs.homes]", '[inputs."my homes"]').replace('input = "homes"', 'input = "my homes"')
+            .replace('weight = "dwellings"', 'weight = "none"')
+            .replace('name = "Tenerife, small"', 'name = "Tenerife, \\"small\\" \\\\ La Laguna"\n'
+                     'description = """two\nlines, ñ"""'))
+    run = run_case(case(tmp_path, text))
+    again = load_case(Path(run.paths[2]))
+    assert again.name == 'Tenerife, "small" \\ La Laguna' and again.description == "two\nlines, ñ"
+    assert "my homes" in again.inputs and again.analyses[0]["weight"] == "none"
 
 
 @pytest.mark.parametrize(("edit", "error", "message"), [
@@ -105,6 +123,7 @@ def test_a_run_failing_halfway_leaves_no_geopackage(tmp_path):
     (("[study]", "[stduy]"), ParameterError, "unknown table 'stduy'"),
     (('input = "homes"\nradius_m', 'input = "houses"\nradius_m'), ParameterError, r"input 'houses' is not one"),
     (("radius_m = 200", "weight = 'dwellings'"), ParameterError, r"analyses\[3\] \(wifi\) needs radius_m"),
+    (('type = "wifi"', "type = [1]"), ParameterError, r"analyses\[3\] needs a type and an input, both strings"),
 ])
 def test_bad_case_files_name_the_key_or_path(tmp_path, edit, error, message):
     with pytest.raises(error, match=message):
@@ -128,5 +147,5 @@ def test_every_example_case_study_runs(tmp_path, example):
     copy = tmp_path / example.name  # the examples use the bundled samples only: they run from anywhere
     shutil.copy(example, copy)
     run = run_case(copy)
-    assert run.paths == [str(load_case(copy).output)]
+    assert run.paths[0] == str(load_case(copy).output) and all(Path(p).exists() for p in run.paths)
     assert len(spatial_layers(run.paths[0])) >= 2 * len(run.case.analyses)

@@ -35,6 +35,14 @@ def test_graduated_by_the_layers_field_in_five_quantile_classes():
     assert {s.get("type") for s in r.find("symbols")} == {"marker"}
 
 
+def test_every_value_falls_in_a_class_even_the_extremes():
+    values = np.random.default_rng(2).random(50) / 3  # e.g. 0.3269123999337462: no rounding may drop it
+    r = renderer(qml("wifi_aps", points(50, load=values)))
+    limits = [(float(x.get("lower")), float(x.get("upper"))) for x in r.find("ranges")]
+    assert all(any(lo <= v <= hi for lo, hi in limits) for v in values)
+    assert r.find(".//layer/prop[@k='color']") is not None  # the older form of the properties too
+
+
 def test_plain_styles_where_nothing_varies_or_no_rule_applies():
     assert renderer(qml("hotspots", points(score=np.ones(20)))).get("type") == "singleSymbol"
     lines = gpd.GeoDataFrame(geometry=[shapely.LineString([(0, 0), (5, 5)])], crs=UTM33N)
@@ -60,7 +68,11 @@ def test_geopackage_layers_carry_their_default_style(tmp_path):
     write_layers({"wifi_aps": points(load=np.arange(20.0) * 2)}, out, overwrite=True)
     styles = pyogrio.read_dataframe(out, layer="layer_styles")
     assert sorted(styles.f_table_name) == ["bike_links", "wifi_aps", "wifi_coverage"]
-    assert "upper=\"38\"" in styles.set_index("f_table_name").styleQML["wifi_aps"]
+    assert "upper=\"38.0\"" in styles.set_index("f_table_name").styleQML["wifi_aps"]
+    # The row QGIS looks for when it opens the layer.
+    default = pyogrio.read_dataframe(out, layer="layer_styles", where="f_table_schema='' AND f_table_name='wifi_aps' "
+                                     "AND f_geometry_column='geom' AND useAsDefault=1")
+    assert len(default) == 1
 
 
 def test_geojson_gets_a_qml_sidecar(tmp_path):

@@ -37,12 +37,14 @@ from typing import Any
 
 from urbangng._errors import InputFileError, OutputExistsError, ParameterError
 
-__all__ = ["CaseStudy", "ANALYSES", "example", "load_case", "run_case", "write_report"]
+__all__ = ["CaseStudy", "ANALYSES", "example", "load_case", "run_case"]
 
 log = logging.getLogger(__name__)
 
 _TYPE_NAMES = {int: "a whole number", float: "a number", str: "a string"}
 _STUDY_KEYS = {"name": str, "output": str, "seed": int, "description": str}
+#: Parameters where the string "none" means None (no weight: every feature alike).
+_NONE_WORDS = ("weight", "value")
 _INPUT_KEYS = {"path": str, "dataset": str, "kind": str, "layer": str, "assume_crs": str, "network_type": str}
 _KINDS = ("buildings", "parcels", "roads", "features")
 _GNG_KEYS = {"n_iter": int, "epoch_length": int, "eps_winner": float, "eps_neighbor": float, "init": str,
@@ -150,8 +152,9 @@ def load_case(path: str | PathLike[str]) -> CaseStudy:
         raise ParameterError(f"{path.name} has no [[analyses]]: add at least one")
     for i, spec in enumerate(raw_analyses, start=1):
         where = f"analyses[{i}]"
-        if not isinstance(spec, dict) or "type" not in spec or "input" not in spec:
-            raise ParameterError(f"{where} needs a type and an input")
+        if not isinstance(spec, dict) or not isinstance(spec.get("type"), str) or \
+                not isinstance(spec.get("input"), str):
+            raise ParameterError(f"{where} needs a type and an input, both strings")
         kind = spec["type"]
         if kind not in ANALYSES:
             raise ParameterError(f"{where}.type {kind!r} is not an analysis; they are: {', '.join(ANALYSES)}")
@@ -166,8 +169,12 @@ def load_case(path: str | PathLike[str]) -> CaseStudy:
         if inputs[spec["input"]]["kind"] not in takes:
             raise ParameterError(f"{where}: {kind} takes {' or '.join(takes)}, but input {spec['input']!r} is "
                                  f"{inputs[spec['input']]['kind']}")
-        if kind == "bikepaths" and "buildings" in params and params["buildings"] not in inputs:
-            raise ParameterError(f"{where}.buildings {params['buildings']!r} is not one of the inputs")
+        if kind == "bikepaths" and "buildings" in params:
+            if params["buildings"] not in inputs:
+                raise ParameterError(f"{where}.buildings {params['buildings']!r} is not one of the inputs")
+            if inputs[params["buildings"]]["kind"] not in ("buildings", "parcels"):
+                raise ParameterError(f"{where}.buildings: input {params['buildings']!r} is "
+                                     f"{inputs[params['buildings']]['kind']}, not buildings")
         analyses.append({"type": kind, "input": spec["input"], **params})
     return CaseStudy(path.resolve(), study.get("name", path.stem), output, study.get("seed"), inputs, analyses,
                      study.get("description", ""))
@@ -198,60 +205,89 @@ class CaseRun:
 
 
 def run_case(case: CaseStudy | str | PathLike[str], *, overwrite: bool = False, progress: bool = False) -> CaseRun:
-    """Run every analysis of a case study and write its layers to the study's GeoPackage."""
-    from urbangng.domains import concentration_nodes, design_network, hotspots, site_access_points
+    """Run every analysis of a case study, then write its GeoPackage, HTML report and resolved case.
+
+    Nothing is written until every analysis has run and the report is built;
+    then each file is written under a temporary name and renamed. With
+    ``overwrite`` the GeoPackage is made afresh: no layer of an earlier run
+    stays in it. An error in an analysis names it (``analyses[2] (density): ...``).
+    """
+    import os
+
+    from urbangng._errors import UrbanGNGError
     from urbangng.export import write_layers
-    from urbangng.layers import mesh_from
-    from urbangng.simplify import simplify
 
     case = case if isinstance(case, CaseStudy) else load_case(case)
-    if case.output.exists() and not overwrite:
-        raise OutputExistsError(f"{str(case.output)!r} exists already; pass overwrite=True (--overwrite) to replace "
-                                "the study's layers")
+    targets = [case.output, case.output.with_suffix(".html"), case.output.with_suffix(".resolved.toml")]
+    existing = [str(t) for t in targets if t.exists()]
+    if existing and not overwrite:
+        raise OutputExistsError(f"{existing[0]!r} exists already; pass overwrite=True (--overwrite) to replace the "
+                                "study's outputs")
+    if not os.access(case.output.parent, os.W_OK):
+        raise ParameterError(f"study.output: cannot write in {str(case.output.parent)!r}")
     loaded: dict[str, Any] = {}
     results: list[tuple[str, Any]] = []
     layers: dict[str, Any] = {}
     counts: dict[str, int] = {}
-    planned = []
-    for spec in case.analyses:  # the second density is density_2, its layers density_nodes_2, ...
+    for i, spec in enumerate(case.analyses, start=1):
         counts[spec["type"]] = counts.get(spec["type"], 0) + 1
-        planned.append(spec["type"] if counts[spec["type"]] == 1 else f"{spec['type']}_{counts[spec['type']]}")
-    for prefix, spec in zip(planned, case.analyses, strict=True):
-        params = {k: v for k, v in spec.items() if k not in ("type", "input")}
-        name = spec["input"]
-        if name not in loaded:
-            loaded[name] = _load(case.inputs[name])
-        data = loaded[name]
-        log.info("%s: %s on %s", case.name, spec["type"], name)
-        seed = case.seed
-        if spec["type"] == "simplify":
-            n = params.pop("n_nodes")
-            reconstruction = params.pop("reconstruction", "paper")
-            weight = params.pop("weight", None)
-            mesh = mesh_from(data, weight=weight) if case.inputs[name]["kind"] != "features" else mesh_from(data)
-            result = simplify(mesh, n, random_state=seed, progress=progress, reconstruction=reconstruction,
-                              **params)
-        elif spec["type"] == "density":
-            result = concentration_nodes(data, params.pop("n_nodes"), random_state=seed, progress=progress,
-                                         **params)
-        elif spec["type"] == "hotspots":
-            result = hotspots(data, params.pop("n_points"), random_state=seed, progress=progress, **params)
-        elif spec["type"] == "bikepaths":
-            buildings = params.pop("buildings", None)
-            if buildings is not None:
-                if buildings not in loaded:
-                    loaded[buildings] = _load(case.inputs[buildings])
-                buildings = loaded[buildings]
-            result = design_network(data, params.pop("n_nodes"), buildings=buildings, random_state=seed,
-                                    progress=progress, **params)
-        else:
-            result = site_access_points(data, random_state=seed, progress=progress, **params)
+        prefix = spec["type"] if counts[spec["type"]] == 1 else f"{spec['type']}_{counts[spec['type']]}"
+        try:
+            result = _run_one(case, spec, loaded, progress)
+        except UrbanGNGError as exc:
+            raise type(exc)(f"analyses[{i}] ({spec['type']}): {exc}") from None
         results.append((prefix, result))
-        suffix = prefix[len(spec["type"]):]  # "" or "_2", ...
+        suffix = prefix[len(spec["type"]):]  # "" or "_2", ...: the second density writes density_nodes_2
         for layer, gdf in result.to_gdfs().items():
             layers[layer + suffix] = gdf
-    paths = write_layers(layers, case.output, overwrite=overwrite)
-    return CaseRun(case, results, paths)
+    run = CaseRun(case, results, [str(t) for t in targets])
+    texts = {targets[1]: report_html(run), targets[2]: resolved_toml(case)}
+    fresh = case.output.with_name(f".{case.output.stem}.{os.getpid()}.fresh.gpkg")
+    temps = {t: t.with_name(f".{t.name}.{os.getpid()}.tmp") for t in texts}
+    try:
+        write_layers(layers, fresh, overwrite=True)
+        for target, text in texts.items():
+            temps[target].write_text(text, encoding="utf-8")
+        os.replace(fresh, case.output)
+        for target, tmp in temps.items():
+            os.replace(tmp, target)
+    finally:
+        fresh.unlink(missing_ok=True)
+        for tmp in temps.values():
+            tmp.unlink(missing_ok=True)
+    return run
+
+
+def _run_one(case: CaseStudy, spec: dict[str, Any], loaded: dict[str, Any], progress: bool) -> Any:
+    """One analysis of the case, its inputs loaded once and kept in ``loaded``."""
+    from urbangng.domains import concentration_nodes, design_network, hotspots, site_access_points
+    from urbangng.layers import mesh_from
+    from urbangng.simplify import simplify
+
+    params = {k: (None if k in _NONE_WORDS and isinstance(v, str) and v.lower() == "none" else v)
+              for k, v in spec.items() if k not in ("type", "input")}
+
+    def load(name: str) -> Any:
+        if name not in loaded:
+            loaded[name] = _load(case.inputs[name])
+        return loaded[name]
+
+    data, seed = load(spec["input"]), case.seed
+    log.info("%s: %s on %s", case.name, spec["type"], spec["input"])
+    if spec["type"] == "simplify":
+        n = params.pop("n_nodes")
+        reconstruction = params.pop("reconstruction", "paper")
+        mesh = mesh_from(data, weight=params.pop("weight", None))
+        return simplify(mesh, n, random_state=seed, progress=progress, reconstruction=reconstruction, **params)
+    if spec["type"] == "density":
+        return concentration_nodes(data, params.pop("n_nodes"), random_state=seed, progress=progress, **params)
+    if spec["type"] == "hotspots":
+        return hotspots(data, params.pop("n_points"), random_state=seed, progress=progress, **params)
+    if spec["type"] == "bikepaths":
+        buildings = params.pop("buildings", None)
+        return design_network(data, params.pop("n_nodes"), buildings=None if buildings is None else load(buildings),
+                              random_state=seed, progress=progress, **params)
+    return site_access_points(data, random_state=seed, progress=progress, **params)
 
 
 def _scalar_rows(metrics: dict[str, Any]) -> list[tuple[str, str]]:
@@ -276,19 +312,16 @@ def _figure(result: Any) -> str:
     import base64
     import io
 
-    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7.5, 7.5))
-    try:
-        result.plot(ax=ax)
-        fig.tight_layout()
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=90)
-    finally:
-        plt.close(fig)
+    # A figure of its own, not pyplot's: the caller's backend (a notebook's) stays as it is.
+    fig = Figure(figsize=(7.5, 7.5))
+    FigureCanvasAgg(fig)
+    result.plot(ax=fig.add_subplot())
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
     return f'<img alt="map" src="data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}"/>'
 
 
@@ -321,7 +354,8 @@ def report_html(run: CaseRun) -> str:
         origin = datasets.describe(source) if source else spec["path"]
         inputs.append((name, f"{spec['kind']}: {origin}"))
     parts = [f"<h1>{escape(case.name)}</h1>", f"<p>{escape(case.description)}</p>" if case.description else "",
-             f"<p>Layers: <code>{escape(', '.join(run.paths))}</code>; seed {case.seed}.</p>",
+             f"<p>Outputs: <code>{escape(', '.join(run.paths))}</code>; "
+             f"{'seed ' + str(case.seed) if case.seed is not None else 'no seed (not reproducible)'}.</p>",
              "<h2>Inputs and their sources</h2>", _table(inputs)]
     for (prefix, result), spec in zip(run.results, case.analyses, strict=True):
         params = [(k, str(v)) for k, v in spec.items()]
@@ -340,12 +374,18 @@ def report_html(run: CaseRun) -> str:
 
 def resolved_toml(case: CaseStudy) -> str:
     """The case as it ran: every path absolute, the defaults the run used written out."""
+    import json
+    import re
+
     def value(v: Any) -> str:
         if isinstance(v, bool):
             return "true" if v else "false"
         if isinstance(v, (int, float)):
             return repr(v)
-        return '"' + str(v).replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return json.dumps(str(v), ensure_ascii=False)  # JSON's string escapes are valid TOML
+
+    def key(k: str) -> str:
+        return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k, ensure_ascii=False)
 
     lines = ["# Resolved by urbangng run: the case exactly as it ran.", "[study]",
              f"name = {value(case.name)}", f"output = {value(str(case.output))}"]
@@ -354,23 +394,9 @@ def resolved_toml(case: CaseStudy) -> str:
     if case.description:
         lines.append(f"description = {value(case.description)}")
     for name, spec in case.inputs.items():
-        lines += ["", f"[inputs.{name}]"] + [f"{k} = {value(v)}" for k, v in spec.items() if k != "dataset"]
+        lines += ["", f"[inputs.{key(name)}]"] + [f"{k} = {value(v)}" for k, v in spec.items() if k != "dataset"]
         if "dataset" in spec:
             lines.append(f"# bundled sample {spec['dataset']!r}")
     for spec in case.analyses:
         lines += ["", "[[analyses]]"] + [f"{k} = {value(v)}" for k, v in spec.items()]
     return "\n".join(lines) + "\n"
-
-
-def write_report(run: CaseRun) -> list[str]:
-    """Write ``<output>.html`` and ``<output>.resolved.toml`` beside the GeoPackage (temporary name, renamed)."""
-    import os
-
-    out = []
-    for suffix, text in ((".html", report_html(run)), (".resolved.toml", resolved_toml(run.case))):
-        target = run.case.output.with_suffix(suffix)
-        tmp = target.with_name(f".{target.name}.tmp")
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, target)
-        out.append(str(target))
-    return out

@@ -539,12 +539,12 @@ def _cmd_wifi(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from urbangng.casestudy import load_case, run_case, write_report
+    from urbangng.casestudy import load_case, run_case
 
     start = time.perf_counter()
     case = load_case(args.case)  # every key checked before any work
     run = run_case(case, overwrite=args.overwrite, progress=not args.quiet)
-    written = run.paths + write_report(run)
+    written = run.paths
     print(f"study:       {case.name}: {len(case.analyses)} analyses on {len(case.inputs)} inputs")
     for prefix, result in run.results:
         print(f"  {prefix:18s} {', '.join(result.to_gdfs())}")
@@ -571,7 +571,7 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from urbangng.casestudy import example, load_case, run_case, write_report
+    from urbangng.casestudy import example, load_case, run_case
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -584,7 +584,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     case = dataclasses.replace(load_case(example("helsinki")), output=(out / "helsinki.gpkg").resolve(),
                                seed=args.seed)
     run = run_case(case, overwrite=args.overwrite, progress=not args.quiet)
-    written = run.paths + write_report(run)
+    written = run.paths
     print("demo: the Helsinki case study (case_studies/helsinki.toml) on the bundled OpenStreetMap extract")
     for prefix, result in run.results:
         print(f"  {prefix:18s} {', '.join(result.to_gdfs())}")

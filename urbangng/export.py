@@ -213,7 +213,7 @@ def _write_styles(gpkg: Path, layers: Mapping[str, "gpd.GeoDataFrame"]) -> None:
                          "f_geometry_column": pyogrio.read_info(gpkg, layer=name)["geometry_name"] or "geom",
                          "styleName": name, "styleQML": style, "styleSLD": "", "useAsDefault": True,
                          "description": "urbangng default style", "owner": "", "ui": "",
-                         "update_time": pd.Timestamp.now("UTC").strftime("%Y-%m-%dT%H:%M:%S")})
+                         "update_time": pd.Timestamp.now("UTC").floor("s")})
     if not rows:
         return
     table = pd.DataFrame(rows, columns=list(_STYLE_COLUMNS))
@@ -221,6 +221,7 @@ def _write_styles(gpkg: Path, layers: Mapping[str, "gpd.GeoDataFrame"]) -> None:
         kept = pyogrio.read_dataframe(gpkg, layer="layer_styles")
         mine = {name.casefold() for name in layers}
         kept = kept[~kept["f_table_name"].astype(str).str.casefold().isin(mine)]
+        kept = kept.assign(update_time=pd.to_datetime(kept.get("update_time"), errors="coerce", utc=True))
         table = pd.concat([kept[[c for c in _STYLE_COLUMNS if c in kept.columns]], table], ignore_index=True)
     pyogrio.write_dataframe(table, gpkg, layer="layer_styles", driver="GPKG", layer_options={"OVERWRITE": "YES"})
 

@@ -88,7 +88,7 @@ def qml(name: str, gdf: "gpd.GeoDataFrame") -> str | None:
     else:
         colors = _pick(style.ramp, len(breaks) - 1)
         ranges = "".join(
-            f'<range render="true" symbol="{i}" lower="{lo:.15g}" upper="{hi:.15g}" '
+            f'<range render="true" symbol="{i}" lower="{float(lo)!r}" upper="{float(hi)!r}" '
             f'label={quoteattr(f"{lo:.4g} – {hi:.4g}")}/>'
             for i, (lo, hi) in enumerate(zip(breaks[:-1], breaks[1:], strict=True)))
         symbols = "".join(_symbol(kind, str(i), c, style) for i, c in enumerate(colors))
@@ -96,7 +96,7 @@ def qml(name: str, gdf: "gpd.GeoDataFrame") -> str | None:
                     f'graduatedMethod="GraduatedColor" symbollevels="0" enableorderby="0" forceraster="0">'
                     f'<ranges>{ranges}</ranges><symbols>{symbols}</symbols></renderer-v2>')
     return ("<!DOCTYPE qgis PUBLIC 'http://mrcc.com/qgis.dtd' 'SYSTEM'>\n"
-            f'<qgis version="3.28.0" styleCategories="Symbology">{renderer}'
+            f'<qgis version="3.28.0" styleCategories="Symbology|Rendering">{renderer}'
             f'<layerOpacity>{style.opacity:g}</layerOpacity></qgis>\n')
 
 
@@ -104,7 +104,9 @@ def _breaks(gdf: "gpd.GeoDataFrame", field: str) -> np.ndarray | None:
     """Five quantile classes of ``field`` (fewer where values repeat); None if it does not vary."""
     if field not in gdf.columns:
         return None
-    values = np.asarray(gdf[field].to_numpy(), dtype=np.float64)
+    import pandas as pd
+
+    values = pd.to_numeric(gdf[field], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
     values = values[np.isfinite(values)]
     if len(values) == 0 or values.min() == values.max():
         return None
@@ -138,6 +140,8 @@ def _symbol(kind: str, name: str, color: str, style: Style) -> str:
                                 ("outline_width", f"{style.size if style.outline_only else 0.2:g}")])
     cls, props = layer
     options = "".join(_option(k, v) for k, v in props)
+    # Both forms of the properties: <Option> (QGIS >= 3.26) and <prop> (the releases before).
+    legacy = "".join(f"<prop k={quoteattr(k)} v={quoteattr(v)}/>" for k, v in props)
     return (f'<symbol type="{kind}" name="{name}" alpha="1" clip_to_extent="1" force_rhr="0">'
-            f'<layer class="{cls}" enabled="1" locked="0" pass="0"><Option type="Map">{options}</Option>'
+            f'<layer class="{cls}" enabled="1" locked="0" pass="0"><Option type="Map">{options}</Option>{legacy}'
             f'</layer></symbol>')
