@@ -97,9 +97,13 @@ def plot_simplification(result: "Simplification", ax: "Axes | None" = None, *, s
     return ax
 
 
-def plot_convergence(result: "Simplification", ax: "Axes | None" = None) -> "Axes":
-    """Training convergence: GNG2D's quantization-error estimate per epoch (``model.history_``), log scale."""
+def plot_convergence(result, ax: "Axes | None" = None) -> "Axes":
+    """Training convergence: GNG2D's quantization-error estimate per epoch (``model.history_``), log scale.
+
+    ``result`` is a :class:`~urbangng.Simplification` or any planning result (its ``simplification``).
+    """
     ax = _axes(ax, figsize=(7.0, 4.0))
+    result = getattr(result, "simplification", result)
     history = result.model.history_
     ax.plot(range(1, len(history) + 1), history, color=SIMPLIFIED, linewidth=1.2, marker="o", markersize=2.5)
     ax.set_yscale("log")
