@@ -121,3 +121,20 @@ def test_maps_have_one_scale_bar_and_the_input_faint():
     assert ax.lines and ax.lines[0].get_alpha() == 0.5  # the input mesh (triplot draws lines), faint
     assert _nice_length(1600) == 200 and _nice_length(430) == 50 and _nice_length(12_000) == 2000
     plt.close("all")
+
+
+def test_gi_z_classes_are_centred_on_zero():
+    r = renderer(qml("gi_star_cells", gpd.GeoDataFrame({"gi_z": [-1.0, 0.5, 4.0]},
+                                                       geometry=[shapely.box(i, 0, i + 1, 1) for i in range(3)],
+                                                       crs=UTM33N)))
+    limits = [float(x.get("lower")) for x in r.find("ranges")] + [float(r.find("ranges")[-1].get("upper"))]
+    assert limits == pytest.approx([-4.0, -2.4, -0.8, 0.8, 2.4, 4.0])
+
+
+def test_a_geojson_style_is_not_overwritten_without_overwrite(tmp_path):
+    from urbangng import OutputExistsError
+
+    (tmp_path / "out_nodes.qml").write_text("mine")
+    with pytest.raises(OutputExistsError, match="out_nodes.qml"):
+        write_layers({"nodes": points(weight=np.arange(20.0))}, tmp_path / "out.geojson")
+    assert (tmp_path / "out_nodes.qml").read_text() == "mine"

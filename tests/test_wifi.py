@@ -5,7 +5,6 @@ from __future__ import annotations
 import geopandas as gpd
 import numpy as np
 import pytest
-import shapely
 from conftest import UTM33N, grid_centres, spatial_layers, square_footprints
 
 from urbangng import DataError, ParameterError, datasets, load_buildings

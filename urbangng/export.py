@@ -133,7 +133,8 @@ def check_writable(
         if path.exists():
             _check_existing_geopackage(path, layer_names, overwrite)
     else:
-        existing = [str(t) for t in _geojson_targets(layer_names, path).values() if t.exists()]
+        targets = _geojson_targets(layer_names, path).values()
+        existing = [str(f) for t in targets for f in (t, t.with_suffix(".qml")) if f.exists()]  # data or style
         if existing and not overwrite:
             raise OutputExistsError(
                 f"output file(s) exist already: {', '.join(existing)}; "
@@ -236,10 +237,12 @@ def _write_geojson(layers: Mapping[str, "gpd.GeoDataFrame"], path: Path) -> list
             temps[targets[name]] = tmp = _temporary_sibling(targets[name])
             pyogrio.write_dataframe(gdf, tmp, driver="GeoJSON")
             style = qml(name, gdf)
+            sidecar = targets[name].with_suffix(".qml")
             if style is not None:  # QGIS loads <name>.qml beside <name>.geojson as its default style
-                sidecar = targets[name].with_suffix(".qml")
                 temps[sidecar] = _temporary_sibling(sidecar)
                 temps[sidecar].write_text(style, encoding="utf-8")
+            else:
+                sidecar.unlink(missing_ok=True)  # an old style would not fit the new data
         for target, tmp in temps.items():
             os.replace(tmp, target)
     except BaseException as exc:

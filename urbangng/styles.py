@@ -81,7 +81,7 @@ def qml(name: str, gdf: "gpd.GeoDataFrame") -> str | None:
     # A case study's second analysis of a kind writes density_nodes_2, ...: styled as density_nodes.
     style = RULES.get(name) or RULES.get(re.sub(r"_\d+$", "", name)) or \
         Style(color=VERMILION if kind == "marker" else BLUE)
-    breaks = _breaks(gdf, style.field) if style.field else None
+    breaks = _breaks(gdf, style.field, centred=style.ramp is BLUE_RED) if style.field else None
     if breaks is None:
         renderer = (f'<renderer-v2 type="singleSymbol" symbollevels="0" enableorderby="0" forceraster="0">'
                     f'<symbols>{_symbol(kind, "0", style.color, style)}</symbols></renderer-v2>')
@@ -100,8 +100,12 @@ def qml(name: str, gdf: "gpd.GeoDataFrame") -> str | None:
             f'<layerOpacity>{style.opacity:g}</layerOpacity></qgis>\n')
 
 
-def _breaks(gdf: "gpd.GeoDataFrame", field: str) -> np.ndarray | None:
-    """Five quantile classes of ``field`` (fewer where values repeat); None if it does not vary."""
+def _breaks(gdf: "gpd.GeoDataFrame", field: str, centred: bool = False) -> np.ndarray | None:
+    """Five quantile classes of ``field`` (fewer where values repeat); None if it does not vary.
+
+    ``centred`` (a diverging ramp, e.g. Gi* z): five equal classes symmetric about 0 instead, so
+    the middle colour means 0.
+    """
     if field not in gdf.columns:
         return None
     import pandas as pd
@@ -110,6 +114,9 @@ def _breaks(gdf: "gpd.GeoDataFrame", field: str) -> np.ndarray | None:
     values = values[np.isfinite(values)]
     if len(values) == 0 or values.min() == values.max():
         return None
+    if centred:
+        reach = float(np.abs(values).max())
+        return np.linspace(-reach, reach, 6)
     return np.unique(np.quantile(values, np.linspace(0, 1, 6)))
 
 
