@@ -542,15 +542,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from urbangng.casestudy import load_case, run_case
 
     start = time.perf_counter()
-    case = load_case(args.case)  # every key checked before any work
+    case = load_case(args.case)  # keys and types checked before any work
     run = run_case(case, overwrite=args.overwrite, progress=not args.quiet)
-    written = run.paths
     print(f"study:       {case.name}: {len(case.analyses)} analyses on {len(case.inputs)} inputs")
+    _print_case_run(run, time.perf_counter() - start)
+    return 0
+
+
+def _print_case_run(run, seconds: float) -> None:
+    """Each analysis and its layers, the time, the files written."""
     for prefix, result in run.results:
         print(f"  {prefix:18s} {', '.join(result.to_gdfs())}")
-    print(f"time:        {time.perf_counter() - start:.2f} s")
-    print("written:     " + ", ".join(written))
-    return 0
+    print(f"time:        {seconds:.2f} s")
+    print("written:     " + ", ".join(run.paths))
 
 
 def _cmd_mesh(args: argparse.Namespace) -> int:
@@ -584,12 +588,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     case = dataclasses.replace(load_case(example("helsinki")), output=(out / "helsinki.gpkg").resolve(),
                                seed=args.seed)
     run = run_case(case, overwrite=args.overwrite, progress=not args.quiet)
-    written = run.paths
     print("demo: the Helsinki case study (case_studies/helsinki.toml) on the bundled OpenStreetMap extract")
-    for prefix, result in run.results:
-        print(f"  {prefix:18s} {', '.join(result.to_gdfs())}")
-    print(f"time:        {time.perf_counter() - start:.2f} s")
-    print("written:     " + ", ".join(written))
+    _print_case_run(run, time.perf_counter() - start)
     print("open the .gpkg in QGIS (styled layers), or the .html report in a browser")
     return 0
 
