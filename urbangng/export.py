@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import logging
 import os
+from abc import ABC, abstractmethod
 import shutil
 import uuid
 from collections.abc import Mapping
@@ -40,11 +41,12 @@ log = logging.getLogger(__name__)
 _DRIVERS = {".gpkg": "GPKG", ".geojson": "GeoJSON", ".json": "GeoJSON"}
 
 
-class LayeredResult:
+class LayeredResult(ABC):
     """What every urbangng result offers once it has :meth:`to_gdfs`: files and a web map of its layers."""
 
+    @abstractmethod
     def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
-        raise NotImplementedError
+        """The result's layers, name -> GeoDataFrame, in drawing order."""
 
     def to_file(self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False) -> list[str]:
         """Write the layers of :meth:`to_gdfs` (see :func:`write_layers`, styles included); the paths written."""
