@@ -76,7 +76,7 @@ def test_demo_runs_the_helsinki_case_study(tmp_path):
 def bad_inputs(tmp_path):
     """Files that a planner could hand us by mistake."""
     no_crs = tmp_path / "no_crs.shp"
-    pts = shapely.points(np.random.default_rng(0).random((50, 2)) * 1000)
+    pts = shapely.points(np.random.default_rng(0).random((50, 2)) * 1000 + (440000, 4474000))  # Madrid, UTM 30N
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # "crs was not provided": that is the point
         gpd.GeoDataFrame(geometry=pts).to_file(no_crs)
@@ -129,6 +129,29 @@ def test_no_crs_can_be_assumed(bad_inputs, tmp_path):
     proc = run("simplify", str(bad_inputs["no_crs"]), "-n", "10", "-o", str(out), "--assume-crs", "EPSG:25830")
     assert proc.returncode == 0, proc.stderr
     assert gpd.read_file(out, layer="nodes").crs.to_epsg() == 25830
+
+
+def test_degrees_declared_as_metres_are_refused_unless_the_check_is_skipped(tmp_path):
+    lonlat = tmp_path / "lonlat.shp"
+    pts = shapely.points(np.random.default_rng(0).random((50, 2)) * 0.05 + (14.4, 50.1))  # Prague, in degrees
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        gpd.GeoDataFrame(geometry=pts).to_file(lonlat)
+    out = tmp_path / "out.gpkg"
+    proc = run("simplify", str(lonlat), "-n", "10", "-o", str(out), "--assume-crs", "EPSG:32633")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines()[-1].startswith("urbangng: error: ") and "--skip-crs-check" in proc.stderr
+    assert not out.exists()
+    proc = run("simplify", str(lonlat), "-n", "10", "-o", str(out), "--assume-crs", "EPSG:32633", "--skip-crs-check")
+    assert proc.returncode == 0, proc.stderr  # on the planner's word: the flag says what it does
+
+
+def test_an_assumed_crs_that_contradicts_the_file_is_refused(bubenec_path, tmp_path):
+    out = tmp_path / "out.gpkg"
+    proc = run("simplify", str(bubenec_path), "--layer", "plots", "-n", "10", "-o", str(out), "--assume-crs",
+               "EPSG:25830")
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "EPSG:25830" in proc.stderr
+    assert not out.exists()
 
 
 def test_existing_output_is_never_overwritten_without_flag(bubenec_path, tmp_path):

@@ -86,12 +86,12 @@ def test_failed_write_leaves_the_original_and_no_temporary_file(tmp_path, monkey
     real_write = pyogrio.write_dataframe
 
     def disk_full_on_second_layer(df, path, layer=None, **kwargs):
-        if layer == "second" or "_second" in str(path):
+        if "second" in str(layer):
             raise OSError("No space left on device")
         return real_write(df, path, layer=layer, **kwargs)
 
     monkeypatch.setattr(pyogrio, "write_dataframe", disk_full_on_second_layer)
-    with pytest.raises(UrbanGNGError, match="could not write .*No space left on device"):
+    with pytest.raises(UrbanGNGError, match="could not write .*the disk is full"):
         write_layers({"first": good, "second": good}, out)
     assert out.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.gpkg"]
@@ -129,9 +129,22 @@ def test_layer_names_clash_without_regard_to_case(result, tmp_path):
     assert len(gpd.read_file(out, layer="nodes")) == len(result.nodes)
 
 
-def test_a_geopackage_open_elsewhere_is_left_alone(result, tmp_path):
+def test_a_geopackage_open_in_another_program_is_written_into_and_stays_usable(result, tmp_path):
+    import sqlite3
+
     out = tmp_path / "open.gpkg"
+    write_layers({"parks": gpd.GeoDataFrame({"name": ["park"]}, geometry=[shapely.box(0, 0, 5, 5)], crs=UTM33N)},
+                 out)
+    other = sqlite3.connect(out)  # QGIS keeps its GeoPackages open, in WAL mode
+    other.execute("PRAGMA journal_mode=WAL")
+    other.execute("CREATE TABLE notes (t TEXT)")
+    other.commit()
     result.to_file(out)
-    (tmp_path / "open.gpkg-wal").write_bytes(b"")
-    with pytest.raises(OutputExistsError, match="open in another program"):
-        result.to_file(out, overwrite=True)
+    other.execute("INSERT INTO notes VALUES ('still writable')")  # no 'readonly database' afterwards
+    other.commit()
+    other.close()
+    assert set(_layers(out)) == {"parks", "nodes", "edges", "triangles"}
+    check = sqlite3.connect(out)
+    assert check.execute("SELECT t FROM notes").fetchall() == [("still writable",)]
+    assert check.execute("PRAGMA integrity_check").fetchone() == ("ok",)
+    check.close()

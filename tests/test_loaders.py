@@ -89,7 +89,8 @@ def test_crs_choice():
         load_parcels(squares, crs=4326)
     with pytest.raises(CRSError, match="no CRS"):
         load_parcels(gpd.GeoDataFrame(geometry=[shapely.box(0, 0, 1, 1)]))
-    assert load_parcels(gpd.GeoDataFrame(geometry=[shapely.box(0, 0, 1, 1)]), assume_crs=25830).crs.to_epsg() == 25830
+    assert load_parcels(gpd.GeoDataFrame(geometry=[shapely.box(440000, 4474000, 440010, 4474010)]),
+                        assume_crs=25830).crs.to_epsg() == 25830
 
 
 def test_bad_sources(tmp_path):

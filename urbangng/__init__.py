@@ -18,19 +18,21 @@ from urbangng._errors import (
     CRSError,
     DataError,
     InputFileError,
+    OutputBusyError,
     OutputExistsError,
     ParameterError,
     UrbanGNGError,
+    UrbanGNGWarning,
 )
 from urbangng.export import write_layers
 from urbangng.gng import GNG2D
-from urbangng.layers import mesh_from
+from urbangng.layers import check_mesh_parameters, mesh_from
 from urbangng.loaders import RoadNetwork, load_buildings, load_parcels, load_roads, read_layer
 from urbangng.mesh import TriangleMesh
 from urbangng.metrics import evaluate, evaluate_meshes
 from urbangng.projection import to_metric
 from urbangng.reconstruct import Reconstruction, reconstruct
-from urbangng.simplify import Simplification, simplify
+from urbangng.simplify import Simplification, check_simplify_parameters, simplify
 
 __version__ = "0.1.0"
 
@@ -45,6 +47,8 @@ __all__ = [
     "Simplification",
     "reconstruct",
     "simplify",
+    "check_simplify_parameters",
+    "check_mesh_parameters",
     "evaluate",
     "evaluate_meshes",
     "metrics",
@@ -57,10 +61,12 @@ __all__ = [
     "write_layers",
     "datasets",
     "UrbanGNGError",
+    "UrbanGNGWarning",
     "ParameterError",
     "DataError",
     "CRSError",
     "InputFileError",
+    "OutputBusyError",
     "OutputExistsError",
     "__version__",
 ]

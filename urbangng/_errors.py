@@ -15,6 +15,8 @@ __all__ = [
     "CRSError",
     "InputFileError",
     "OutputExistsError",
+    "OutputBusyError",
+    "UrbanGNGWarning",
 ]
 
 
@@ -40,3 +42,11 @@ class InputFileError(UrbanGNGError):
 
 class OutputExistsError(UrbanGNGError):
     """An output file or layer exists already and overwriting was not asked for."""
+
+
+class OutputBusyError(UrbanGNGError):
+    """Another program holds the output file locked for longer than urbangng waits; nothing was written."""
+
+
+class UrbanGNGWarning(UserWarning):
+    """The result may not be what was meant (e.g. missing weights counted as 0); the message says what to do."""

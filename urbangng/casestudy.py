@@ -11,7 +11,7 @@ the results::
     [inputs.buildings]
     dataset = "helsinki"            # a bundled sample, or: path = "data/buildings.gpkg"
     kind = "buildings"              # buildings | parcels | roads | features
-    # layer, assume_crs, network_type (roads) as the loaders take them
+    # layer, assume_crs, check_crs, network_type (roads) as the loaders take them
 
     [[analyses]]
     type = "density"                # simplify | density | hotspots | bikepaths | wifi
@@ -22,8 +22,8 @@ Every key is checked before anything runs (unknown keys and analyses, wrong
 types, missing files each give a one-line error naming the key or path); the
 layers of all analyses are written at the end, in one GeoPackage, under the
 names each analysis gives them (``density_nodes``; ``density_nodes_2`` for a
-second density analysis), so a run that fails halfway leaves nothing at the
-output path.
+second density analysis), in one transaction with the report and the resolved
+case beside it, so a run that fails halfway changes none of them.
 """
 
 from __future__ import annotations
@@ -35,17 +35,18 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from urbangng._errors import InputFileError, OutputExistsError, ParameterError
+from urbangng._errors import InputFileError, OutputExistsError, ParameterError, UrbanGNGError
 
 __all__ = ["CaseStudy", "ANALYSES", "example", "load_case", "run_case"]
 
 log = logging.getLogger(__name__)
 
-_TYPE_NAMES = {int: "a whole number", float: "a number", str: "a string"}
+_TYPE_NAMES = {int: "a whole number", float: "a number", str: "a string", bool: "true or false"}
 _STUDY_KEYS = {"name": str, "output": str, "seed": int, "description": str}
 #: Parameters where the string "none" means None (no weight: every feature alike).
 _NONE_WORDS = ("weight", "value")
-_INPUT_KEYS = {"path": str, "dataset": str, "kind": str, "layer": str, "assume_crs": str, "network_type": str}
+_INPUT_KEYS = {"path": str, "dataset": str, "kind": str, "layer": str, "assume_crs": str, "check_crs": bool,
+               "network_type": str}
 _KINDS = ("buildings", "parcels", "roads", "features")
 _GNG_KEYS = {"n_iter": int, "epoch_length": int, "eps_winner": float, "eps_neighbor": float, "init": str,
              "schedule": str}
@@ -104,6 +105,7 @@ def _check_table(table: Any, keys: dict[str, type], where: str) -> dict[str, Any
 def load_case(path: str | PathLike[str]) -> CaseStudy:
     """Read and check a case file; every path in it is resolved against the file's folder."""
     from urbangng import datasets
+    from urbangng.safefiles import check_input_path
 
     path = Path(path)
     if not path.is_file():
@@ -139,8 +141,7 @@ def load_case(path: str | PathLike[str]) -> CaseStudy:
             spec["path"] = str(datasets.get_path(spec["dataset"]))
         else:
             resolved = (path.parent / spec["path"]).resolve()
-            if not resolved.exists():
-                raise InputFileError(f"inputs.{name}.path: {str(resolved)!r} does not exist")
+            check_input_path(resolved, what=f"inputs.{name}.path:")
             spec["path"] = str(resolved)
         kind = spec.setdefault("kind", "features")
         if kind not in _KINDS:
@@ -175,9 +176,45 @@ def load_case(path: str | PathLike[str]) -> CaseStudy:
             if inputs[params["buildings"]]["kind"] not in ("buildings", "parcels"):
                 raise ParameterError(f"{where}.buildings: input {params['buildings']!r} is "
                                      f"{inputs[params['buildings']]['kind']}, not buildings")
+        try:
+            _check_values(kind, _parameters(params), seed=study.get("seed"))
+        except UrbanGNGError as exc:
+            raise type(exc)(f"{where} ({kind}): {exc}") from None
         analyses.append({"type": kind, "input": spec["input"], **params})
     return CaseStudy(path.resolve(), study.get("name", path.stem), output, study.get("seed"), inputs, analyses,
                      study.get("description", ""))
+
+
+def _parameters(spec: dict[str, Any]) -> dict[str, Any]:
+    """An analysis's parameters as its function takes them: ``"none"`` as None where it means no weight."""
+    return {k: (None if k in _NONE_WORDS and isinstance(v, str) and v.lower() == "none" else v)
+            for k, v in spec.items()}
+
+
+def _check_values(kind: str, params: dict[str, Any], *, seed: int | None) -> None:
+    """Every value of an analysis that can be checked without its data, by the analysis's own checks.
+
+    Run by :func:`load_case`, so that ``radius_m = 0`` in the last analysis fails
+    before the first one starts.
+    """
+    from urbangng.domains import (check_access_point_parameters, check_concentration_parameters,
+                                  check_hotspot_parameters, check_network_parameters)
+    from urbangng.layers import check_mesh_parameters
+    from urbangng.simplify import check_simplify_parameters
+
+    params = dict(params)
+    if kind == "simplify":
+        check_mesh_parameters(weight=params.pop("weight", None))
+        check_simplify_parameters(params.pop("n_nodes"), random_state=seed, **params)
+    elif kind == "density":
+        check_concentration_parameters(params.pop("n_nodes"), random_state=seed, **params)
+    elif kind == "hotspots":
+        check_hotspot_parameters(params.pop("n_points"), random_state=seed, **params)
+    elif kind == "bikepaths":
+        params.pop("buildings", None)  # the name of another input, checked above
+        check_network_parameters(params.pop("n_nodes"), random_state=seed, **params)
+    else:
+        check_access_point_parameters(random_state=seed, **params)
 
 
 def _load(spec: dict[str, Any]):
@@ -185,14 +222,14 @@ def _load(spec: dict[str, Any]):
     from urbangng.projection import to_metric
 
     kind, path = spec["kind"], spec["path"]
+    crs = {"assume_crs": spec.get("assume_crs"), "check_crs": spec.get("check_crs", True)}
     if kind == "roads":
-        return load_roads(path, network_type=spec.get("network_type", "all"), layer=spec.get("layer"),
-                          assume_crs=spec.get("assume_crs"))
+        return load_roads(path, network_type=spec.get("network_type", "all"), layer=spec.get("layer"), **crs)
     if kind == "buildings":
-        return load_buildings(path, layer=spec.get("layer"), assume_crs=spec.get("assume_crs"))
+        return load_buildings(path, layer=spec.get("layer"), **crs)
     if kind == "parcels":
-        return load_parcels(path, layer=spec.get("layer"), assume_crs=spec.get("assume_crs"))
-    return to_metric(read_layer(path, layer=spec.get("layer")), assume_crs=spec.get("assume_crs"))
+        return load_parcels(path, layer=spec.get("layer"), **crs)
+    return to_metric(read_layer(path, layer=spec.get("layer")), **crs)
 
 
 @dataclass
@@ -207,24 +244,20 @@ class CaseRun:
 def run_case(case: CaseStudy | str | PathLike[str], *, overwrite: bool = False, progress: bool = False) -> CaseRun:
     """Run every analysis of a case study, then write its GeoPackage, HTML report and resolved case.
 
-    Nothing is written until every analysis has run and the report is built;
-    then each file is written under a temporary name and renamed. With
-    ``overwrite`` the GeoPackage is made afresh: no layer of an earlier run
-    stays in it. An error in an analysis names it (``analyses[2] (density): ...``).
+    Every target is checked before any work (absent or a regular file, not an input). Nothing
+    is written until every analysis has run and the report is built; then the
+    layers go into the GeoPackage in one transaction, and the report and
+    resolved case replace theirs together with that commit: after a failure
+    the earlier outputs are as they were. With ``overwrite`` the layers this
+    case study wrote before are replaced (or dropped, if this run no longer
+    writes them); every other layer of the GeoPackage is kept, and one of the
+    same name that urbangng did not write is refused. An error in an analysis names it
+    (``analyses[2] (density): ...``).
     """
-    import os
-
-    from urbangng._errors import UrbanGNGError
     from urbangng.export import write_layers
 
     case = case if isinstance(case, CaseStudy) else load_case(case)
-    targets = [case.output, case.output.with_suffix(".html"), case.output.with_suffix(".resolved.toml")]
-    existing = [str(t) for t in targets if t.exists()]
-    if existing and not overwrite:
-        raise OutputExistsError(f"{existing[0]!r} exists already; pass overwrite=True (--overwrite) to replace the "
-                                "study's outputs")
-    if not os.access(case.output.parent, os.W_OK):
-        raise ParameterError(f"study.output: cannot write in {str(case.output.parent)!r}")
+    targets = _check_targets(case, overwrite)
     loaded: dict[str, Any] = {}
     results: list[tuple[str, Any]] = []
     layers: dict[str, Any] = {}
@@ -241,21 +274,50 @@ def run_case(case: CaseStudy | str | PathLike[str], *, overwrite: bool = False, 
         for layer, gdf in result.to_gdfs().items():
             layers[layer + suffix] = gdf
     run = CaseRun(case, results, [str(t) for t in targets])
-    texts = {targets[1]: report_html(run), targets[2]: resolved_toml(case)}
-    fresh = case.output.with_name(f".{case.output.stem}.{os.getpid()}.fresh.gpkg")
-    temps = {t: t.with_name(f".{t.name}.{os.getpid()}.tmp") for t in texts}
-    try:
-        write_layers(layers, fresh, overwrite=True)
-        for target, text in texts.items():
-            temps[target].write_text(text, encoding="utf-8")
-        os.replace(fresh, case.output)
-        for target, tmp in temps.items():
-            os.replace(tmp, target)
-    finally:
-        fresh.unlink(missing_ok=True)
-        for tmp in temps.values():
-            tmp.unlink(missing_ok=True)
+    write_layers(layers, case.output, overwrite=overwrite, study=_study_key(case),
+                 sidecars={targets[1]: report_html(run), targets[2]: resolved_toml(case)})
     return run
+
+
+def _study_key(case: CaseStudy) -> str:
+    """What marks this study's layers in its GeoPackage (``urbangng_layers.study``): its case file."""
+    return str(case.source)
+
+
+def _check_targets(case: CaseStudy, overwrite: bool) -> list[Path]:
+    """The study's three output files, checked before any work.
+
+    Each is absent or a regular file that can be written, and none is an input.
+    Without ``overwrite``, the report and the resolved case must not exist, and
+    the GeoPackage may exist only if it holds no earlier run of this study
+    (a planner's project file takes a study's layers beside its own).
+    """
+    import os
+
+    from urbangng import geopackage
+    from urbangng.safefiles import check_output_path
+
+    targets = [case.output, case.output.with_suffix(".html"), case.output.with_suffix(".resolved.toml")]
+    for target in targets:
+        check_output_path(target, what="study output", reserve=len("-journal") if target == case.output else 0)
+        for name, spec in case.inputs.items():
+            source = Path(spec["path"])
+            if target.resolve() == source.resolve() or (target.exists() and os.path.samefile(target, source)):
+                raise ParameterError(f"study.output: {str(target)!r} is input {name!r} of the study; write the "
+                                     "results to another file, so the input stays as it is")
+    existing = [str(t) for t in targets[1:] if t.exists()]
+    if existing and not overwrite:
+        raise OutputExistsError(f"{existing[0]!r} exists already; pass overwrite=True (--overwrite) to replace the "
+                                "study's outputs")
+    if case.output.exists():
+        if not geopackage.is_geopackage(case.output):
+            raise OutputExistsError(f"study.output: {str(case.output)!r} exists and is not a GeoPackage; choose "
+                                    "another output path")
+        refused = geopackage.refusal(case.output, geopackage.inventory(case.output), [], overwrite=overwrite,
+                                     study=_study_key(case))
+        if refused is not None:
+            raise refused
+    return targets
 
 
 def _run_one(case: CaseStudy, spec: dict[str, Any], loaded: dict[str, Any], progress: bool) -> Any:
@@ -264,8 +326,7 @@ def _run_one(case: CaseStudy, spec: dict[str, Any], loaded: dict[str, Any], prog
     from urbangng.layers import mesh_from
     from urbangng.simplify import simplify
 
-    params = {k: (None if k in _NONE_WORDS and isinstance(v, str) and v.lower() == "none" else v)
-              for k, v in spec.items() if k not in ("type", "input")}
+    params = _parameters({k: v for k, v in spec.items() if k not in ("type", "input")})
 
     def load(name: str) -> Any:
         if name not in loaded:

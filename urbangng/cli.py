@@ -1,7 +1,9 @@
 """The ``urbangng`` command line. It only composes the library's stages.
 
 Every error a user can cause ends as one line, ``urbangng: error: <message>``,
-and exit status 2, with no traceback.
+and exit status 2, with no traceback. Ctrl-C (SIGINT), SIGTERM and SIGHUP end it
+with status 128 + the signal's number, after the writers have removed their
+temporary files.
 """
 
 from __future__ import annotations
@@ -11,7 +13,8 @@ import logging
 import os
 import sys
 import time
-from collections.abc import Sequence
+import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
@@ -62,7 +65,17 @@ def _gng_params(args: argparse.Namespace) -> dict:
 def _add_source_options(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("input", metavar="INPUT", help=what)
     p.add_argument("--layer", help="layer of INPUT to read (needed when it has several)")
-    p.add_argument("--assume-crs", metavar="CRS", help="CRS of an INPUT that has none, e.g. EPSG:25830")
+    p.add_argument("--assume-crs", metavar="CRS",
+                   help="CRS of an INPUT that has none (or a GeoJSON without a 'crs' member, which reads as WGS84), "
+                        "e.g. EPSG:25830; refused if INPUT declares another")
+    p.add_argument("--skip-crs-check", action="store_true",
+                   help="skip the check that INPUT's coordinates lie in its CRS's area of use (for data you know "
+                        "to be right in an unusual CRS)")
+
+
+def _crs(args: argparse.Namespace) -> dict:
+    """The loaders' CRS keywords from --assume-crs and --skip-crs-check."""
+    return {"assume_crs": args.assume_crs, "check_crs": not args.skip_crs_check}
 
 
 def _add_study_area_options(p: argparse.ArgumentParser) -> None:
@@ -241,6 +254,41 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _preflight(args: argparse.Namespace, layer_names: list[str], check_parameters: Callable[[], None]) -> None:
+    """Everything that can be checked before any data is read: the parameters, the input files, the output.
+
+    A planner with a big city must not wait minutes to learn that ``--radius 0``
+    is invalid, the output folder is read-only or the last input path has a typo.
+    ``check_parameters`` calls the analysis's own ``check_*_parameters``, so each
+    check exists once, in the library.
+    """
+    from urbangng.export import check_writable
+    from urbangng.safefiles import check_input_path
+
+    check_parameters()
+    check_input_path(args.input, what="INPUT")
+    for option in ("study_area", "buildings"):
+        if getattr(args, option, None) is not None:
+            check_input_path(getattr(args, option), what=f"--{option.replace('_', '-')}")
+    check_writable(layer_names, args.output, driver=args.format, overwrite=args.overwrite)
+
+
+def _check_mesh_options(args: argparse.Namespace) -> None:
+    from urbangng.layers import check_mesh_parameters
+
+    if args.kind is None:
+        if args.weight is not None:
+            raise UrbanGNGError("--weight needs --kind (buildings, parcels or points)")
+        check_mesh_parameters(max_edge=args.max_edge)
+    else:
+        if args.kind == "roads" and args.points is not None:
+            raise UrbanGNGError("--points does not apply to --kind roads (a street network is meshed at its nodes)")
+        if args.kind != "roads" and args.densify is not None:
+            raise UrbanGNGError("--densify applies to --kind roads only")
+        check_mesh_parameters(points=args.points, weight=args.weight, clip=None if args.clip == "none" else "auto",
+                              max_edge=args.max_edge, densify=args.densify, roads=args.kind == "roads")
+
+
 def _build_mesh(args: argparse.Namespace):
     """The mesh of INPUT as the input options describe it."""
     from urbangng.layers import mesh_from
@@ -249,41 +297,42 @@ def _build_mesh(args: argparse.Namespace):
     from urbangng.projection import to_metric
 
     if args.kind is None:
-        if args.weight is not None:
-            raise UrbanGNGError("--weight needs --kind (buildings, parcels or points)")
-        layer = to_metric(read_layer(args.input, layer=args.layer), assume_crs=args.assume_crs)
-        return TriangleMesh.from_geometries(layer, max_edge=args.max_edge)
+        layer = to_metric(read_layer(args.input, layer=args.layer), **_crs(args))
+        return TriangleMesh.from_geometries(layer, max_edge=args.max_edge, check_crs=not args.skip_crs_check)
     clip = None if args.clip == "none" else "auto"
     if args.kind == "roads":
-        if args.points is not None:
-            raise UrbanGNGError("--points does not apply to --kind roads (a street network is meshed at its nodes)")
         roads = load_roads(args.input, network_type=args.network_type, layer=args.layer,
-                           assume_crs=args.assume_crs)
+                           **_crs(args))
         return mesh_from(roads, weight=args.weight, clip=clip, max_edge=args.max_edge, densify=args.densify)
-    if args.densify is not None:
-        raise UrbanGNGError("--densify applies to --kind roads only")
     if args.kind == "buildings":
-        layer = load_buildings(args.input, layer=args.layer, assume_crs=args.assume_crs)
+        layer = load_buildings(args.input, layer=args.layer, **_crs(args))
     elif args.kind == "parcels":
-        layer = load_parcels(args.input, layer=args.layer, assume_crs=args.assume_crs)
+        layer = load_parcels(args.input, layer=args.layer, **_crs(args))
     else:
-        layer = to_metric(read_layer(args.input, layer=args.layer), assume_crs=args.assume_crs)
+        layer = to_metric(read_layer(args.input, layer=args.layer), **_crs(args))
     return mesh_from(layer, points=args.points or "centroid", weight=args.weight, clip=clip,
                      max_edge=args.max_edge)
 
 
 def _simplify_file(args: argparse.Namespace, *, progress: bool, gng_params: dict):
     """mesh -> simplify -> write; returns (result, paths, seconds)."""
-    from urbangng.export import check_writable, write_layers
-    from urbangng.simplify import simplify
+    from urbangng.export import write_layers
+    from urbangng.simplify import check_simplify_parameters, simplify
 
     with_mesh = getattr(args, "with_mesh", False)
     names = ["nodes", "edges", "triangles"] + (["mesh_vertices", "mesh_triangles"] if with_mesh else [])
-    check_writable(names, args.output, driver=args.format, overwrite=args.overwrite)  # fail before the work
+    reconstruction = getattr(args, "reconstruction", "paper")
+
+    def check_parameters() -> None:
+        _check_mesh_options(args)
+        check_simplify_parameters(args.nodes, random_state=args.seed, progress=progress,
+                                  reconstruction=reconstruction, **gng_params)
+
+    _preflight(args, names, check_parameters)
     start = time.perf_counter()
     mesh = _build_mesh(args)
     result = simplify(mesh, args.nodes, random_state=args.seed, progress=progress,
-                      reconstruction=getattr(args, "reconstruction", "paper"), **gng_params)
+                      reconstruction=reconstruction, **gng_params)
     layers = result.to_gdfs()
     if with_mesh:
         original = mesh.to_gdfs()
@@ -384,17 +433,17 @@ def _cmd_simplify(args: argparse.Namespace) -> int:
 
 
 def _cmd_density(args: argparse.Namespace) -> int:
-    from urbangng.domains import concentration_nodes
-    from urbangng.export import check_writable, write_layers
+    from urbangng.domains import check_concentration_parameters, concentration_nodes
+    from urbangng.export import write_layers
     from urbangng.loaders import load_buildings, load_parcels
 
-    check_writable(["density_nodes", "density_catchments"], args.output, driver=args.format,
-                   overwrite=args.overwrite)
+    weight = args.weight or ("floor_area_m2" if args.kind == "buildings" else "area_m2")
+    _preflight(args, ["density_nodes", "density_catchments"], lambda: check_concentration_parameters(
+        args.nodes, weight=_none(weight), random_state=args.seed, progress=args.progress, **_gng_params(args)))
     start = time.perf_counter()
     load = load_buildings if args.kind == "buildings" else load_parcels
-    layer = load(args.input, layer=args.layer, assume_crs=args.assume_crs)
-    weight = args.weight or ("floor_area_m2" if args.kind == "buildings" else "area_m2")
-    result = concentration_nodes(layer, args.nodes, weight=None if weight.lower() == "none" else weight,
+    layer = load(args.input, layer=args.layer, **_crs(args))
+    result = concentration_nodes(layer, args.nodes, weight=_none(weight),
                                  study_area=_study_area(args), random_state=args.seed, progress=args.progress,
                                  **_gng_params(args))
     paths = write_layers(result.to_gdfs(), args.output, driver=args.format, overwrite=args.overwrite)
@@ -413,21 +462,28 @@ def _cmd_density(args: argparse.Namespace) -> int:
 
 
 def _cmd_hotspots(args: argparse.Namespace) -> int:
-    from urbangng.domains import hotspots
-    from urbangng.export import check_writable, write_layers
+    from urbangng.domains import check_hotspot_parameters, check_stability_parameters, hotspots
+    from urbangng.export import write_layers
     from urbangng.loaders import load_buildings, load_parcels, read_layer
     from urbangng.projection import to_metric
 
     names = ["hotspots", "hotspot_areas"] + ([] if args.no_gi else ["gi_star_cells"])
-    check_writable(names, args.output, driver=args.format, overwrite=args.overwrite)
+
+    def check_parameters() -> None:
+        check_hotspot_parameters(args.points, value=args.value, gi_star=False if args.no_gi else None,
+                                 gi_cell_m=args.gi_cell, gi_permutations=args.gi_permutations,
+                                 random_state=args.seed, progress=args.progress, **_gng_params(args))
+        if args.stability is not None:
+            check_stability_parameters(args.points, top_k=min(3, args.points), runs=args.stability, drop=0.05,
+                                       value=args.value, random_state=args.seed or 0, **_gng_params(args))
+
+    _preflight(args, names, check_parameters)
     start = time.perf_counter()
     if args.kind == "features":
-        layer = to_metric(read_layer(args.input, layer=args.layer), assume_crs=args.assume_crs)
+        layer = to_metric(read_layer(args.input, layer=args.layer), **_crs(args))
     else:
         load = load_buildings if args.kind == "buildings" else load_parcels
-        layer = load(args.input, layer=args.layer, assume_crs=args.assume_crs)
-    if args.stability is not None and args.stability < 2:
-        raise UrbanGNGError(f"--stability needs at least 2 runs, got {args.stability}")
+        layer = load(args.input, layer=args.layer, **_crs(args))
     area = _study_area(args)
     result = hotspots(layer, args.points, value=args.value, study_area=area, gi_star=False if args.no_gi else None,
                       gi_cell_m=args.gi_cell, gi_permutations=args.gi_permutations, random_state=args.seed,
@@ -467,20 +523,23 @@ def _none(text: str | None) -> str | None:
 
 
 def _cmd_bikepaths(args: argparse.Namespace) -> int:
-    from urbangng.domains import design_network
-    from urbangng.export import check_writable, write_layers
+    from urbangng.domains import check_network_parameters, design_network
+    from urbangng.export import write_layers
     from urbangng.loaders import load_buildings, load_roads
 
     link = "greedy_triangulation" if args.link == "greedy" else args.link
     names = ["bike_nodes", "bike_links", "bike_network"]
     if args.baselines:
         names += [f"bike_links_{other}" for other in ("mesh", "mst", "greedy_triangulation") if other != link]
-    check_writable(names, args.output, driver=args.format, overwrite=args.overwrite)
     if args.buildings_layer is not None and args.buildings is None:
         raise UrbanGNGError("--buildings-layer needs --buildings FILE")
+    _preflight(args, names, lambda: check_network_parameters(
+        args.nodes, weight=_none(args.weight), link=link, max_link_m=args.max_link, random_state=args.seed,
+        progress=args.progress, **_gng_params(args)))
     start = time.perf_counter()
-    roads = load_roads(args.input, network_type=args.network_type, layer=args.layer, assume_crs=args.assume_crs)
-    buildings = load_buildings(args.buildings, layer=args.buildings_layer) if args.buildings else None
+    roads = load_roads(args.input, network_type=args.network_type, layer=args.layer, **_crs(args))
+    buildings = load_buildings(args.buildings, layer=args.buildings_layer,
+                                                  check_crs=not args.skip_crs_check) if args.buildings else None
     net = design_network(roads, args.nodes, weight=_none(args.weight), link=link, max_link_m=args.max_link,
                          buildings=buildings, random_state=args.seed, progress=args.progress,
                          **_gng_params(args))
@@ -511,13 +570,15 @@ def _cmd_bikepaths(args: argparse.Namespace) -> int:
 
 
 def _cmd_wifi(args: argparse.Namespace) -> int:
-    from urbangng.domains import site_access_points
-    from urbangng.export import check_writable, write_layers
+    from urbangng.domains import check_access_point_parameters, site_access_points
+    from urbangng.export import write_layers
     from urbangng.loaders import load_buildings
 
-    check_writable(["wifi_aps", "wifi_coverage"], args.output, driver=args.format, overwrite=args.overwrite)
+    _preflight(args, ["wifi_aps", "wifi_coverage"], lambda: check_access_point_parameters(
+        radius_m=args.radius, n_aps=args.aps, target_coverage=args.coverage, weight=_none(args.weight),
+        capacity=args.capacity, random_state=args.seed, progress=args.progress, **_gng_params(args)))
     start = time.perf_counter()
-    layer = load_buildings(args.input, layer=args.layer, assume_crs=args.assume_crs)
+    layer = load_buildings(args.input, layer=args.layer, **_crs(args))
     wifi = site_access_points(layer, radius_m=args.radius, n_aps=args.aps, target_coverage=args.coverage,
                               weight=_none(args.weight), capacity=args.capacity, study_area=_study_area(args),
                               random_state=args.seed, progress=args.progress, **_gng_params(args))
@@ -558,9 +619,9 @@ def _print_case_run(run, seconds: float) -> None:
 
 
 def _cmd_mesh(args: argparse.Namespace) -> int:
-    from urbangng.export import check_writable, write_layers
+    from urbangng.export import write_layers
 
-    check_writable(["vertices", "edges", "triangles"], args.output, driver=args.format, overwrite=args.overwrite)
+    _preflight(args, ["vertices", "edges", "triangles"], lambda: _check_mesh_options(args))
     start = time.perf_counter()
     mesh = _build_mesh(args)
     paths = write_layers(mesh.to_gdfs(), args.output, driver=args.format, overwrite=args.overwrite)
@@ -616,14 +677,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     commands = {"simplify": _cmd_simplify, "mesh": _cmd_mesh, "evaluate": _cmd_evaluate, "density": _cmd_density,
                 "hotspots": _cmd_hotspots, "bikepaths": _cmd_bikepaths, "wifi": _cmd_wifi, "run": _cmd_run, "demo": _cmd_demo,
                 "datasets": _cmd_datasets}
+    from urbangng._errors import UrbanGNGWarning
+    from urbangng.safefiles import Terminated, signals_as_exceptions
+
     try:
-        return commands[args.command](args)
+        with signals_as_exceptions(), warnings.catch_warnings():  # SIGTERM, SIGHUP: clean up like Ctrl-C does
+            # urbangng's warnings are logged too, and the log shows them as one line each, even with -q.
+            warnings.simplefilter("ignore", UrbanGNGWarning)
+            return commands[args.command](args)
     except UrbanGNGError as exc:
         sys.stderr.write(f"urbangng: error: {exc}\n")
         return EXIT_USAGE
     except KeyboardInterrupt:
-        sys.stderr.write("urbangng: interrupted\n")
+        sys.stderr.write("urbangng: interrupted; no output was left half-written\n")
         return 130
+    except Terminated as exc:
+        sys.stderr.write(f"urbangng: {exc}; no output was left half-written\n")
+        return int(exc.code)
     except BrokenPipeError:
         # The reader went away (e.g. `urbangng datasets | head -1`): stop quietly.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -1,16 +1,23 @@
-"""Writing layers to GeoPackage and GeoJSON, safely.
+"""Writing layers to GeoPackage and GeoJSON without ever losing what is there.
 
-Rules every writer in urbangng follows:
+Rules every writer in urbangng follows (``docs/reliability.md`` lists each
+guarantee with the test that checks it):
 
-* a file is first written under a temporary name in the same folder and then
-  renamed over the target, so a failure never leaves a half-written output;
-* writing layers into an existing GeoPackage keeps its other layers (the file is
-  copied, the layers are added to the copy, the copy replaces the original);
+* the output path is checked before any work (:func:`check_writable`): folder,
+  name length, what is there now, the layers it has;
+* a GeoPackage is written as a database client (:mod:`urbangng.geopackage`):
+  GDAL writes the new layers into a private temporary GeoPackage, and one
+  SQLite transaction on the target adds them. Its other layers, the edits
+  other programs commit to it and their open connections are untouched;
+  concurrent writers are serialised by SQLite's lock, waited for up to
+  ``lock_timeout`` seconds;
+* a new file (a GeoPackage that did not exist, each GeoJSON file and its
+  ``.qml``) is written under a temporary name in the same folder and renamed
+  into place, all files of one call together or none;
 * every layer carries a default QGIS style (:mod:`urbangng.styles`): in the
   GeoPackage's ``layer_styles`` table, or as a ``.qml`` file beside a GeoJSON;
 * an existing file (GeoJSON) or layer (GeoPackage) is never replaced unless
-  ``overwrite=True``; an existing file that is not a GeoPackage, or one that
-  another program has open (a ``-wal``/``-journal`` file beside it), is never
+  ``overwrite=True``; an existing file that is not a GeoPackage is never
   touched.
 """
 
@@ -18,18 +25,30 @@ from __future__ import annotations
 
 import logging
 import os
+import warnings
 from abc import ABC, abstractmethod
-import shutil
-import uuid
 from collections.abc import Mapping
 from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import pyogrio
-from pyogrio.errors import DataSourceError
 
+from urbangng import geopackage
 from urbangng._errors import OutputExistsError, ParameterError, UrbanGNGError
+from urbangng.safefiles import (
+    NO_HARD_LINKS,
+    as_write_error,
+    check_output_path,
+    describe_os_error,
+    fsync_file,
+    fsync_folder,
+    remove_quietly,
+    replace_together,
+    replacing,
+    signals_as_exceptions,
+    temporary_sibling,
+)
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -65,6 +84,12 @@ def driver_for(path: str | PathLike[str], driver: str | None = None) -> str:
         names = {"gpkg": "GPKG", "geojson": "GeoJSON"}
         if driver.lower() not in names:
             raise ParameterError(f"driver must be 'GPKG' or 'GeoJSON', got {driver!r}")
+        implied = _DRIVERS.get(Path(path).suffix.lower())
+        if implied is not None and implied != names[driver.lower()]:
+            raise ParameterError(
+                f"{str(path)!r} is named like a {implied} file but the format asked is {names[driver.lower()]}: "
+                f"give the output the suffix of its format, or leave the format out"
+            )
         return names[driver.lower()]
     suffix = Path(path).suffix.lower()
     if suffix not in _DRIVERS:
@@ -81,6 +106,9 @@ def write_layers(
     *,
     driver: str | None = None,
     overwrite: bool = False,
+    lock_timeout: float | None = None,
+    sidecars: Mapping[str | PathLike[str], str] | None = None,
+    study: str | None = None,
 ) -> list[str]:
     """Write named layers to one GeoPackage, or to one GeoJSON file per layer.
 
@@ -94,48 +122,92 @@ def write_layers(
     driver : {"GPKG", "GeoJSON"}, optional
         Format; by default from the suffix of ``path``.
     overwrite : bool, default False
-        Replace layers (GeoPackage) or files (GeoJSON) that exist already. Other
-        layers of an existing GeoPackage are always kept.
+        Replace layers that urbangng wrote before (GeoPackage) or files
+        (GeoJSON) that exist already. A GeoPackage's other layers are always
+        kept, and a layer urbangng did not write is never replaced.
+    lock_timeout : float, optional
+        Seconds to wait while another program holds the GeoPackage locked
+        (default: ``URBANGNG_LOCK_TIMEOUT`` or 30).
+    sidecars : mapping of path to str, optional
+        Text files to write together with the layers, all or nothing (the
+        case-study runner's report and resolved case). Replaced even when they
+        exist: check them first.
+    study : str, optional
+        GeoPackage: the case study these layers belong to. The layers an
+        earlier write of the same study made and this one does not are
+        dropped with ``overwrite``, in the same transaction.
 
     Returns
     -------
     list of str
-        The files written.
+        The layer files written (not the sidecars).
 
     Raises
     ------
     OutputExistsError
-        A target layer or file exists and ``overwrite`` is False, or the target
-        exists and is not a GeoPackage. Nothing is written.
+        A target layer or file exists and ``overwrite`` is False, a layer of
+        that name was not written by urbangng, or the target exists and is not
+        a GeoPackage. Nothing is written.
+    OutputBusyError
+        Another program held the GeoPackage locked for ``lock_timeout`` seconds.
+        Nothing is written.
     """
+    import geopandas as gpd
+
     if not layers:
         raise ParameterError("no layers to write")
+    for name, gdf in layers.items():
+        if not isinstance(gdf, gpd.GeoDataFrame):
+            raise ParameterError(f"layer {name!r} must be a GeoDataFrame, got {type(gdf).__name__}; build one with "
+                                 "geopandas.GeoDataFrame(df, geometry=..., crs=...)")
     path = Path(path)
-    fmt = check_writable(list(layers), path, driver=driver, overwrite=overwrite)
-    if fmt == "GPKG":
-        return [_write_geopackage(layers, path)]
-    return _write_geojson(layers, path)
+    geopackage.lock_timeout(lock_timeout)  # a bad value fails now, not when a lock is met
+    with signals_as_exceptions():  # SIGTERM and SIGHUP clean up the temporary files, as Ctrl-C does
+        fmt = check_writable(list(layers), path, driver=driver, overwrite=overwrite, lock_timeout=lock_timeout,
+                             study=study)
+        texts = {Path(p): text for p, text in (sidecars or {}).items()}
+        for p in texts:
+            check_output_path(p, what="sidecar")
+        if fmt == "GPKG":
+            return [_write_geopackage(layers, path, overwrite=overwrite, timeout=lock_timeout, texts=texts,
+                                      study=study)]
+        return _write_geojson(layers, path, texts)
 
 
 def check_writable(
-    layer_names: list[str], path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False
+    layer_names: list[str],
+    path: str | PathLike[str],
+    *,
+    driver: str | None = None,
+    overwrite: bool = False,
+    lock_timeout: float | None = None,
+    study: str | None = None,
 ) -> str:
     """Raise unless :func:`write_layers` could write ``layer_names`` to ``path``.
 
-    Call it before long work, so a bad output path fails at once. Returns the
-    driver (``"GPKG"`` or ``"GeoJSON"``).
+    Call it before long work, so a bad output path fails at once: a missing or
+    read-only folder, a name too long for the file system, a folder or FIFO at
+    the path, a file that is not a GeoPackage, layers that exist or that
+    urbangng did not write. Nothing at the path is changed. Returns the driver
+    (``"GPKG"`` or ``"GeoJSON"``).
     """
     path = Path(path)
     fmt = driver_for(path, driver)
-    if not path.parent.is_dir():
-        raise ParameterError(f"the output folder {str(path.parent)!r} does not exist; create it first")
     if fmt == "GPKG":
-        if path.is_dir():
-            raise OutputExistsError(f"{str(path)!r} is a folder; give a .gpkg file path")
+        geopackage.check_layer_names(layer_names)
+        check_output_path(path, reserve=len("-journal"))
         if path.exists():
-            _check_existing_geopackage(path, layer_names, overwrite)
+            if not geopackage.is_geopackage(path):
+                raise OutputExistsError(f"{str(path)!r} exists and is not a GeoPackage; choose another output path")
+            refused = geopackage.refusal(path, geopackage.inventory(path, timeout=lock_timeout), layer_names,
+                                         overwrite=overwrite, study=study)
+            if refused is not None:
+                raise refused
     else:
         targets = _geojson_targets(layer_names, path).values()
+        for target in targets:
+            check_output_path(target)
+            check_output_path(target.with_suffix(".qml"))
         existing = [str(f) for t in targets for f in (t, t.with_suffix(".qml")) if f.exists()]  # data or style
         if existing and not overwrite:
             raise OutputExistsError(
@@ -145,56 +217,95 @@ def check_writable(
     return fmt
 
 
-def _check_existing_geopackage(path: Path, layer_names: list[str], overwrite: bool) -> None:
-    try:
-        existing = [str(name) for name, _ in pyogrio.list_layers(path)]
-        driver = pyogrio.read_info(path, layer=existing[0])["driver"] if existing else None
-    except (DataSourceError, OSError, IndexError):
-        driver = None
-    if driver != "GPKG":
-        raise OutputExistsError(f"{str(path)!r} exists and is not a GeoPackage; choose another output path")
-    for suffix in ("-wal", "-journal"):
-        if Path(f"{path}{suffix}").exists():
-            raise OutputExistsError(
-                f"{str(path)!r} is open in another program (its {suffix} file exists); "
-                "close it there (e.g. in QGIS) and try again"
-            )
-    # GeoPackage layer names are case-insensitive: 'Nodes' and 'nodes' clash.
-    wanted = {name.casefold() for name in layer_names}
-    clash = sorted(name for name in existing if name.casefold() in wanted)
-    if clash and not overwrite:
-        raise OutputExistsError(
-            f"{str(path)!r} already has layer(s) {', '.join(clash)}; "
-            "pass overwrite=True (--overwrite) to replace them (other layers are kept)"
-        )
-
-
 def _geojson_targets(layer_names: list[str], path: Path) -> dict[str, Path]:
     stem = path.stem if path.suffix.lower() in (".geojson", ".json") else path.name
     return {name: path.with_name(f"{stem}_{name}.geojson") for name in layer_names}
 
 
-def _temporary_sibling(path: Path) -> Path:
-    return path.with_name(f".{path.stem}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp{path.suffix}")
+def _write_quietly(gdf: "gpd.GeoDataFrame", path: Path, **kwargs) -> None:
+    """pyogrio.write_dataframe with GDAL's warnings logged at DEBUG instead of printed."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        pyogrio.write_dataframe(gdf, path, **kwargs)
+    for w in caught:
+        log.debug("GDAL: %s", w.message)
 
 
-def _write_geopackage(layers: Mapping[str, "gpd.GeoDataFrame"], path: Path) -> str:
-    tmp = _temporary_sibling(path)
+def _temporary_texts(texts: Mapping[Path, str]) -> list[tuple[Path, Path]]:
+    """Each text written in full under a temporary name beside its target: the (temporary, target) pairs."""
+    moves = []
     try:
-        if path.exists():
-            shutil.copy2(path, tmp)
+        for target, text in texts.items():
+            tmp = temporary_sibling(target)
+            moves.append((tmp, target))
+            tmp.write_text(text, encoding="utf-8")
+    except BaseException:
+        remove_quietly(*(tmp for tmp, _ in moves))
+        raise
+    return moves
+
+
+def _write_geopackage(layers: Mapping[str, "gpd.GeoDataFrame"], path: Path, *, overwrite: bool,
+                      timeout: float | None, texts: Mapping[Path, str], study: str | None) -> str:
+    tmp = temporary_sibling(path, ".gpkg")
+    side: list[tuple[Path, Path]] = []
+    try:
         for name, gdf in layers.items():
-            # OVERWRITE also replaces a layer whose name differs only in case.
-            pyogrio.write_dataframe(gdf, tmp, layer=name, driver="GPKG", layer_options={"OVERWRITE": "YES"})
+            _write_quietly(gdf, tmp, layer=name, driver="GPKG")
         _write_styles(tmp, layers)
-        os.replace(tmp, path)
-    except BaseException as exc:  # leave no temporary file behind, whatever happened
-        tmp.unlink(missing_ok=True)
-        if isinstance(exc, (UrbanGNGError, KeyboardInterrupt)):
+        geopackage.record_owner(tmp, list(layers), study)
+        fsync_file(tmp)
+        side = _temporary_texts(texts)  # before any lock is taken: nothing slow happens while one is held
+        if not _create_new(tmp, path, side):
+            geopackage.merge_layers(path, tmp, list(layers), overwrite=overwrite, timeout=timeout, study=study,
+                                    with_commit=lambda: replacing(side))
+    except BaseException as exc:
+        if isinstance(exc, (UrbanGNGError, KeyboardInterrupt, SystemExit)):
             raise
-        raise UrbanGNGError(f"could not write {str(path)!r}: {exc}") from exc
+        raise as_write_error(exc, path) from exc
+    finally:  # leave no temporary file behind, whatever happened
+        remove_quietly(tmp, *(f"{tmp}{s}" for s in ("-journal", "-wal", "-shm")), *(t for t, _ in side))
     log.info("wrote layers %s to %s", ", ".join(layers), path)
     return str(path)
+
+
+def _create_new(tmp: Path, path: Path, side: list[tuple[Path, Path]]) -> bool:
+    """Put the finished GeoPackage ``tmp`` at ``path`` if nothing is there; False if something is.
+
+    ``os.link`` creates the name only if it is free, in one step, so a file
+    another writer created meanwhile is never replaced: then the layers are
+    merged into it instead. The sidecars are renamed with it, all or nothing.
+    """
+    if os.path.lexists(path):
+        return False
+    try:
+        with replacing(side):
+            try:
+                os.link(tmp, path)
+            except FileExistsError:
+                raise
+            except OSError as exc:
+                if exc.errno not in NO_HARD_LINKS:
+                    raise
+                _claim_and_fill(tmp, path)
+            fsync_folder(path.parent)
+    except FileExistsError:
+        return False
+    return True
+
+
+def _claim_and_fill(tmp: Path, path: Path) -> None:
+    """On a file system without hard links: claim the name with an empty file, then rename the GeoPackage over it.
+
+    Meanwhile another writer sees an empty file, which it refuses as "not a
+    GeoPackage" rather than writing into it.
+    """
+    os.close(os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644))
+    try:
+        os.replace(tmp, path)
+    except BaseException:
+        remove_quietly(path)
+        raise
 
 
 #: Columns of the ``layer_styles`` table, as QGIS creates and reads it.
@@ -203,7 +314,7 @@ _STYLE_COLUMNS = ("f_table_catalog", "f_table_schema", "f_table_name", "f_geomet
 
 
 def _write_styles(gpkg: Path, layers: Mapping[str, "gpd.GeoDataFrame"]) -> None:
-    """Each layer's default QGIS style into ``layer_styles``, keeping the styles of the other layers."""
+    """Each layer's default QGIS style into the ``layer_styles`` table of the fresh GeoPackage ``gpkg``."""
     import pandas as pd
 
     from urbangng.styles import qml
@@ -217,41 +328,38 @@ def _write_styles(gpkg: Path, layers: Mapping[str, "gpd.GeoDataFrame"]) -> None:
                          "styleName": name, "styleQML": style, "styleSLD": "", "useAsDefault": True,
                          "description": "urbangng default style", "owner": "", "ui": "",
                          "update_time": pd.Timestamp.now("UTC").floor("s")})
-    if not rows:
-        return
-    table = pd.DataFrame(rows, columns=list(_STYLE_COLUMNS))
-    if "layer_styles" in {str(n) for n, _ in pyogrio.list_layers(gpkg)}:
-        kept = pyogrio.read_dataframe(gpkg, layer="layer_styles")
-        mine = {name.casefold() for name in layers}
-        kept = kept[~kept["f_table_name"].astype(str).str.casefold().isin(mine)]
-        kept = kept.assign(update_time=pd.to_datetime(kept.get("update_time"), errors="coerce", utc=True))
-        table = pd.concat([kept[[c for c in _STYLE_COLUMNS if c in kept.columns]], table], ignore_index=True)
-    pyogrio.write_dataframe(table, gpkg, layer="layer_styles", driver="GPKG", layer_options={"OVERWRITE": "YES"})
+    if rows:
+        _write_quietly(pd.DataFrame(rows, columns=list(_STYLE_COLUMNS)), gpkg, layer="layer_styles", driver="GPKG")
 
 
-def _write_geojson(layers: Mapping[str, "gpd.GeoDataFrame"], path: Path) -> list[str]:
+def _write_geojson(layers: Mapping[str, "gpd.GeoDataFrame"], path: Path, texts: Mapping[Path, str]) -> list[str]:
     from urbangng.styles import qml
 
     targets = _geojson_targets(list(layers), path)
-    temps: dict[Path, Path] = {}
+    moves: list[tuple[Path, Path]] = []
+    stale: list[Path] = []
     try:
         for name, gdf in layers.items():
-            temps[targets[name]] = tmp = _temporary_sibling(targets[name])
-            pyogrio.write_dataframe(gdf, tmp, driver="GeoJSON")
+            tmp = temporary_sibling(targets[name])
+            moves.append((tmp, targets[name]))
+            # The layer's name inside the file is the file's own, not the temporary one: same input, same bytes.
+            _write_quietly(gdf, tmp, driver="GeoJSON", layer=targets[name].stem)
             style = qml(name, gdf)
             sidecar = targets[name].with_suffix(".qml")
             if style is not None:  # QGIS loads <name>.qml beside <name>.geojson as its default style
-                temps[sidecar] = _temporary_sibling(sidecar)
-                temps[sidecar].write_text(style, encoding="utf-8")
-            else:
-                sidecar.unlink(missing_ok=True)  # an old style would not fit the new data
-        for target, tmp in temps.items():
-            os.replace(tmp, target)
+                moves.append((temporary_sibling(sidecar), sidecar))
+                moves[-1][0].write_text(style, encoding="utf-8")
+            elif sidecar.exists():
+                stale.append(sidecar)  # an old style would not fit the new data
+        moves += _temporary_texts(texts)
+        replace_together(moves)
+        remove_quietly(*stale)
     except BaseException as exc:
-        for tmp in temps.values():
-            tmp.unlink(missing_ok=True)
-        if isinstance(exc, (UrbanGNGError, KeyboardInterrupt)):
+        if isinstance(exc, (UrbanGNGError, KeyboardInterrupt, SystemExit)):
             raise
-        raise UrbanGNGError(f"could not write GeoJSON beside {str(path)!r}: {exc}") from exc
+        raise UrbanGNGError(f"could not write GeoJSON beside {str(path)!r}: {describe_os_error(exc)}; nothing was "
+                            "changed") from exc
+    finally:
+        remove_quietly(*(tmp for tmp, _ in moves))
     log.info("wrote %s", ", ".join(str(t) for t in targets.values()))
     return [str(t) for t in targets.values()]

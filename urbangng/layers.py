@@ -14,16 +14,26 @@ import pandas as pd
 import shapely
 from scipy.spatial import cKDTree
 
+from urbangng import resources
 from urbangng._errors import DataError, ParameterError
+from urbangng._validation import (
+    check_choice,
+    check_layer,
+    check_number,
+    checked_weights,
+    weight_spec,
+    weight_values,
+)
 from urbangng.mesh import TriangleMesh
 from urbangng.projection import to_metric
 
 if TYPE_CHECKING:
     import geopandas as gpd
+    from numpy.typing import ArrayLike
 
     from urbangng.loaders.roads import RoadNetwork
 
-__all__ = ["mesh_from", "AUTO_CLIP_FACTOR", "AUTO_CLIP_NEIGHBOUR", "ROAD_CLASS_WEIGHTS"]
+__all__ = ["mesh_from", "check_mesh_parameters", "AUTO_CLIP_FACTOR", "AUTO_CLIP_NEIGHBOUR", "ROAD_CLASS_WEIGHTS"]
 
 #: Importance of a street by its OSM highway class (``weight="road_class"``);
 #: ``*_link`` ramps weigh as their road, unknown classes 1.
@@ -51,7 +61,7 @@ def mesh_from(
     layer: "gpd.GeoDataFrame | RoadNetwork",
     *,
     points: Literal["centroid", "vertices", "nodes"] | None = None,
-    weight: str | None = None,
+    weight: "str | ArrayLike | None" = None,
     clip: Any = "auto",
     max_edge: float | None = None,
     densify: float | None = None,
@@ -70,9 +80,12 @@ def mesh_from(
         point feature is itself) or every vertex of every feature. Roads:
         ``"nodes"`` (the default and only choice), the street graph's junctions
         and dead ends, plus points every ``densify`` metres along the streets.
-    weight : str, optional
+    weight : str or array-like, optional
         Layers: a numeric, non-negative column (e.g. ``floor_area_m2``,
-        ``dwellings``); with ``points="vertices"`` a feature's weight is shared
+        ``dwellings``), or one such value per feature: a pandas Series
+        aligned to the layer's index, or an array of ``len(layer)`` values in
+        the layer's order. Missing values (NaN) count as 0, with a warning
+        that says how many. With ``points="vertices"`` a feature's weight is shared
         equally by its vertices, so the total weight stays that of the layer.
         Roads: ``"road_class"`` (:data:`ROAD_CLASS_WEIGHTS`) or a numeric edge
         attribute; each street segment's weight is shared by its two end nodes,
@@ -93,11 +106,23 @@ def mesh_from(
         Also drop triangles with an edge longer than this, in metres.
     densify : float, optional
         Roads only: also put a mesh point every ``densify`` metres along each
-        street.
+        street; at least 0.1 m (:data:`urbangng.resources.DENSIFY_MIN_M`). A
+        spacing that would put more points on the streets than the memory
+        holds (about 1 KiB each, :data:`urbangng.resources.DENSIFY_BYTES_PER_POINT`)
+        is refused before any is made, with the smallest spacing that fits.
 
     Returns
     -------
     TriangleMesh
+
+    Raises
+    ------
+    ParameterError
+        A bad parameter (:func:`check_mesh_parameters`, called first), or a
+        ``densify`` too fine for the memory.
+    DataError
+        ``layer`` is not a GeoDataFrame or RoadNetwork, has no geometry, or
+        bad weights.
 
     Examples
     --------
@@ -108,18 +133,13 @@ def mesh_from(
     """
     from urbangng.loaders.roads import RoadNetwork
 
-    if isinstance(layer, RoadNetwork):
-        if points not in (None, "nodes"):
-            raise ParameterError(f"a road network is meshed at its nodes: points must be 'nodes', got {points!r}")
+    roads = isinstance(layer, RoadNetwork)
+    check_mesh_parameters(points=points, weight=weight, clip=clip, max_edge=max_edge, densify=densify, roads=roads)
+    if roads:
         xy, w, crs = _road_points(layer, weight, densify)
     else:
-        if points is None:
-            points = "centroid"
-        if points not in ("centroid", "vertices"):
-            raise ParameterError(f"points must be 'centroid' or 'vertices' for a layer, got {points!r}")
-        if densify is not None:
-            raise ParameterError("densify applies to road networks only")
-        xy, w, crs = _layer_points(to_metric(layer), points, weight)
+        layer = check_layer(layer, "layer", wanted="a GeoDataFrame or a RoadNetwork")
+        xy, w, crs = _layer_points(to_metric(layer), points or "centroid", weight)
     mesh = TriangleMesh.from_points(xy, crs=crs, weights=w, max_edge=max_edge)
     keep = _clip_mask(mesh, clip)
     if not keep.all():
@@ -131,7 +151,77 @@ def mesh_from(
     return mesh
 
 
-def _layer_points(layer: "gpd.GeoDataFrame", points: str, weight: str | None):
+def check_mesh_parameters(
+    *,
+    points: Literal["centroid", "vertices", "nodes"] | None = None,
+    weight: "str | ArrayLike | None" = None,
+    clip: Any = "auto",
+    max_edge: float | None = None,
+    densify: float | None = None,
+    roads: bool | None = None,
+) -> None:
+    """Check every parameter of :func:`mesh_from` without the layer; raise ParameterError on the first bad one.
+
+    Takes the keywords of :func:`mesh_from`, so a caller can check them
+    before it reads any data, plus ``roads``: True when the layer will be a
+    street network, False when a GeoDataFrame, None when not known yet (then
+    the checks that depend on it, ``points`` and ``densify``, are left for
+    :func:`mesh_from`). What needs the data is checked there: the weight
+    column, an array's length, and ``densify`` against the streets' length
+    and the memory.
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter, its value and what it must be.
+
+    Examples
+    --------
+    >>> from urbangng.layers import check_mesh_parameters
+    >>> check_mesh_parameters(weight="road_class", densify=20.0, roads=True)
+    >>> check_mesh_parameters(densify=0, roads=True)
+    Traceback (most recent call last):
+    ...
+    urbangng._errors.ParameterError: densify must be a positive spacing in metres, got 0
+    """
+    if roads is None:
+        check_choice("points", points, ("centroid", "vertices", "nodes"), none=True)
+    elif roads:
+        check_choice("points", points, ("nodes",), none=True,
+                     what="'nodes' (a road network is meshed at its nodes) or None")
+    else:
+        check_choice("points", points, ("centroid", "vertices"), none=True,
+                     what="'centroid' or 'vertices' for a layer (or None: 'centroid')")
+    if roads:
+        weight_spec("weight of a road network", weight, arrays=False,
+                    what="'road_class', the name of a numeric edge attribute or None",
+                    hint="set the values as an edge attribute of roads.graph first")
+    else:
+        weight_spec("weight", weight)
+    _check_clip(clip)
+    check_number("max_edge", max_edge, low=0.0, low_open=True, none=True, what="a positive length in metres")
+    check_number("densify", densify, low=0.0, low_open=True, none=True, what="a positive spacing in metres")
+    if densify is not None and densify < resources.DENSIFY_MIN_M:
+        raise ParameterError(
+            f"densify={densify!r} is finer than street geometries mean anything (OSM stores coordinates to about "
+            f"1 cm and draws streets to about a metre): use a spacing of at least {resources.DENSIFY_MIN_M:g} m"
+        )
+    if roads is False and densify is not None:
+        raise ParameterError(f"densify applies to road networks only, got densify={densify!r} for a layer: "
+                             "drop it, or mesh a street network from load_roads")
+
+
+def _check_clip(clip: Any) -> None:
+    if clip is None or (isinstance(clip, str) and clip == "auto"):
+        return
+    if isinstance(clip, str):
+        raise ParameterError(f"clip must be 'auto', a polygon or None, got {clip!r}")
+    if isinstance(clip, shapely.Geometry) and shapely.get_type_id(clip) in (3, 6):
+        return
+    raise ParameterError(f"clip must be 'auto', a shapely (Multi)Polygon or None, got {type(clip).__name__}")
+
+
+def _layer_points(layer: "gpd.GeoDataFrame", points: str, weight: "str | ArrayLike | None"):
     geoms = np.asarray(layer.geometry.values)
     present = ~(shapely.is_missing(geoms) | shapely.is_empty(geoms))
     if not present.any():
@@ -147,8 +237,6 @@ def _road_points(roads: "RoadNetwork", weight: str | None, densify: float | None
     """Street-graph nodes (and densified street points) with their weights."""
     import osmnx as ox
 
-    if densify is not None and not (np.isfinite(densify) and densify > 0):
-        raise ParameterError(f"densify must be a positive spacing in metres, got {densify!r}")
     nodes, edges = ox.graph_to_gdfs(roads.graph)
     # A two-way street counts once: its two directions are the same OSM way(s) between the same
     # two nodes, with the same length (to rounding). ox.convert.to_undirected keeps the same
@@ -169,7 +257,10 @@ def _road_points(roads: "RoadNetwork", weight: str | None, densify: float | None
     if densify is not None:
         geoms = np.asarray(edges.geometry.values)
         lengths = shapely.length(geoms)
-        count = np.maximum(np.ceil(lengths / densify).astype(np.int64) - 1, 0)  # interior points
+        with np.errstate(over="ignore"):
+            extra_points = np.maximum(np.ceil(lengths / densify) - 1, 0)  # float: no overflow, however fine
+        _check_densify_memory(densify, float(extra_points.sum()), float(lengths.sum()), len(xy))
+        count = extra_points.astype(np.int64)  # interior points
         owner = np.repeat(np.arange(len(geoms)), count)
         step = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count) + 1
         extra = shapely.get_coordinates(shapely.line_interpolate_point(geoms[owner], step * densify))
@@ -177,6 +268,23 @@ def _road_points(roads: "RoadNetwork", weight: str | None, densify: float | None
         if w is not None:
             w = np.concatenate([w, street_w[owner]])
     return xy, w, roads.crs
+
+
+def _check_densify_memory(densify: float, n_extra: float, length_m: float, n_nodes: int) -> None:
+    """Refuse a ``densify`` whose points would not fit the memory, with the finest spacing that does."""
+    per_point = resources.DENSIFY_BYTES_PER_POINT
+    need = (n_extra + n_nodes) * per_point
+    room = resources.memory_budget() - n_nodes * per_point
+    if room > per_point:
+        fix = f"use a spacing of at least {resources.round_up(length_m * per_point / room):g} m"
+    else:
+        fix = "leave densify out: the street nodes alone fill the memory"
+    resources.require_memory(
+        need,
+        subject=f"densify={densify!r} would put {resources.format_count(n_extra)} points on "
+                f"{length_m / 1000:.1f} km of streets",
+        fix=fix,
+    )
 
 
 def _way_key(osmid) -> str:
@@ -199,36 +307,29 @@ def _street_weights(edges: "gpd.GeoDataFrame", weight: str | None) -> np.ndarray
     return _weights(edges, weight, np.ones(len(edges), bool))
 
 
-def _weights(layer: "gpd.GeoDataFrame", weight: str | None, present: np.ndarray, *,
+def _weights(layer: "gpd.GeoDataFrame", weight: "str | ArrayLike | None", present: np.ndarray, *,
              role: str = "weight") -> np.ndarray | None:
-    """The column ``weight`` as non-negative floats (missing values 0); ``role`` names it in errors."""
+    """The weight of each present feature as non-negative floats; ``role`` names it in errors.
+
+    ``weight`` is a column or one value per feature (see :func:`urbangng._validation.weight_values`).
+    Missing values count as 0, with a warning naming the column and their number.
+    """
     if weight is None:
         return None
-    if weight not in layer.columns:
-        raise ParameterError(f"{role} column {weight!r} not in the layer; columns: {list(layer.columns)}")
-    try:
-        values = np.asarray(layer[weight].to_numpy(), dtype=np.float64)[present]
-    except (TypeError, ValueError):
-        raise DataError(f"{role} column {weight!r} is not numeric") from None
-    if np.isinf(values).any():
-        raise DataError(f"{role} column {weight!r} has infinite values: give finite numbers")
-    if np.isnan(values).any():
-        log.info("%s column %r: %d missing values count as 0", role, weight, int(np.isnan(values).sum()))
-        values = np.nan_to_num(values, nan=0.0)
-    if (values < 0).any():
-        raise DataError(f"{role} column {weight!r} has negative values (e.g. {values[values < 0][0]!r})")
-    if not (values > 0).any():
-        raise DataError(f"{role} column {weight!r} is zero everywhere: nothing to weigh by")
-    return values
+    values, label = weight_values(layer, weight, role=role)
+    if isinstance(weight, str):
+        fill = f" (in Python: layer[{weight!r}].fillna(...))"
+    else:
+        fill = " (in Python: Series.fillna(...) or numpy.nan_to_num)"
+    return checked_weights(values[present], label, fill_hint=fill, logger=log)
 
 
 def _clip_mask(mesh: TriangleMesh, clip: Any) -> np.ndarray:
     tri = mesh.triangles
     if clip is None:
         return np.ones(len(tri), bool)
+    _check_clip(clip)
     if isinstance(clip, str):
-        if clip != "auto":
-            raise ParameterError(f"clip must be 'auto', a polygon or None, got {clip!r}")
         k = min(AUTO_CLIP_NEIGHBOUR, mesh.n_vertices - 1)
         spacing, _ = cKDTree(mesh.points).query(mesh.points, k=k + 1)
         local = spacing[:, k][tri].max(axis=1)
@@ -236,7 +337,5 @@ def _clip_mask(mesh: TriangleMesh, clip: Any) -> np.ndarray:
         edges = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]], axis=1)
         longest = np.sqrt((edges * edges).sum(axis=2)).max(axis=1)
         return longest <= AUTO_CLIP_FACTOR * local
-    if isinstance(clip, shapely.Geometry) and shapely.get_type_id(clip) in (3, 6):
-        c = mesh.points[tri].mean(axis=1)
-        return shapely.contains_xy(clip, c[:, 0], c[:, 1])
-    raise ParameterError(f"clip must be 'auto', a shapely (Multi)Polygon or None, got {type(clip).__name__}")
+    c = mesh.points[tri].mean(axis=1)
+    return shapely.contains_xy(clip, c[:, 0], c[:, 1])

@@ -20,7 +20,7 @@ from scipy.spatial import Delaunay, QhullError
 
 from urbangng._errors import CRSError, DataError, ParameterError
 from urbangng._validation import as_points, as_weights, merge_coincident
-from urbangng.projection import require_metric_crs
+from urbangng.projection import check_coordinates, crs_checked, require_metric_crs
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -161,6 +161,7 @@ class TriangleMesh:
         *,
         weight: str | None = None,
         max_edge: float | None = None,
+        check_crs: bool = True,
     ) -> "TriangleMesh":
         """Triangulate every vertex of every feature of a projected layer.
 
@@ -174,15 +175,29 @@ class TriangleMesh:
             receives.
         max_edge : float, optional
             Longest triangle edge kept, in metres.
+        check_crs : bool, default True
+            Check that the vertices fit the layer's CRS, from their bounds
+            (:func:`urbangng.projection.check_coordinates`: inside the CRS's
+            area of use, and at least a metre across). ``False`` skips the
+            check that coordinates lie in the CRS's area of use.
+
+        Raises
+        ------
+        CRSError
+            The layer has no CRS or not a metric one, or its coordinates do not
+            fit it (degrees declared as metres).
         """
         geoms = layer.geometry if hasattr(layer, "geometry") else layer
         if layer.crs is None:
             raise CRSError("the layer has no CRS: say which CRS its coordinates are in, e.g. layer.set_crs('EPSG:25830')")
+        crs = require_metric_crs(layer.crs)
         # Positions, not index labels: a layer's index may repeat (after concat).
         present = np.asarray(~(geoms.isna() | geoms.is_empty))
         if not present.any():
             raise DataError("the layer has no non-empty geometry to take vertices from")
         coords, owner = shapely.get_coordinates(np.asarray(geoms.values)[present], return_index=True)
+        if check_crs and not crs_checked(layer) and len(coords) and np.isfinite(coords).all():
+            check_coordinates((*coords.min(axis=0), *coords.max(axis=0)), crs, what="the layer")
         weights = None
         if weight is not None:
             if weight not in layer.columns:
@@ -192,7 +207,7 @@ class TriangleMesh:
             except (TypeError, ValueError):
                 raise DataError(f"weight column {weight!r} is not numeric") from None
             weights = values[present][owner]
-        return cls.from_points(coords, crs=layer.crs, weights=weights, max_edge=max_edge)
+        return cls.from_points(coords, crs=crs, weights=weights, max_edge=max_edge)
 
     # -------------------------------------------------------------- properties
     @property

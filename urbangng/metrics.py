@@ -29,8 +29,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 from scipy.stats import spearmanr
 
-from urbangng._errors import CRSError, DataError, ParameterError
-from urbangng._validation import as_points, as_weights
+from urbangng._errors import CRSError, DataError
+from urbangng._validation import as_points, as_weights, check_integer
 from urbangng.mesh import TriangleMesh, _doubled_signed_areas, edge_uses, non_degenerate
 
 if TYPE_CHECKING:
@@ -134,8 +134,7 @@ def density_fidelity(
         The number of cells used.
     """
     node_xy = as_points(nodes, min_points=1)
-    if nodes_per_cell < 1:
-        raise ParameterError(f"nodes_per_cell must be at least 1, got {nodes_per_cell!r}")
+    check_integer("nodes_per_cell", nodes_per_cell, low=1)
     covered = _cover(original)[0].area
     if not covered > 0:
         raise DataError("the original mesh's triangles cover no area: there is no density to compare")

@@ -15,6 +15,8 @@ from numpy.typing import NDArray
 from urbangng.export import LayeredResult
 from urbangng._errors import DataError, ParameterError
 from urbangng.gng import GNG2D
+from urbangng.gng.estimator import check_gng_parameters
+from urbangng._validation import check_choice
 from urbangng.mesh import TriangleMesh
 from urbangng.reconstruct import METHODS, reconstruct
 
@@ -22,7 +24,7 @@ if TYPE_CHECKING:
     import geopandas as gpd
     from matplotlib.axes import Axes
 
-__all__ = ["Simplification", "simplify"]
+__all__ = ["Simplification", "simplify", "check_simplify_parameters"]
 
 log = logging.getLogger(__name__)
 
@@ -149,6 +151,9 @@ def simplify(
     **gng_params
         Any other :class:`GNG2D` parameter (``eps_winner``, ``n_iter``, ...).
 
+    Every parameter is checked first, before the mesh is looked at
+    (:func:`check_simplify_parameters`).
+
     Examples
     --------
     >>> import numpy as np
@@ -158,18 +163,12 @@ def simplify(
     >>> result.nodes.shape
     (50, 2)
     """
+    check_simplify_parameters(n_nodes, random_state=random_state, reconstruction=reconstruction,
+                              progress=progress, **gng_params)
     if not isinstance(mesh, TriangleMesh):
         raise DataError(
             f"simplify needs a TriangleMesh, got {type(mesh).__name__}; build one with "
             "TriangleMesh.from_points(...) or TriangleMesh.from_geometries(layer)"
-        )
-    if reconstruction not in METHODS:
-        raise ParameterError(f"reconstruction must be one of {', '.join(METHODS)}; got {reconstruction!r}")
-    allowed = set(inspect.signature(GNG2D).parameters) - {"n_nodes", "random_state", "progress"}
-    unknown = sorted(set(gng_params) - allowed)
-    if unknown:
-        raise ParameterError(
-            f"unknown GNG2D parameter {unknown[0]!r}; the parameters are: {', '.join(sorted(allowed))}"
         )
     model = GNG2D(n_nodes, random_state=random_state, progress=progress, **gng_params)
     model.fit(mesh.points, mesh.weights)
@@ -179,3 +178,53 @@ def simplify(
         mesh.n_vertices, mesh.n_triangles, len(model.nodes_), rec.mesh.n_triangles, reconstruction, rec.n_isolated,
     )
     return Simplification(mesh, rec.mesh, rec.association, model, rec.n_isolated, rec.inverted, rec.method)
+
+
+def check_simplify_parameters(
+    n_nodes: int,
+    *,
+    random_state: int | np.random.Generator | None = None,
+    reconstruction: str = "paper",
+    progress: bool = False,
+    **gng_params: Any,
+) -> None:
+    """Check every parameter of :func:`simplify` without the mesh; raise ParameterError on the first bad one.
+
+    Takes the keywords of :func:`simplify` (all but ``mesh``), so a caller can
+    check them before it reads any data: ``n_nodes`` (an integer >= 3),
+    ``reconstruction``, ``random_state``, ``progress`` and every GNG2D
+    parameter in ``gng_params`` (its name, type and range, and the training
+    budget against the memory: see :func:`urbangng.gng.estimator.check_gng_parameters`).
+    Whether ``n_nodes`` is below the mesh's number of distinct vertices needs
+    the mesh: :func:`simplify` checks that.
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter, its value and what it must be.
+
+    Examples
+    --------
+    >>> from urbangng.simplify import check_simplify_parameters
+    >>> check_simplify_parameters(200, random_state=0, n_iter=600_000)
+    >>> check_simplify_parameters(200, schedule="linear")
+    Traceback (most recent call last):
+    ...
+    urbangng._errors.ParameterError: schedule must be 'constant' or 'exponential', got 'linear'
+    """
+    check_choice("reconstruction", reconstruction, METHODS, what=f"one of {', '.join(map(repr, METHODS))}")
+    check_gng_names(gng_params)
+    check_gng_parameters(n_nodes, random_state=random_state, progress=progress, **gng_params)
+
+
+#: The GNG2D parameters ``**gng_params`` may hold (the others are simplify's own).
+GNG_PARAMETERS = tuple(sorted(set(inspect.signature(GNG2D).parameters) - {"n_nodes", "random_state", "progress"}))
+
+
+def check_gng_names(gng_params: dict[str, Any]) -> None:
+    """Refuse a keyword that is no GNG2D parameter (a typo would otherwise be an opaque TypeError)."""
+    unknown = sorted(set(gng_params) - set(GNG_PARAMETERS))
+    if unknown:
+        raise ParameterError(
+            f"unknown GNG2D parameter {unknown[0]!r}; the parameters are: {', '.join(GNG_PARAMETERS)}"
+        )

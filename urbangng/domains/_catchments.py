@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from urbangng._errors import DataError, ParameterError
+from urbangng._validation import check_layer, checked_weights, weight_values
 from urbangng.projection import to_metric
 
 if TYPE_CHECKING:
@@ -48,9 +49,7 @@ def feature_layer(layer: Any, what: str, kinds: tuple[str, ...] = POLYGONAL) -> 
     import geopandas as gpd
 
     wanted = "polygons (building footprints or parcels)" if kinds == POLYGONAL else "polygons or points"
-    if not isinstance(layer, gpd.GeoDataFrame):
-        raise DataError(f"{what} must be a GeoDataFrame of {wanted} (e.g. from load_buildings), got "
-                        f"{type(layer).__name__}")
+    layer = check_layer(layer, what, wanted=f"a GeoDataFrame of {wanted}", loader="urbangng.load_buildings")
     layer = layer[~(layer.geometry.isna() | layer.geometry.is_empty)]
     if len(layer) == 0:
         raise DataError(f"{what} has no feature with a geometry")
@@ -92,12 +91,57 @@ def optional_column(layer: "gpd.GeoDataFrame", column: str) -> NDArray[np.float6
 
 
 def numeric_column(layer: "gpd.GeoDataFrame", column: str | None, role: str = "weight") -> NDArray[np.float64]:
-    """A non-negative numeric column with a positive total (1 per feature when None)."""
+    """A non-negative numeric column with a positive total (1 per feature when None).
+
+    Missing values count as 0, with a warning (log and ``warnings``) that names
+    the column and their number.
+    """
     from urbangng.layers import _weights
 
     if column is None:
         return np.ones(len(layer))
     return _weights(layer, column, np.ones(len(layer), bool), role=role)
+
+
+def with_weight_column(layer: Any, weight: Any, role: str = "weight") -> tuple[Any, str | None]:
+    """``layer`` and a column name for ``weight``: a weight given as values becomes a column of the layer.
+
+    ``weight`` is None or a column name (returned as they are), or one value
+    per feature: a pandas Series aligned to the layer's index, or an array of
+    ``len(layer)`` values in its order. Values are added to (a copy of) the
+    layer as a column named after the Series, or ``role`` (``weight``,
+    ``value``), with a numeric suffix if that name is taken, so they follow
+    the features through every selection and appear in the output layers.
+    They are checked here (numeric, finite, non-negative, not all zero);
+    missing ones count as 0, with a warning.
+    A ``layer`` that is not a GeoDataFrame is returned as it is, for
+    :func:`feature_layer` to refuse.
+    """
+    import geopandas as gpd
+
+    if weight is None or isinstance(weight, str) or not isinstance(layer, gpd.GeoDataFrame):
+        return layer, weight
+    values, label = weight_values(layer, weight, role=role)
+    values = checked_weights(values, label, fill_hint=" (in Python: Series.fillna(...) or numpy.nan_to_num)", logger=log)
+    name = getattr(weight, "name", None)
+    candidates = ([name] if isinstance(name, str) and name else []) + [role]
+    column = next((c for c in candidates if c not in layer.columns), None)
+    i = 1
+    while column is None:
+        column = f"{role}_{i}" if f"{role}_{i}" not in layer.columns else None
+        i += 1
+    return layer.assign(**{column: values}), column
+
+
+def check_gng_run(count_name: str, n_nodes: Any, *, random_state: Any, progress: Any,
+                  gng_params: dict[str, Any]) -> None:
+    """Check a domain's node count (named ``count_name``), seed, progress flag and GNG2D parameters."""
+    from urbangng.gng.estimator import check_gng_parameters
+    from urbangng.simplify import check_gng_names
+
+    check_gng_names(gng_params)
+    check_gng_parameters(n_nodes, random_state=random_state, progress=progress, count_name=count_name,
+                         **gng_params)
 
 
 def default_study_area(region: shapely.Geometry, layer: "gpd.GeoDataFrame") -> shapely.Geometry:
@@ -167,6 +211,7 @@ def given_study_area(layer: "gpd.GeoDataFrame", study_area: Any) -> shapely.Geom
     import geopandas as gpd
 
     input_crs = layer.attrs.get("input_crs", layer.crs)
+    check_study_area(study_area)
     if isinstance(study_area, (gpd.GeoDataFrame, gpd.GeoSeries)):
         if study_area.crs is None:
             raise DataError("the study area has no CRS: set it first, e.g. area.set_crs('EPSG:25830')")
@@ -190,6 +235,31 @@ def given_study_area(layer: "gpd.GeoDataFrame", study_area: Any) -> shapely.Geom
         raise DataError(f"the study area does not intersect the layer: check that it is in the layer's CRS "
                         f"({input_crs})")
     return area
+
+
+def check_study_area(study_area: Any) -> None:
+    """Check a study area's kind without reading it: None, a shapely (Multi)Polygon, a GeoDataFrame or GeoSeries.
+
+    What needs the layer (its CRS, that the area meets it) is checked by
+    :func:`given_study_area`.
+    """
+    import geopandas as gpd
+
+    if study_area is None or isinstance(study_area, gpd.GeoSeries):
+        return
+    if isinstance(study_area, gpd.GeoDataFrame):
+        check_layer(study_area, "study_area", wanted="a polygon GeoDataFrame")
+        return
+    if isinstance(study_area, shapely.Geometry):
+        if shapely.get_type_id(study_area) in (3, 6):
+            return
+        got = study_area.geom_type
+    else:
+        got = type(study_area).__name__
+    raise ParameterError(
+        f"study_area must be a shapely (Multi)Polygon in the layer's CRS or a polygon GeoDataFrame, got {got}"
+        + (": read the file first, e.g. with urbangng.read_layer(path)" if isinstance(study_area, str) else "")
+    )
 
 
 def nearest(xy: NDArray[np.float64], nodes: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:

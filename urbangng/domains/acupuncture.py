@@ -23,25 +23,35 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import shapely
 
+from urbangng import resources
 from urbangng.export import LayeredResult
 from urbangng._errors import ParameterError
+from urbangng._validation import check_flag, check_integer, check_number, check_seed, weight_spec
 from urbangng.domains._catchments import (
+    POINT_RADIUS_M,
     POLYGONAL,
     PUNCTUAL,
     Service,
+    check_gng_run,
+    check_study_area,
     feature_layer,
+    given_study_area,
     gini,
     numeric_column,
     serve,
     square_grid,
+    with_weight_column,
 )
 from urbangng.simplify import Simplification
 
 if TYPE_CHECKING:
     import geopandas as gpd
     from matplotlib.axes import Axes
+    from numpy.typing import ArrayLike
 
-__all__ = ["HotspotResult", "StabilityReport", "hotspots", "hotspot_stability", "GI_ALPHA", "HOTSPOT_GNG"]
+__all__ = ["HotspotResult", "StabilityReport", "hotspots", "hotspot_stability", "check_hotspot_parameters",
+           "check_stability_parameters", "GI_ALPHA", "GI_MAX_CELLS", "GI_MAX_PERMUTATIONS", "HOTSPOT_GNG",
+           "STABILITY_MAX_RUNS"]
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +59,15 @@ log = logging.getLogger(__name__)
 GI_ALPHA = 0.05
 #: Most grid cells Gi* may work on (a small ``gi_cell_m`` over a city would exhaust memory).
 GI_MAX_CELLS = 250_000
+#: Most Gi* permutations: pseudo p-values then resolve to 1e-5, far finer than
+#: any false-discovery-rate threshold needs (999 is usual). esda draws 4-14
+#: million cell permutations a second (measured), so the default grid's 2,500
+#: cells take 20-60 s at the cap; its table of draws takes about 256 bytes per
+#: permutation (:data:`urbangng.resources.GI_BYTES_PER_PERMUTATION`).
+GI_MAX_PERMUTATIONS = 100_000
+#: Most runs of :func:`hotspot_stability`: each is a full GNG2D training, and
+#: every pair of runs is compared (a thousand runs are half a million pairs).
+STABILITY_MAX_RUNS = 1_000
 #: The hot points checked in ``gi_hot_share_top3``: the few a planner acts on first.
 TOP = 3
 #: GNG2D settings :func:`hotspots` starts from (any can be overridden): steps
@@ -133,7 +152,7 @@ def hotspots(
     layer: "gpd.GeoDataFrame",
     n_points: int,
     *,
-    value: str | None = None,
+    value: "str | ArrayLike | None" = None,
     study_area: Any = None,
     gi_star: bool | None = None,
     gi_cell_m: float | None = None,
@@ -174,9 +193,12 @@ def hotspots(
         of features with a positive value (inside the study area). A few, as
         the paper intends (e.g. 5-20 for a historic centre). Points GNG2D puts
         on the very spot of another are merged, with a warning.
-    value : str or None
-        Numeric, non-negative column calling for intervention. None counts
-        features, so the hot points follow building density.
+    value : str, array-like or None
+        Numeric, non-negative column calling for intervention, or one such
+        value per feature (a Series aligned to the index, or an array in the
+        layer's order: it is added to the features as a column named after
+        the Series, or ``value``). None counts features, so the hot points
+        follow building density. Missing values count as 0, with a warning.
     study_area : (Multi)Polygon or polygon GeoDataFrame, optional
         The area the hot-point areas tile; features whose centroid lies
         outside it are left out (on its edge counts as in). A shapely polygon
@@ -187,7 +209,8 @@ def hotspots(
         Validate with Getis-Ord Gi* (needs ``esda``: ``pip install
         urbangng[stats]``). None (default): when ``esda`` is installed.
     gi_cell_m : float, optional
-        Side of the square cells Gi* works on (at most 250,000 cells). Default:
+        Side of the square cells Gi* works on (at most 250,000 cells over the
+        study area's bounds, checked before training). Default:
         the side of ``clip(25 * n_points, 100, 2500)`` squares of the study
         area's size (the cells that meet the area are kept, so about as many), so
         a cell's Gi* neighbourhood (itself and its 8 neighbours) spans about
@@ -197,6 +220,8 @@ def hotspots(
         and Ord define them. More, e.g. 999: pseudo p-values from that many
         conditional permutations (more robust for very skewed values; the
         first call in a process compiles esda's kernels, about half a minute).
+        At most :data:`GI_MAX_PERMUTATIONS` (100,000), and within the memory
+        (about 256 bytes each).
     random_state : int, Generator or None
         Seed of GNG2D and of Gi*'s permutations: the same seed gives the same
         result.
@@ -206,6 +231,9 @@ def hotspots(
         Other :class:`urbangng.GNG2D` parameters. The defaults differ from
         GNG2D's for so few nodes: ``schedule="exponential"`` and
         ``n_iter=30_000 * n_points`` (:data:`HOTSPOT_GNG`).
+
+    Every parameter is checked first, before the layer is looked at
+    (:func:`check_hotspot_parameters`).
 
     Returns
     -------
@@ -236,17 +264,21 @@ def hotspots(
     """
     import geopandas as gpd
 
+    check_hotspot_parameters(n_points, value=value, study_area=study_area, gi_star=gi_star, gi_cell_m=gi_cell_m,
+                             gi_permutations=gi_permutations, random_state=random_state, progress=progress,
+                             **gng_params)
     use_gi = _gi_available(gi_star)
-    if not isinstance(gi_permutations, (int, np.integer)) or gi_permutations < 0:
-        raise ParameterError(f"gi_permutations must be a whole number >= 0, got {gi_permutations!r}")
-    if gi_cell_m is not None and not (isinstance(gi_cell_m, (int, float)) and np.isfinite(gi_cell_m)
-                                      and gi_cell_m > 0):
-        raise ParameterError(f"gi_cell_m must be a positive cell side in metres, got {gi_cell_m!r}")
+    layer, value = with_weight_column(layer, value, role="value")
     features = feature_layer(layer, "layer", POLYGONAL + PUNCTUAL)
     values = numeric_column(features, value, role="value")
-    params = {"schedule": HOTSPOT_GNG["schedule"], **gng_params}
-    if "n_iter" not in params and isinstance(n_points, (int, np.integer)) and not isinstance(n_points, bool):
-        params["n_iter"] = HOTSPOT_GNG["signals_per_point"] * int(n_points)
+    params = _hotspot_gng(n_points, gng_params)
+    if use_gi and gi_cell_m is not None:  # before training: the study area's bounds are known already
+        if study_area is None:
+            pad = POINT_RADIUS_M if features.geom_type.iloc[0] in PUNCTUAL else 0.0
+            bounds = features.total_bounds + np.array([-pad, -pad, pad, pad])
+        else:
+            bounds = given_study_area(features, study_area).bounds
+        _check_gi_cells(bounds, gi_cell_m)
     s = serve(features, values, n_points, study_area=study_area, random_state=random_state, progress=progress,
               gng_params=params, count_name="n_points")
     k, total = len(s.nodes), float(s.values.sum())
@@ -286,6 +318,72 @@ def hotspots(
                          metrics, s.simplification, s.area)
 
 
+def check_hotspot_parameters(
+    n_points: int,
+    *,
+    value: "str | ArrayLike | None" = None,
+    study_area: Any = None,
+    gi_star: bool | None = None,
+    gi_cell_m: float | None = None,
+    gi_permutations: int = 0,
+    random_state: int | np.random.Generator | None = None,
+    progress: bool = False,
+    **gng_params: Any,
+) -> None:
+    """Check every parameter of :func:`hotspots` without the layer.
+
+    Takes its keywords (all but ``layer``), so a caller can check them before
+    it reads any data: ``n_points`` (an integer >= 3), ``value``, the kind of
+    ``study_area``, ``gi_star`` (and, when True, that esda is installed),
+    ``gi_cell_m`` (a positive length), ``gi_permutations`` (an integer from 0
+    to :data:`GI_MAX_PERMUTATIONS`, whose table of draws must fit the
+    memory), ``random_state``, ``progress`` and the GNG2D parameters with the
+    defaults of :data:`HOTSPOT_GNG`. Whether ``gi_cell_m`` makes too many
+    cells needs the study area: :func:`hotspots` checks it before training.
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter, its value and what it must be.
+    """
+    weight_spec("value", value)
+    check_study_area(study_area)
+    check_flag("gi_star", gi_star, none=True)
+    check_number("gi_cell_m", gi_cell_m, low=0.0, low_open=True, none=True, what="a positive cell side in metres")
+    permutations = check_integer(
+        "gi_permutations", gi_permutations, low=0, high=GI_MAX_PERMUTATIONS,
+        hint=f"pseudo p-values from {GI_MAX_PERMUTATIONS - 1:,} permutations resolve 1e-5 already (999 is usual)",
+    )
+    fit = int(resources.memory_budget() // resources.GI_BYTES_PER_PERMUTATION)
+    resources.require_memory(
+        permutations * resources.GI_BYTES_PER_PERMUTATION,
+        subject=f"gi_permutations={permutations} would make esda keep {resources.format_count(permutations)} "
+                "permuted Gi* neighbourhoods",
+        fix=f"use at most {fit:,} permutations (999 is usual)",
+    )
+    check_gng_run("n_points", n_points, random_state=random_state, progress=progress,
+                  gng_params=_hotspot_gng(n_points, gng_params))
+    if gi_star:
+        _gi_available(True)
+
+
+def _hotspot_gng(n_points: Any, gng_params: dict[str, Any]) -> dict[str, Any]:
+    """The GNG2D parameters of a hot-point run: :data:`HOTSPOT_GNG`'s defaults under the caller's."""
+    params = {"schedule": HOTSPOT_GNG["schedule"], **gng_params}
+    if "n_iter" not in params and isinstance(n_points, (int, np.integer)) and not isinstance(n_points, bool):
+        params["n_iter"] = HOTSPOT_GNG["signals_per_point"] * int(n_points)
+    return params
+
+
+def _check_gi_cells(bounds: Any, cell_m: float) -> None:
+    """Refuse a Gi* cell side that makes more than :data:`GI_MAX_CELLS` cells over the bounds."""
+    lo_x, lo_y, hi_x, hi_y = (float(b) for b in bounds)
+    if (hi_x - lo_x) * (hi_y - lo_y) / cell_m**2 > GI_MAX_CELLS:
+        smallest = np.sqrt((hi_x - lo_x) * (hi_y - lo_y) / GI_MAX_CELLS)
+        raise ParameterError(f"gi_cell_m={cell_m!r} makes more than {GI_MAX_CELLS:,} Gi* cells over the study "
+                             f"area: give at least {np.ceil(smallest):.0f} m")
+
+
 def _gi_available(gi_star: bool | None) -> bool:
     if gi_star is False:
         return False
@@ -320,11 +418,7 @@ def _gi_star(s: Service, cell_m: float | None, permutations: int, random_state: 
     if cell_m is None:
         grid = square_grid(s.area, n_cells=int(np.clip(25 * k, 100, 2500)))
     else:
-        lo_x, lo_y, hi_x, hi_y = s.area.bounds
-        if (hi_x - lo_x) * (hi_y - lo_y) / cell_m**2 > GI_MAX_CELLS:
-            smallest = np.sqrt((hi_x - lo_x) * (hi_y - lo_y) / GI_MAX_CELLS)
-            raise ParameterError(f"gi_cell_m={cell_m!r} makes more than {GI_MAX_CELLS:,} Gi* cells over the study "
-                                 f"area: give at least {np.ceil(smallest):.0f} m")
+        _check_gi_cells(s.area.bounds, cell_m)  # checked before training too; the area's own bounds here
         grid = square_grid(s.area, side=cell_m)
     n = len(grid.cells)
     cell = grid.locate(s.centroids)
@@ -408,7 +502,7 @@ def hotspot_stability(
     top_k: int = TOP,
     runs: int = 10,
     drop: float = 0.0,
-    value: str | None = None,
+    value: "str | ArrayLike | None" = None,
     study_area: Any = None,
     random_state: int | np.random.Generator = 0,
     **gng_params: Any,
@@ -426,11 +520,16 @@ def hotspot_stability(
     top_k : int
         How many of the hottest points to compare, 1 <= top_k <= n_points.
     runs : int
-        Number of runs, at least 2.
+        Number of runs, from 2 to :data:`STABILITY_MAX_RUNS` (1,000); the
+        feature sets and distances kept for every pair of runs must fit the
+        memory (checked before the first run).
     drop : float
         Share of the features each run leaves out, 0 <= drop < 0.5.
     random_state : int or Generator
         Seed of the seeds (the report is reproducible with an integer).
+
+    Every parameter is checked first, before the layer is looked at
+    (:func:`check_stability_parameters`).
 
     Returns
     -------
@@ -439,22 +538,18 @@ def hotspot_stability(
     import geopandas as gpd
     import pandas as pd
 
-    if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)):
-        raise ParameterError(f"n_points must be an integer >= 3, got {n_points!r}")
-    if not isinstance(runs, (int, np.integer)) or runs < 2:
-        raise ParameterError(f"runs must be a whole number >= 2, got {runs!r}")
-    if not isinstance(top_k, (int, np.integer)) or not 1 <= top_k <= n_points:
-        raise ParameterError(f"top_k must be a whole number from 1 to n_points ({n_points}), got {top_k!r}")
-    if not (isinstance(drop, (int, float)) and 0 <= drop < 0.5):
-        raise ParameterError(f"drop must be a share of the features from 0 to below 0.5, got {drop!r}")
+    check_stability_parameters(n_points, top_k=top_k, runs=runs, drop=drop, value=value, study_area=study_area,
+                               random_state=random_state, **gng_params)
+    layer, value = with_weight_column(layer, value, role="value")
     features = feature_layer(layer, "layer", POLYGONAL + PUNCTUAL)
+    _check_stability_memory(runs, top_k, len(features))
+    if value is not None:  # checked (and missing values reported) once, not in every run
+        features = features.assign(**{value: numeric_column(features, value, role="value")})
     features = features.assign(_fid=np.arange(len(features)))
     if isinstance(random_state, np.random.Generator):
         seeds = random_state.integers(2**32, size=runs, dtype=np.uint64)
-    elif isinstance(random_state, (int, np.integer)) and not isinstance(random_state, bool) and random_state >= 0:
-        seeds = np.random.SeedSequence(int(random_state)).generate_state(runs)
     else:
-        raise ParameterError(f"random_state must be a non-negative integer or a Generator, got {random_state!r}")
+        seeds = np.random.SeedSequence(int(random_state)).generate_state(runs)
     tops, sets, present, frames, area = [], [], [], [], None
     for run, seed in enumerate(seeds):
         subset = features
@@ -487,4 +582,63 @@ def hotspot_stability(
         feature_jaccard_mean=float(np.mean(jaccard)), feature_jaccard_min=float(np.min(jaccard)),
         match_distance_median_m=float(np.median(distances)), match_distance_max_m=float(np.max(distances)),
         points=pts[["run", "seed", "rank", "score", "geometry"]],
+    )
+
+
+def check_stability_parameters(
+    n_points: int,
+    *,
+    top_k: int = TOP,
+    runs: int = 10,
+    drop: float = 0.0,
+    value: "str | ArrayLike | None" = None,
+    study_area: Any = None,
+    random_state: int | np.random.Generator = 0,
+    **gng_params: Any,
+) -> None:
+    """Check every parameter of :func:`hotspot_stability` without the layer.
+
+    Takes its keywords (all but ``layer``), so a caller can check them before
+    it reads any data: ``n_points`` (an integer >= 3), ``top_k`` (1 to
+    ``n_points``), ``runs`` (2 to :data:`STABILITY_MAX_RUNS`), ``drop`` (0 to
+    below 0.5), ``value``, the kind of ``study_area``, ``random_state`` (an
+    integer >= 0 or a Generator) and the GNG2D parameters. Whether the runs'
+    records fit the memory needs the number of features:
+    :func:`hotspot_stability` checks it before the first run.
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter, its value and what it must be.
+    """
+    m = check_integer("n_points", n_points, low=3)
+    check_integer("runs", runs, low=2, high=STABILITY_MAX_RUNS,
+                  hint="each run trains GNG2D anew and every pair of runs is compared")
+    check_integer("top_k", top_k, low=1, high=m, what=f"an integer from 1 to n_points ({m})")
+    check_number("drop", drop, low=0.0, high=0.5, high_open=True, what="a share of the features from 0 to below 0.5")
+    weight_spec("value", value)
+    check_study_area(study_area)
+    check_seed("random_state", random_state, none=False)
+    check_gng_run("n_points", n_points, random_state=None, progress=False,
+                  gng_params=_hotspot_gng(n_points, gng_params))
+
+
+def _stability_bytes(runs: int, top_k: int, n_features: int) -> int:
+    """The feature sets of every run and the matching distances of every pair of runs."""
+    return (2 * runs * n_features * resources.STABILITY_BYTES_PER_FEATURE
+            + runs * (runs - 1) * top_k * resources.STABILITY_BYTES_PER_DISTANCE)
+
+
+def _check_stability_memory(runs: int, top_k: int, n_features: int) -> None:
+    budget = resources.memory_budget()
+    low, high = 1, int(runs)  # the most runs that fit: bisection on an increasing cost
+    while high - low > 1:
+        mid = (low + high) // 2
+        low, high = (mid, high) if _stability_bytes(mid, top_k, n_features) <= budget else (low, mid)
+    fit = high if _stability_bytes(high, top_k, n_features) <= budget else low
+    resources.require_memory(
+        _stability_bytes(runs, top_k, n_features),
+        subject=f"runs={runs} would keep the top-{top_k} feature sets of {runs:,} runs over {n_features:,} "
+                f"features and {resources.format_count(runs * (runs - 1) * top_k)} matching distances",
+        fix=f"use fewer runs (at most {fit:,})" if fit >= 2 else "use fewer runs, or fewer features",
     )

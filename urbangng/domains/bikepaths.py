@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
-from numbers import Real
 from os import PathLike
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -25,8 +24,11 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
+from urbangng import resources
 from urbangng.export import LayeredResult
 from urbangng._errors import CRSError, DataError, ParameterError
+from urbangng._validation import check_choice, check_layer, check_number, weight_spec
+from urbangng.domains._catchments import check_gng_run
 from urbangng.domains._links import greedy_triangulation_links, mesh_links, mst_links
 
 if TYPE_CHECKING:
@@ -37,7 +39,7 @@ if TYPE_CHECKING:
     from urbangng.loaders.roads import RoadNetwork
     from urbangng.simplify import Simplification
 
-__all__ = ["BikeNetwork", "design_network", "BIKE_COST", "LINKS", "COVER_M"]
+__all__ = ["BikeNetwork", "design_network", "check_network_parameters", "BIKE_COST", "LINKS", "COVER_M"]
 
 log = logging.getLogger(__name__)
 
@@ -251,7 +253,9 @@ def design_network(
     roads : RoadNetwork
         The streets, from :func:`urbangng.load_roads` (projected).
     n_nodes : int
-        Number of key nodes, 3 <= n_nodes < the number of street nodes. Each
+        Number of key nodes, 3 <= n_nodes < the number of street nodes, and
+        few enough that every pair of them (about 64 bytes each) and a table
+        of their distances to every street node fit the memory. Each
         snaps to the nearest street node with a street open to bikes (not
         only motorways); key nodes that snap to the same street node are
         merged (logged).
@@ -277,6 +281,9 @@ def design_network(
         Show a progress bar during training.
     **gng_params
         Other :class:`urbangng.GNG2D` parameters.
+
+    Every parameter is checked first, before the streets are looked at
+    (:func:`check_network_parameters`).
 
     Returns
     -------
@@ -314,12 +321,9 @@ def design_network(
     from urbangng.layers import mesh_from
     from urbangng.simplify import simplify
 
+    check_network_parameters(n_nodes, weight=weight, link=link, max_link_m=max_link_m, buildings=buildings,
+                             random_state=random_state, progress=progress, **gng_params)
     _check_roads(roads)
-    if link not in LINKS:
-        raise ParameterError(f"link must be one of {', '.join(LINKS)}, got {link!r}")
-    if max_link_m is not None and not (isinstance(max_link_m, Real) and not isinstance(max_link_m, bool)
-                                       and np.isfinite(max_link_m) and max_link_m > 0):
-        raise ParameterError(f"max_link_m must be a positive distance in metres, got {max_link_m!r}")
     centroids = None
     if buildings is not None:
         from urbangng.domains._catchments import feature_layer
@@ -327,6 +331,8 @@ def design_network(
         b = feature_layer(buildings, "buildings").to_crs(roads.crs)
         centroids = np.asarray(shapely.centroid(np.asarray(b.geometry.values)))
     streets = _street_arrays(roads)
+    grid = _cover_grid(streets)
+    _check_network_memory(int(n_nodes), len(streets.xy), grid)
     mesh = mesh_from(roads, weight=weight)
     result = simplify(mesh, n_nodes, random_state=random_state, progress=progress, **gng_params)
 
@@ -369,7 +375,6 @@ def design_network(
     routes = _route(streets, key_street, np.unique(np.concatenate(list(candidates.values())), axis=0))
     edge_of = streets.edge_index()
 
-    grid = _cover_grid(streets)
     near_streets = grid.covered_area(streets.geometry)
     designs, rows = {}, {}
     for name, pairs in candidates.items():
@@ -396,6 +401,72 @@ def design_network(
     comparison = pd.DataFrame.from_dict(rows, orient="index").drop(columns="link")
     return BikeNetwork(node_gdf, links, network, metrics, comparison,
                        {name: d for name, d in designs.items() if name != link}, result, roads)
+
+
+def check_network_parameters(
+    n_nodes: int,
+    *,
+    weight: str | None = "road_class",
+    link: Literal["mesh", "mst", "greedy_triangulation"] = "mesh",
+    max_link_m: float | None = None,
+    buildings: "gpd.GeoDataFrame | None" = None,
+    random_state: int | np.random.Generator | None = None,
+    progress: bool = False,
+    **gng_params: Any,
+) -> None:
+    """Check every parameter of :func:`design_network` without the streets.
+
+    Takes its keywords (all but ``roads``), so a caller can check them before
+    it reads any data: ``n_nodes`` (an integer >= 3, and few enough that the
+    pairs of key nodes fit the memory: :data:`urbangng.resources.NETWORK_BYTES_PER_PAIR`
+    bytes per pair), ``weight`` (``"road_class"``, an edge attribute name or
+    None), ``link``, ``max_link_m`` (a positive distance), ``buildings``
+    (a GeoDataFrame, when given), ``random_state``, ``progress`` and the
+    GNG2D parameters.
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter, its value and what it must be.
+    DataError
+        ``buildings`` is not a GeoDataFrame.
+    """
+    weight_spec("weight of a road network", weight, arrays=False,
+                what="'road_class', the name of a numeric edge attribute or None",
+                hint="set the values as an edge attribute of roads.graph first")
+    check_choice("link", link, LINKS, what=f"one of {', '.join(LINKS)}")
+    check_number("max_link_m", max_link_m, low=0.0, low_open=True, none=True, what="a positive distance in metres")
+    if buildings is not None:
+        check_layer(buildings, "buildings", wanted="a GeoDataFrame of polygons (building footprints or parcels)",
+                    loader="urbangng.load_buildings")
+    check_gng_run("n_nodes", n_nodes, random_state=random_state, progress=progress, gng_params=gng_params)
+    k = int(n_nodes)
+    fit = int(np.sqrt(resources.memory_budget() / resources.NETWORK_BYTES_PER_PAIR))
+    resources.require_memory(
+        float(k) * k * resources.NETWORK_BYTES_PER_PAIR,
+        subject=f"n_nodes={k} key nodes would be linked and measured over {resources.format_count(k * (k - 1) / 2)} "
+                "pairs of them",
+        fix=f"ask for at most {fit:,} key nodes",
+    )
+
+
+def _check_network_memory(k: int, n_streets: int, grid: "_Raster") -> None:
+    """The key-by-street distances of the efficiency metric, and the coverage raster, must fit the memory."""
+    per_key = n_streets * 8  # one float64 distance per street node
+    resources.require_memory(
+        float(k) * per_key,
+        subject=f"n_nodes={k} key nodes over {n_streets:,} street nodes need a {k:,} x {n_streets:,} table of "
+                "network distances",
+        fix=f"ask for at most {max(int(resources.memory_budget() // per_key), 3):,} key nodes",
+    )
+    rows, cols = grid.shape
+    resources.require_memory(
+        float(rows) * cols * resources.COVER_BYTES_PER_CELL,
+        subject=f"the streets span {cols * COVER_CELL_M / 1000:.1f} x {rows * COVER_CELL_M / 1000:.1f} km, so the "
+                f"coverage raster of {COVER_CELL_M:g} m cells has {resources.format_count(float(rows) * cols)} cells",
+        fix="design the network district by district (load_roads of a smaller extract or area)",
+        error=DataError,
+    )
 
 
 def _route(streets: _Streets, key_street: NDArray[np.int64], pairs: NDArray[np.int64],

@@ -17,7 +17,10 @@ import numpy as np
 import shapely
 
 from urbangng.export import LayeredResult
+from urbangng._validation import weight_spec
 from urbangng.domains._catchments import (
+    check_gng_run,
+    check_study_area,
     cv,
     feature_layer,
     gini,
@@ -28,14 +31,16 @@ from urbangng.domains._catchments import (
     numeric_column,
     optional_column,
     serve,
+    with_weight_column,
 )
 from urbangng.simplify import Simplification
 
 if TYPE_CHECKING:
     import geopandas as gpd
     from matplotlib.axes import Axes
+    from numpy.typing import ArrayLike
 
-__all__ = ["DensityResult", "concentration_nodes", "WALK_M"]
+__all__ = ["DensityResult", "concentration_nodes", "check_concentration_parameters", "WALK_M"]
 
 #: "Within walking distance of a node": 400 m, about five minutes on foot.
 WALK_M = 400.0
@@ -104,7 +109,7 @@ def concentration_nodes(
     buildings: "gpd.GeoDataFrame",
     n_nodes: int,
     *,
-    weight: str | None = "floor_area_m2",
+    weight: "str | ArrayLike | None" = "floor_area_m2",
     study_area: Any = None,
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
@@ -122,9 +127,12 @@ def concentration_nodes(
         GNG2D puts on the very point of another (one building with much of
         the weight can pull several) are merged, with a warning, so there
         can be fewer.
-    weight : str or None
-        Numeric, non-negative column the nodes follow (default ``floor_area_m2``);
-        None weighs every building alike.
+    weight : str, array-like or None
+        Numeric, non-negative column the nodes follow (default ``floor_area_m2``),
+        or one such value per building (a Series aligned to the index, or an
+        array in the layer's order: it is added to the buildings as a column
+        named after the Series, or ``weight``); None weighs every building
+        alike. Missing values count as 0, with a warning.
     study_area : (Multi)Polygon or polygon GeoDataFrame, optional
         The area to tile with catchments; buildings whose centroid lies outside
         it are left out (on its edge counts as in). A shapely polygon is in the
@@ -138,6 +146,9 @@ def concentration_nodes(
         Show a progress bar during training.
     **gng_params
         Other :class:`urbangng.GNG2D` parameters.
+
+    Every parameter is checked first, before the buildings are looked at
+    (:func:`check_concentration_parameters`).
 
     Returns
     -------
@@ -165,6 +176,9 @@ def concentration_nodes(
     """
     import geopandas as gpd
 
+    check_concentration_parameters(n_nodes, weight=weight, study_area=study_area, random_state=random_state,
+                                   progress=progress, **gng_params)
+    buildings, weight = with_weight_column(buildings, weight)
     layer = feature_layer(buildings, "buildings")
     values = numeric_column(layer, weight)
     s = serve(layer, values, n_nodes, study_area=study_area, random_state=random_state, progress=progress,
@@ -210,3 +224,30 @@ def concentration_nodes(
         "baseline_mean_distance_m": float(np.average(b_dist, weights=values)),
     }
     return DensityResult(nodes_gdf, catchments, s.served_layer(), metrics, s.simplification, s.area)
+
+
+def check_concentration_parameters(
+    n_nodes: int,
+    *,
+    weight: "str | ArrayLike | None" = "floor_area_m2",
+    study_area: Any = None,
+    random_state: int | np.random.Generator | None = None,
+    progress: bool = False,
+    **gng_params: Any,
+) -> None:
+    """Check every parameter of :func:`concentration_nodes` without the buildings.
+
+    Takes its keywords (all but ``buildings``), so a caller can check them
+    before it reads any data: ``n_nodes`` (an integer >= 3), ``weight`` (a
+    column name, one value per building, or None), the kind of
+    ``study_area``, ``random_state``, ``progress`` and the GNG2D parameters
+    (see :func:`urbangng.simplify.check_simplify_parameters`).
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter, its value and what it must be.
+    """
+    weight_spec("weight", weight)
+    check_study_area(study_area)
+    check_gng_run("n_nodes", n_nodes, random_state=random_state, progress=progress, gng_params=gng_params)

@@ -11,23 +11,33 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
-from numbers import Real
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
 
 from urbangng.export import LayeredResult
-from urbangng._errors import DataError, ParameterError
-from urbangng.domains._catchments import Service, feature_layer, numeric_column, optional_column, serve
+from urbangng._errors import DataError
+from urbangng._validation import check_integer, check_number, weight_spec
+from urbangng.domains._catchments import (
+    Service,
+    check_gng_run,
+    check_study_area,
+    feature_layer,
+    numeric_column,
+    optional_column,
+    serve,
+    with_weight_column,
+)
 
 if TYPE_CHECKING:
     import geopandas as gpd
     from matplotlib.axes import Axes
+    from numpy.typing import ArrayLike
 
     from urbangng.simplify import Simplification
 
-__all__ = ["AccessPoints", "site_access_points"]
+__all__ = ["AccessPoints", "site_access_points", "check_access_point_parameters"]
 
 log = logging.getLogger(__name__)
 
@@ -97,7 +107,7 @@ def site_access_points(
     radius_m: float,
     n_aps: int | None = None,
     target_coverage: float = 0.95,
-    weight: str | None = "dwellings",
+    weight: "str | ArrayLike | None" = "dwellings",
     capacity: float | None = None,
     study_area: Any = None,
     random_state: int | np.random.Generator | None = None,
@@ -126,9 +136,13 @@ def site_access_points(
     target_coverage : float
         Share of the weight to cover, in (0, 1]. With a fixed ``n_aps``, a
         shortfall is a warning that says what was reached.
-    weight : "dwellings", "floor_area_m2", column or None
+    weight : "dwellings", "floor_area_m2", column, array-like or None
         What the access points follow and what coverage counts; None counts
-        buildings. Buildings of weight 0 (uninhabited) draw no access point.
+        buildings. One value per building (a Series aligned to the index, or
+        an array in the layer's order) is added to the buildings as a column
+        named after the Series, or ``weight``. Buildings of weight 0
+        (uninhabited) draw no access point; missing values count as 0, with
+        a warning.
     capacity : float, optional
         Most weight one access point may serve (e.g. dwellings per AP). An
         access point's load is the weight of the covered buildings nearest to
@@ -145,6 +159,9 @@ def site_access_points(
         Show a progress bar during training.
     **gng_params
         Other :class:`urbangng.GNG2D` parameters.
+
+    Every parameter is checked first, before the buildings are looked at
+    (:func:`check_access_point_parameters`).
 
     Returns
     -------
@@ -167,14 +184,10 @@ def site_access_points(
     >>> wifi.metrics["weight_covered"] >= 0.95
     True
     """
-    if not (_real(radius_m) and radius_m > 0):
-        raise ParameterError(f"radius_m must be a positive distance in metres, got {radius_m!r}")
-    if not (_real(target_coverage) and 0 < target_coverage <= 1):
-        raise ParameterError(f"target_coverage must be a share in (0, 1], got {target_coverage!r}")
-    if capacity is not None and not (_real(capacity) and capacity > 0):
-        raise ParameterError(f"capacity must be a positive weight per access point, got {capacity!r}")
-    if n_aps is not None and (isinstance(n_aps, bool) or not isinstance(n_aps, (int, np.integer))):
-        raise ParameterError(f"n_aps must be a whole number >= 3 or None, got {n_aps!r}")
+    check_access_point_parameters(radius_m=radius_m, n_aps=n_aps, target_coverage=target_coverage, weight=weight,
+                                  capacity=capacity, study_area=study_area, random_state=random_state,
+                                  progress=progress, **gng_params)
+    buildings, weight = with_weight_column(buildings, weight)
     layer = feature_layer(buildings, "buildings")
     values = numeric_column(layer, weight)
     if capacity is not None and values.max() > capacity:
@@ -205,8 +218,41 @@ def site_access_points(
     return _result(s, cover, radius_m, weight, target_coverage, capacity, search)
 
 
-def _real(value: Any) -> bool:
-    return isinstance(value, Real) and not isinstance(value, bool) and bool(np.isfinite(value))
+def check_access_point_parameters(
+    *,
+    radius_m: float,
+    n_aps: int | None = None,
+    target_coverage: float = 0.95,
+    weight: "str | ArrayLike | None" = "dwellings",
+    capacity: float | None = None,
+    study_area: Any = None,
+    random_state: int | np.random.Generator | None = None,
+    progress: bool = False,
+    **gng_params: Any,
+) -> None:
+    """Check every parameter of :func:`site_access_points` without the buildings.
+
+    Takes its keywords (all but ``buildings``), so a caller can check them
+    before it reads any data: ``radius_m`` (a positive distance), ``n_aps``
+    (an integer >= 3 or None), ``target_coverage`` (a share in (0, 1]),
+    ``weight``, ``capacity`` (a positive weight or None), the kind of
+    ``study_area``, ``random_state``, ``progress`` and the GNG2D parameters
+    (for the search, ``n_aps=None``, at its smallest count, 3).
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter, its value and what it must be.
+    """
+    check_number("radius_m", radius_m, low=0.0, low_open=True, what="a positive distance in metres")
+    check_integer("n_aps", n_aps, low=3, none=True)
+    check_number("target_coverage", target_coverage, low=0.0, high=1.0, low_open=True, what="a share in (0, 1]")
+    check_number("capacity", capacity, low=0.0, low_open=True, none=True,
+                 what="a positive weight per access point")
+    weight_spec("weight", weight)
+    check_study_area(study_area)
+    check_gng_run("n_aps", 3 if n_aps is None else n_aps, random_state=random_state, progress=progress,
+                  gng_params=gng_params)
 
 
 def _meets(cover: dict[str, Any], target: float, capacity: float | None) -> bool:
@@ -218,30 +264,34 @@ def _search(run, target: float, capacity: float | None, most: int, search: list[
     if most < 3:
         raise DataError(f"the buildings of positive weight have {most + 1} distinct centroids: too few to site "
                         "3 access points")
-    tried: dict[int, tuple[Service, dict[str, Any]]] = {}
-
-    def attempt(n: int) -> bool:
-        s, cover = tried[n] = run(n)
+    # Only the run at ``high`` (the fewest found to meet the target) is kept, not every run tried:
+    # each holds a mesh of the buildings and its simplification.
+    def attempt(n: int) -> tuple[bool, tuple[Service, dict[str, Any]]]:
+        s, cover = result = run(n)
         search.append({"n_aps": n, "weight_covered": cover["weight_covered"], "max_load": cover["max_load"]})
-        return _meets(cover, target, capacity)
+        return _meets(cover, target, capacity), result
 
     low, n = 2, 3  # low: the largest number known to fail
-    while not attempt(n):
+    met, result = attempt(n)
+    while not met:
         if n == most:
-            best = tried[n][1]
+            best = result[1]
             load = f", largest load {best['max_load']:g}" if capacity is not None else ""
             raise DataError(f"the target coverage {100 * target:.1f}% cannot be reached: {most} access points "
                             f"(the most, one fewer than the distinct inhabited buildings) cover "
                             f"{100 * best['weight_covered']:.1f}%{load}; give a larger radius_m or a lower target")
         low, n = n, min(2 * n, most)
-    high = n
+        met, result = attempt(n)
+    high, kept = n, result
     while high - low > 1:
         mid = (low + high) // 2
-        if attempt(mid):
-            high = mid
+        met, result = attempt(mid)
+        if met:
+            high, kept = mid, result
         else:
             low = mid
-    return tried[high]
+        del result
+    return kept
 
 
 def _coverage(s: Service, radius_m: float, capacity: float | None) -> dict[str, Any]:

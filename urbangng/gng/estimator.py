@@ -8,18 +8,27 @@ from __future__ import annotations
 
 import logging
 import math
-import numbers
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from urbangng import resources
 from urbangng._errors import ParameterError
-from urbangng._validation import as_points, as_weights, count_distinct
+from urbangng._validation import (
+    as_points,
+    as_weights,
+    check_choice,
+    check_flag,
+    check_integer,
+    check_number,
+    check_seed,
+    count_distinct,
+)
 from urbangng.gng import _kernels
 
-__all__ = ["GNG2D"]
+__all__ = ["GNG2D", "check_gng_parameters"]
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +49,73 @@ _MAX_SIGNALS = 1 << 62
 _MAX_NODES = 1 << 25
 #: Signals used to measure the cost of a candidate grid.
 _PROBE_QUERIES = 2048
+
+
+def check_gng_parameters(
+    n_nodes: int,
+    *,
+    eps_winner: float = 0.1,
+    eps_neighbor: float = 0.001,
+    epoch_length: int | None = None,
+    n_iter: int | None = None,
+    init: Literal["spread", "sample", "uniform"] = "spread",
+    schedule: Literal["constant", "exponential"] = "constant",
+    final_step_ratio: float = 0.01,
+    random_state: int | np.random.Generator | None = None,
+    progress: bool = False,
+    count_name: str = "n_nodes",
+) -> None:
+    """Check every :class:`GNG2D` parameter without the data; raise ParameterError on the first bad one.
+
+    Takes the keywords of :class:`GNG2D`. Besides each value's type and range,
+    the training budget is checked against memory: the number of epochs,
+    ``ceil(n_iter / epoch_length)`` with the defaults resolved from
+    ``n_nodes``, is at most 1,000,000, and their per-epoch statistics
+    (:data:`urbangng.resources.EPOCH_BYTES` each) must fit the memory
+    available. What needs the points (``n_nodes`` below their number of
+    distinct points) is checked by :meth:`GNG2D.fit`.
+
+    ``count_name`` is what the caller calls the node count (``n_points`` for
+    hot points), for the messages.
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter, its value and what it must be.
+    """
+    m = check_integer(count_name, n_nodes, low=3, high=_MAX_NODES)
+    check_number("eps_winner", eps_winner, low=0.0, high=1.0, low_open=True)
+    check_number("eps_neighbor", eps_neighbor, low=0.0, high=1.0, low_open=True)
+    if eps_neighbor > eps_winner:
+        raise ParameterError(
+            f"eps_neighbor ({eps_neighbor!r}) must not exceed eps_winner ({eps_winner!r}): "
+            "the winner is meant to move the most"
+        )
+    for name, value in (("epoch_length", epoch_length), ("n_iter", n_iter)):
+        check_integer(name, value, low=1, high=_MAX_SIGNALS, none=True,
+                      what="a positive integer (signals) up to 2**62, or None")
+    check_choice("init", init, ("sample", "spread", "uniform"))
+    check_choice("schedule", schedule, ("constant", "exponential"))
+    check_number("final_step_ratio", final_step_ratio, low=0.0, high=1.0, low_open=True)
+    check_seed("random_state", random_state)
+    check_flag("progress", progress)
+    total = int(n_iter) if n_iter is not None else 3000 * m
+    length = int(epoch_length) if epoch_length is not None else 100 * m
+    n_epochs = -(-total // length)
+    if n_epochs > _MAX_EPOCHS:
+        raise ParameterError(
+            f"n_iter / epoch_length gives {n_epochs:,} epochs, more than {_MAX_EPOCHS:,}; "
+            f"use a longer epoch_length (each epoch ends with an O(n_nodes) dead-node check)"
+        )
+    resources.require_memory(
+        n_epochs * resources.EPOCH_BYTES,
+        subject=f"n_iter / epoch_length gives {n_epochs:,} epochs of training statistics",
+        fix=f"use a longer epoch_length (at least {-(-total // max(_epochs_that_fit(), 1)):,} signals)",
+    )
+
+
+def _epochs_that_fit() -> int:
+    return int(resources.memory_budget() // resources.EPOCH_BYTES)
 
 
 class GNG2D:
@@ -182,44 +258,11 @@ class GNG2D:
 
     # ------------------------------------------------------------------ checks
     def _check_params(self) -> None:
-        m = self.n_nodes
-        if isinstance(m, bool) or not isinstance(m, numbers.Integral) or m < 3:
-            raise ParameterError(f"n_nodes must be an integer >= 3, got {m!r}")
-        if m > _MAX_NODES:
-            raise ParameterError(f"n_nodes must be at most {_MAX_NODES:,}, got {m:,}")
-        for name in ("eps_winner", "eps_neighbor"):
-            value = getattr(self, name)
-            if not isinstance(value, numbers.Real) or not (0.0 < value <= 1.0):
-                raise ParameterError(f"{name} must be a number in (0, 1], got {value!r}")
-        if self.eps_neighbor > self.eps_winner:
-            raise ParameterError(
-                f"eps_neighbor ({self.eps_neighbor!r}) must not exceed eps_winner "
-                f"({self.eps_winner!r}): the winner is meant to move the most"
-            )
-        for name in ("epoch_length", "n_iter"):
-            value = getattr(self, name)
-            if value is None:
-                continue
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not 1 <= value <= _MAX_SIGNALS:
-                raise ParameterError(
-                    f"{name} must be a positive integer (signals) up to 2**62, or None, got {value!r}"
-                )
-        if self.init not in ("sample", "spread", "uniform"):
-            raise ParameterError(f"init must be 'sample', 'spread' or 'uniform', got {self.init!r}")
-        if self.schedule not in ("constant", "exponential"):
-            raise ParameterError(f"schedule must be 'constant' or 'exponential', got {self.schedule!r}")
-        r = self.final_step_ratio
-        if not isinstance(r, numbers.Real) or not (0.0 < r <= 1.0):
-            raise ParameterError(f"final_step_ratio must be a number in (0, 1], got {r!r}")
-        seed = self.random_state
-        if not (
-            seed is None
-            or isinstance(seed, np.random.Generator)
-            or (isinstance(seed, numbers.Integral) and not isinstance(seed, bool) and seed >= 0)
-        ):
-            raise ParameterError(
-                f"random_state must be a non-negative integer, a numpy Generator or None, got {seed!r}"
-            )
+        check_gng_parameters(
+            self.n_nodes, eps_winner=self.eps_winner, eps_neighbor=self.eps_neighbor,
+            epoch_length=self.epoch_length, n_iter=self.n_iter, init=self.init, schedule=self.schedule,
+            final_step_ratio=self.final_step_ratio, random_state=self.random_state, progress=self.progress,
+        )
 
     # --------------------------------------------------------------------- fit
     def fit(self, points: ArrayLike, weights: ArrayLike | None = None) -> "GNG2D":
@@ -253,12 +296,7 @@ class GNG2D:
         rng = np.random.default_rng(self.random_state)
         n_iter = int(self.n_iter) if self.n_iter is not None else 3000 * m
         epoch_length = int(self.epoch_length) if self.epoch_length is not None else 100 * m
-        n_epochs = math.ceil(n_iter / epoch_length)
-        if n_epochs > _MAX_EPOCHS:
-            raise ParameterError(
-                f"n_iter / epoch_length gives {n_epochs:,} epochs, more than {_MAX_EPOCHS:,}; "
-                f"use a longer epoch_length (each epoch ends with an O(n_nodes) dead-node check)"
-            )
+        n_epochs = math.ceil(n_iter / epoch_length)  # within _MAX_EPOCHS and the memory: checked above
 
         if w is None:
             prob = np.empty(0, np.float64)

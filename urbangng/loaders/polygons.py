@@ -14,7 +14,7 @@ import shapely
 from urbangng._errors import DataError, ParameterError
 from urbangng.loaders.osm import is_osm_file, osm_tag, read_osm_layer
 from urbangng.loaders.vector import read_layer
-from urbangng.projection import require_metric_crs, to_metric
+from urbangng.projection import declare_crs, require_metric_crs, to_metric
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -35,7 +35,12 @@ DWELLING_COLUMNS = ("dwellings", "numberOfDwellings")
 
 
 def load_parcels(
-    source: Any, *, layer: str | None = None, crs: Any = "auto", assume_crs: Any = None
+    source: Any,
+    *,
+    layer: str | None = None,
+    crs: Any = "auto",
+    assume_crs: Any = None,
+    check_crs: bool = True,
 ) -> "gpd.GeoDataFrame":
     """Cadastral parcels as valid polygons in a metric CRS, with ``area_m2``.
 
@@ -50,7 +55,14 @@ def load_parcels(
         ``"auto"`` keeps a metric CRS and reprojects anything else (geographic,
         Web Mercator, feet) to the local UTM zone; or the metric CRS to use.
     assume_crs : CRS-like, optional
-        CRS of a source that has none.
+        The CRS the source's coordinates are in: assigned to a source that has
+        none, and replacing the WGS84 default of a GeoJSON file without a
+        ``"crs"`` member. Refused (:class:`~urbangng.CRSError`) when the source
+        declares a different CRS.
+    check_crs : bool, default True
+        Check that the coordinates fit the CRS they are declared in
+        (:func:`urbangng.projection.check_coordinates`). ``False`` skips the
+        check that coordinates lie in the CRS's area of use.
 
     Examples
     --------
@@ -59,7 +71,8 @@ def load_parcels(
     >>> plots.crs.to_epsg(), len(plots)
     (32633, 407)
     """
-    gdf = _polygons(_read(source, layer, osm_layer=None), crs=crs, assume_crs=assume_crs, what="parcels")
+    gdf = _polygons(_read(source, layer, osm_layer=None), crs=crs, assume_crs=assume_crs, check_crs=check_crs,
+                    what="parcels")
     gdf["area_m2"] = gdf.geometry.area
     return gdf
 
@@ -70,6 +83,7 @@ def load_buildings(
     layer: str | None = None,
     crs: Any = "auto",
     assume_crs: Any = None,
+    check_crs: bool = True,
     levels: str | float | None = None,
     default_levels: float | None = 1.0,
 ) -> "gpd.GeoDataFrame":
@@ -90,7 +104,7 @@ def load_buildings(
         ``.osm.gz``: every ``building=*`` area, ways and multipolygon
         relations), any polygon layer GDAL reads (including Catastro
         ``cons.shp`` and INSPIRE ``buildingpart`` GML), or a GeoDataFrame.
-    layer, crs, assume_crs
+    layer, crs, assume_crs, check_crs
         As in :func:`load_parcels`.
     levels : str or float, optional
         Column of storeys, or one number for all.
@@ -110,7 +124,7 @@ def load_buildings(
         if raw.empty:
             raise DataError(f"{str(source)!r} has no building (no area tagged building=*)")
         raw = raw.assign(**{"building:levels": osm_tag(raw, "building:levels")})
-    gdf = _polygons(raw, crs=crs, assume_crs=assume_crs, what="buildings")
+    gdf = _polygons(raw, crs=crs, assume_crs=assume_crs, check_crs=check_crs, what="buildings")
     gdf["area_m2"] = gdf.geometry.area
     gdf["levels"] = _levels(gdf, levels, default_levels)
     gdf["floor_area_m2"] = gdf["area_m2"] * gdf["levels"]
@@ -142,8 +156,11 @@ def _read(source: Any, layer: str | None, *, osm_layer: str | None) -> "gpd.GeoD
     return read_layer(source, layer=layer)
 
 
-def _polygons(gdf: "gpd.GeoDataFrame", *, crs: Any, assume_crs: Any, what: str) -> "gpd.GeoDataFrame":
+def _polygons(
+    gdf: "gpd.GeoDataFrame", *, crs: Any, assume_crs: Any, check_crs: bool, what: str
+) -> "gpd.GeoDataFrame":
     """Valid (multi)polygons only, in the metric CRS asked for; raise if none is left."""
+    target = None if _is_auto(crs) else require_metric_crs(crs)
     geoms = np.asarray(gdf.geometry.values)
     present = ~(shapely.is_missing(geoms) | shapely.is_empty(geoms))
     invalid = present & ~shapely.is_valid(geoms)
@@ -160,12 +177,12 @@ def _polygons(gdf: "gpd.GeoDataFrame", *, crs: Any, assume_crs: Any, what: str) 
     out = gdf[polygonal].copy()
     out.geometry = geoms[polygonal]
     out = out.reset_index(drop=True)
-    if crs == "auto":
-        return to_metric(out, assume_crs=assume_crs)
-    target = require_metric_crs(crs)
-    if out.crs is None:
-        out = to_metric(out, assume_crs=assume_crs)  # raises without assume_crs
-    return out.to_crs(target)
+    out = declare_crs(out, assume_crs=assume_crs, check_crs=check_crs, what=f"the {what} layer")
+    return to_metric(out, check_crs=False) if target is None else out.to_crs(target)
+
+
+def _is_auto(crs: Any) -> bool:
+    return isinstance(crs, str) and crs == "auto"
 
 
 def _polygonal(geoms: np.ndarray) -> np.ndarray:

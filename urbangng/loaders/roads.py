@@ -22,10 +22,11 @@ from xml.sax.saxutils import quoteattr
 
 import pandas as pd
 
-from urbangng._errors import DataError, InputFileError, ParameterError
+from urbangng._errors import CRSError, DataError, InputFileError, ParameterError
 from urbangng.loaders.osm import is_osm_file
 from urbangng.loaders.vector import read_layer
-from urbangng.projection import needs_reprojection, require_metric_crs, to_metric
+from urbangng.projection import (check_coordinates, declare_crs, needs_reprojection, require_metric_crs,
+                                 settle_crs, to_metric)
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -82,6 +83,7 @@ def load_roads(
     crs: Any = "auto",
     layer: str | None = None,
     assume_crs: Any = None,
+    check_crs: bool = True,
 ) -> RoadNetwork:
     """The street network of an OpenStreetMap extract, a line layer or an osmnx graph, projected.
 
@@ -103,7 +105,15 @@ def load_roads(
     layer : str, optional
         Layer of a multi-layer line file.
     assume_crs : CRS-like, optional
-        CRS of a line layer that has none.
+        The CRS the source's coordinates are in: assigned to a line layer or
+        graph that has none, and replacing the WGS84 default of a GeoJSON file
+        without a ``"crs"`` member. Refused (:class:`~urbangng.CRSError`) when
+        it contradicts the CRS the source declares (an OpenStreetMap extract is
+        always EPSG:4326).
+    check_crs : bool, default True
+        Check that the coordinates of a line layer or graph fit the CRS they are
+        declared in (:func:`urbangng.projection.check_coordinates`). ``False``
+        skips the check that coordinates lie in the CRS's area of use.
 
     Examples
     --------
@@ -120,12 +130,13 @@ def load_roads(
     import geopandas as gpd
 
     if isinstance(source, nx.MultiDiGraph):
-        graph = source
+        graph = _declared_graph(source, assume_crs, check_crs)
     elif isinstance(source, (str, PathLike)) and is_osm_file(source):
+        settle_crs("EPSG:4326", assume_crs, what=f"the OpenStreetMap extract {Path(source).name!r}")
         graph = _graph_from_extract(Path(source), network_type)
     elif isinstance(source, (str, PathLike, gpd.GeoDataFrame)):
         lines = source if isinstance(source, gpd.GeoDataFrame) else read_layer(source, layer=layer)
-        graph = _graph_from_lines(lines, network_type, crs, assume_crs)
+        graph = _graph_from_lines(lines, network_type, crs, assume_crs, check_crs)
     else:
         raise ParameterError(
             f"source must be an OSM extract, a line layer or an osmnx graph, got {type(source).__name__}"
@@ -142,6 +153,28 @@ def load_roads(
     log.info("street network: %d nodes, %d edges in %s", projected.number_of_nodes(),
              projected.number_of_edges(), projected.graph["crs"])
     return RoadNetwork(projected)
+
+
+def _declared_graph(graph: "nx.MultiDiGraph", assume_crs: Any, check_crs: bool) -> "nx.MultiDiGraph":
+    """``graph`` with its CRS settled by the assume_crs rule and its node coordinates checked."""
+    import numpy as np
+
+    what = "the street graph"
+    current = graph.graph.get("crs")
+    crs, assumed = settle_crs(current, assume_crs, what=what)
+    if crs is None:
+        raise CRSError(
+            f"{what} has no CRS (graph.graph['crs']); say which one its node coordinates are in with "
+            "assume_crs, e.g. assume_crs='EPSG:25830' (--assume-crs on the command line)"
+        )
+    if assumed:
+        graph = graph.copy()  # never change the caller's graph
+        graph.graph["crs"] = crs
+    if check_crs and graph.number_of_nodes():
+        xy = np.array([(d.get("x", np.nan), d.get("y", np.nan)) for _, d in graph.nodes(data=True)], dtype=float)
+        if np.isfinite(xy).all():
+            check_coordinates((*xy.min(axis=0), *xy.max(axis=0)), crs, what=what, assumed=assumed)
+    return graph
 
 
 # ------------------------------------------------------------ OSM reading
@@ -273,15 +306,18 @@ def _write_osm_xml(path: Path, nodes, pieces) -> None:
 
 
 # ------------------------------------------------------------ line layers
-def _graph_from_lines(lines: "gpd.GeoDataFrame", network_type: str, crs: Any, assume_crs: Any):
+def _graph_from_lines(lines: "gpd.GeoDataFrame", network_type: str, crs: Any, assume_crs: Any,
+                      check_crs: bool = True):
     """A two-way osmnx graph whose edges are the layer's lines."""
     import geopandas as gpd
     import numpy as np
     import osmnx as ox
     import shapely
 
-    lines = to_metric(lines, assume_crs=assume_crs) if crs == "auto" else (
-        to_metric(lines, assume_crs=assume_crs).to_crs(require_metric_crs(crs)))
+    auto = isinstance(crs, str) and crs == "auto"
+    target = None if auto else require_metric_crs(crs)
+    lines = declare_crs(lines, assume_crs=assume_crs, check_crs=check_crs, what="the line layer")
+    lines = to_metric(lines, check_crs=False) if target is None else lines.to_crs(target)
     lines = lines.explode(index_parts=False, ignore_index=True)
     is_line = (lines.geometry.geom_type == "LineString") & ~lines.geometry.is_empty
     if (~is_line).any():

@@ -1,0 +1,317 @@
+"""Output paths that are checked before the work, and files that are replaced all or nothing.
+
+What every writer in urbangng relies on (the guarantees are listed in
+``docs/reliability.md``):
+
+* :func:`check_input_path` refuses a missing, unreadable or non-regular input;
+* :func:`check_output_path` refuses, before any work, an output whose folder is
+  missing or not writable, whose name is too long for the file system, or which
+  exists and is not a regular file (a folder, a FIFO, a device);
+* temporary files have short hidden names in the output's folder
+  (``.urbangng-<random>.tmp<suffix>``), so they never make a name too long and a
+  rename never crosses file systems; every way out of a writer removes them;
+* :func:`replace_together` puts several finished files in place as one step: if
+  one cannot be replaced, those already replaced get their old content back;
+* :func:`deferred_signals` holds SIGINT, SIGTERM and SIGHUP back during such a
+  step, and :func:`signals_as_exceptions` turns SIGTERM and SIGHUP into an
+  exception, so the clean-up code runs whatever signal ends the process.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import signal
+import stat
+import threading
+import uuid
+from collections.abc import Iterator, Sequence
+from os import PathLike
+from pathlib import Path
+
+from urbangng._errors import InputFileError, OutputExistsError, ParameterError, UrbanGNGError
+
+__all__ = [
+    "Terminated",
+    "check_output_path",
+    "check_input_path",
+    "temporary_sibling",
+    "remove_quietly",
+    "replacing",
+    "replace_together",
+    "deferred_signals",
+    "signals_as_exceptions",
+    "describe_os_error",
+    "fsync_file",
+    "fsync_folder",
+    "NO_HARD_LINKS",
+    "as_write_error",
+]
+
+#: The signals a terminal or a scheduler sends to end a process.
+ENDING_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+
+class Terminated(SystemExit):
+    """SIGTERM or SIGHUP arrived: the process ends with status 128 + the signal's number.
+
+    A ``SystemExit``, so nothing that catches ``Exception`` swallows it, while
+    ``finally`` blocks and context managers still clean up.
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(128 + signum)
+        self.signum = signum
+
+    def __str__(self) -> str:
+        return f"terminated by {signal.Signals(self.signum).name}"
+
+
+def _in_main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+@contextlib.contextmanager
+def signals_as_exceptions() -> Iterator[None]:
+    """Within the block, SIGTERM and SIGHUP raise :class:`Terminated` instead of killing the process.
+
+    Only signals whose handler is the default one are taken over (a program that
+    handles them itself keeps its handler), and only in the main thread, where
+    Python runs signal handlers. SIGINT already raises ``KeyboardInterrupt``.
+    """
+    if not _in_main_thread():
+        yield
+        return
+    previous = {}
+
+    def raise_terminated(signum, frame):
+        raise Terminated(signum)
+
+    for name in ("SIGTERM", "SIGHUP"):
+        signum = getattr(signal, name, None)
+        if signum is not None and signal.getsignal(signum) is signal.SIG_DFL:
+            previous[signum] = signal.signal(signum, raise_terminated)
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+@contextlib.contextmanager
+def deferred_signals() -> Iterator[None]:
+    """Hold SIGINT, SIGTERM and SIGHUP back until the block ends, then deliver them.
+
+    For the few steps that must not stop halfway (a commit and the renames that
+    go with it). A signal that arrives meanwhile is recorded and raised again
+    once the block is done, so the process still ends, with everything in place.
+    Python handlers only ever run in the main thread, so elsewhere nothing needs
+    holding back.
+    """
+    if not _in_main_thread():
+        yield
+        return
+    arrived: list[int] = []
+    previous = {}
+    for signum in ENDING_SIGNALS:
+        handler = signal.getsignal(signum)
+        if handler is signal.SIG_IGN or handler is None:
+            continue  # ignored stays ignored; None: set from C, leave it be
+        previous[signum] = signal.signal(signum, lambda s, f: arrived.append(s))
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        for signum in dict.fromkeys(arrived):
+            signal.raise_signal(signum)
+
+
+#: ``os.link`` errors that mean "this file system has no hard links" (FAT, exFAT, some network shares).
+NO_HARD_LINKS = {errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EXDEV, errno.EMLINK, errno.ENOSYS}
+
+
+def fsync_file(path: str | PathLike[str]) -> None:
+    """Flush ``path``'s content to the disk, so a rename after a power cut never names a truncated file."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def fsync_folder(folder: str | PathLike[str]) -> None:
+    """Flush a folder's entries (its renames) to the disk, where the system allows it."""
+    with contextlib.suppress(OSError):  # not every system can open a folder (Windows)
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def temporary_sibling(path: str | PathLike[str], suffix: str | None = None) -> Path:
+    """A fresh hidden name in ``path``'s folder: ``.urbangng-<12 hex>.tmp<suffix>``.
+
+    Short whatever ``path`` is, so it fits every file system that ``path`` fits.
+    """
+    path = Path(path)
+    return path.with_name(f".urbangng-{uuid.uuid4().hex[:12]}.tmp{path.suffix if suffix is None else suffix}")
+
+
+def remove_quietly(*paths: str | PathLike[str]) -> None:
+    """Remove files that may not exist, never raising: clean-up must not hide the error that caused it."""
+    for p in paths:
+        with contextlib.suppress(OSError):
+            os.unlink(p)
+
+
+def describe_os_error(exc: BaseException) -> str:
+    """A one-line reason for a failed write, without library internals."""
+    code = getattr(exc, "errno", None)
+    text = str(exc)
+    if code in (errno.ENOSPC, errno.EDQUOT) or "disk is full" in text or "No space left" in text:
+        return "the disk is full (or the quota reached): free some space and try again"
+    if code == errno.EFBIG or "File too large" in text:
+        return "the file grew past the size this file system or process may write"
+    if code in (errno.EACCES, errno.EPERM, errno.EROFS) or "readonly" in text or "read-only" in text:
+        return "permission denied: the folder or file is read-only"
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
+    lines = text.strip().splitlines()
+    return lines[0] if lines else type(exc).__name__
+
+
+def _name_limit(folder: Path) -> int:
+    try:
+        return os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        return 255
+
+
+def check_output_path(path: str | PathLike[str], *, what: str = "output", reserve: int = 0) -> Path:
+    """Raise unless a file could be written at ``path``; return it as a ``Path``.
+
+    Checked: the folder exists and a file can be created in it (by creating and
+    removing a probe, which is the only test that also holds for read-only mounts
+    and for root), the name fits the file system with ``reserve`` bytes to spare
+    (SQLite puts its ``-journal`` beside a database), and what is at ``path``
+    now, if anything, is a regular file. Nothing at ``path`` is opened, so a FIFO
+    or a device there cannot hang the check.
+    """
+    path = Path(path)
+    limit = _name_limit(path.parent if str(path.parent) else Path("."))
+    size = len(os.fsencode(path.name))
+    if size + reserve > limit:
+        extra = f" (and {reserve} more for the database's journal file beside it)" if reserve else ""
+        raise ParameterError(f"the {what} name {path.name[:40]!r}... is {size} bytes long, more than this file "
+                             f"system allows{extra}: at most {limit - reserve}; choose a shorter name")
+    try:
+        folder_ok = path.parent.is_dir()
+    except OSError as exc:
+        raise ParameterError(f"cannot use the {what} path {str(path)[:80]!r}...: {describe_os_error(exc)}") from None
+    if not folder_ok:
+        raise ParameterError(f"the {what} folder {str(path.parent)!r} does not exist; create it first")
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as exc:  # ENAMETOOLONG for the whole path, ELOOP, EACCES on the folder...
+        raise ParameterError(f"cannot use the {what} path {str(path)[:80]!r}: {describe_os_error(exc)}") from None
+    if mode is not None and stat.S_ISDIR(mode):
+        raise OutputExistsError(f"the {what} {str(path)!r} is a folder; give a file path")
+    if mode is not None and not stat.S_ISREG(mode):
+        raise OutputExistsError(f"the {what} {str(path)!r} is not a regular file (a pipe, socket or device); "
+                                "choose another path")
+    probe = temporary_sibling(path, ".probe")
+    try:
+        fd = os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600)
+        os.close(fd)
+    except OSError as exc:
+        raise ParameterError(f"cannot write in the {what} folder {str(path.parent)!r}: "
+                             f"{describe_os_error(exc)}") from None
+    finally:
+        remove_quietly(probe)
+    if mode is not None and not os.access(path, os.W_OK):
+        raise ParameterError(f"the {what} {str(path)!r} is read-only; choose another path or make it writable")
+    return path
+
+
+def check_input_path(path: str | PathLike[str], *, what: str = "input file") -> Path:
+    """Raise :class:`~urbangng.InputFileError` unless ``path`` is a file (or a folder GDAL may read) that exists.
+
+    Cheap and done before any data is read, so that a typo in the last of
+    several inputs fails at once. A FIFO or device is refused: reading it could
+    wait forever.
+    """
+    path = Path(path)
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise InputFileError(f"{what} {str(path)!r} does not exist") from None
+    except OSError as exc:
+        raise InputFileError(f"cannot read {what} {str(path)[:120]!r}: {describe_os_error(exc)}") from None
+    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        raise InputFileError(f"{what} {str(path)!r} is not a regular file (a pipe, socket or device); "
+                             "save the data to a file first")
+    if not os.access(path, os.R_OK):
+        raise InputFileError(f"{what} {str(path)!r} is not readable: permission denied")
+    return path
+
+
+@contextlib.contextmanager
+def replacing(moves: Sequence[tuple[Path, Path]]) -> Iterator[None]:
+    """Rename each finished temporary file over its target; put the old files back if the block raises.
+
+    ``moves`` is a list of ``(temporary, target)``. Before a target is replaced,
+    its old content is kept under a hidden name (a hard link, where the file
+    system has them). If a rename fails, or the code inside the ``with`` block
+    raises (a commit that must go with the renames), every target already
+    replaced gets its old content back, or is removed if it did not exist, and
+    the error propagates. Signals are held back meanwhile
+    (:func:`deferred_signals`). The temporary files are consumed on success and
+    left to the caller on failure.
+    """
+    done: list[tuple[Path, Path | None]] = []  # (target, backup of its old content or None)
+    with deferred_signals():
+        try:
+            for tmp, target in moves:
+                backup = None
+                fsync_file(tmp)  # the content on disk before the name points at it
+                if os.path.lexists(target):
+                    if not os.path.isfile(target) or os.path.islink(target):
+                        raise OutputExistsError(f"{str(target)!r} is no longer a regular file; nothing was changed")
+                    backup = temporary_sibling(target, ".old")
+                    try:
+                        os.link(target, backup)
+                    except OSError as exc:
+                        if exc.errno not in NO_HARD_LINKS:
+                            raise
+                        os.replace(target, backup)  # no hard links here: move the old file aside instead
+                done.append((target, backup))
+                os.replace(tmp, target)
+            for folder in {target.parent for _, target in moves}:
+                fsync_folder(folder)
+            yield
+        except BaseException:
+            for target, backup in reversed(done):
+                with contextlib.suppress(OSError):
+                    if backup is not None:
+                        os.replace(backup, target)
+                    else:
+                        os.unlink(target)
+            raise
+        finally:
+            remove_quietly(*(b for _, b in done if b is not None))
+
+
+def replace_together(moves: Sequence[tuple[Path, Path]]) -> None:
+    """Rename each ``(temporary, target)`` of ``moves``, all or none (see :func:`replacing`)."""
+    with replacing(moves):
+        pass
+
+
+def as_write_error(exc: BaseException, path: Path) -> UrbanGNGError:
+    """An :class:`UrbanGNGError` for a failed write of ``path``, with a one-line reason."""
+    return UrbanGNGError(f"could not write {str(path)!r}: {describe_os_error(exc)}; nothing was changed")
