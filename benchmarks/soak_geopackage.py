@@ -3,8 +3,9 @@
 The test suite runs a bounded version (tests/test_reliability.py); this one runs
 longer and in both SQLite journal modes (WAL, as QGIS leaves a GeoPackage it
 edits, and the default rollback journal), then checks what the test checks:
-every layer of every writer that was not signalled is there and complete, each
-write of a signalled writer is all there or not at all, every edit the third
+every layer of every writer that was not signalled is there and complete (or,
+where a write waited the whole lock timeout and gave up with a clear error,
+absent), each write of a signalled writer is all there or not at all, every edit the third
 party committed is there, its connection never failed, PRAGMA integrity_check
 passes, no temporary file is left. It also times one write into a GeoPackage
 that already holds a large layer, which the old copy-and-rename writer paid for
@@ -42,10 +43,17 @@ def check(result: soak.SoakResult, writers: int, rounds: int) -> dict:
         for name in {k.rsplit("_", 1)[0] for k in result.layers if k.startswith(f"w{w}_")}:
             if (result.layers.get(f"{name}_a"), result.layers.get(f"{name}_b")) != (soak.ROWS_A, soak.ROWS_B):
                 torn.append(name)
+    waits = np.asarray(result.seconds_per_write)
     return {
         "seconds": round(result.seconds, 2),
         "writes_committed": sum(1 for k in result.layers if k.endswith("_a")),
-        "layers_missing_or_incomplete": missing,
+        "writes_that_gave_up_after_the_lock_timeout": sum(result.gave_up[w] for w in range(writers)),
+        "seconds_per_write_median_p99_max": [round(float(np.median(waits)), 3),
+                                             round(float(np.quantile(waits, 0.99)), 3),
+                                             round(float(waits.max()), 3)],
+        # A write that gave up changed nothing: its two layers are absent, and nothing else may be.
+        "layers_absent": len(missing),
+        "layers_lost": len(missing) - 2 * sum(result.gave_up[w] for w in range(writers)),
         "signalled_writers": {str(w): s.name for w, s in result.killed.items()},
         "writes_torn": torn,
         "third_party_edits": len(result.third_party.committed),

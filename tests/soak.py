@@ -6,8 +6,9 @@ Used by ``tests/test_reliability.py`` (small, bounded) and by
     python tests/soak.py TARGET WRITER_ID ROUNDS
 
 Each round writes two layers, ``w<id>_r<round>_a`` and ``..._b``, in one call of
-:func:`urbangng.write_layers`, and prints ``done <round>`` once they are
-committed. SIGTERM and SIGHUP end it as the CLI ends (``signals_as_exceptions``).
+:func:`urbangng.write_layers`, and prints ``done <round> <seconds>`` once they
+are committed (``busy ...`` if it waited ``LOCK_TIMEOUT`` s for the lock and
+gave up, changing nothing). SIGTERM and SIGHUP end it as the CLI ends (``signals_as_exceptions``).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 ROWS_A, ROWS_B = 7, 3
+LOCK_TIMEOUT = 120
 HERE = Path(__file__).resolve()
 
 
@@ -38,15 +40,20 @@ def _layer(n: int, seed: int):
 
 
 def writer(target: str, writer_id: int, rounds: int) -> None:
-    from urbangng import write_layers
+    from urbangng import OutputBusyError, write_layers
     from urbangng.safefiles import signals_as_exceptions
 
     with signals_as_exceptions():
         for r in range(rounds):
             name = f"w{writer_id}_r{r}"
-            write_layers({f"{name}_a": _layer(ROWS_A, r), f"{name}_b": _layer(ROWS_B, r)}, target,
-                         lock_timeout=120)
-            print(f"done {r}", flush=True)
+            start = time.perf_counter()
+            try:
+                write_layers({f"{name}_a": _layer(ROWS_A, r), f"{name}_b": _layer(ROWS_B, r)}, target,
+                             lock_timeout=LOCK_TIMEOUT)
+            except OutputBusyError:  # gave up waiting, with nothing changed: counted, not fatal
+                print(f"busy {r} {time.perf_counter() - start:.3f}", flush=True)
+                continue
+            print(f"done {r} {time.perf_counter() - start:.3f}", flush=True)
 
 
 def make_target(path: Path, journal_mode: str) -> None:
@@ -95,6 +102,8 @@ class ThirdParty:
 @dataclass
 class SoakResult:
     finished: dict[int, int]  # writer id -> rounds it reported done
+    gave_up: dict[int, int]  # writer id -> rounds that waited LOCK_TIMEOUT for the lock and changed nothing
+    seconds_per_write: list[float]  # of the writes done, lock wait included
     killed: dict[int, int]  # writer id -> signal sent
     layers: dict[str, int]  # layer -> feature count
     edits: list[int]
@@ -125,12 +134,15 @@ def soak(folder: Path, *, writers: int = 8, rounds: int = 10, killed: int = 2, j
         time.sleep(rng.uniform(0, 0.3))
         signals[w] = rng.choice([signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
         proc.send_signal(signals[w])
-    finished = {}
+    finished, gave_up, seconds = {}, {}, []
     for w, proc in procs.items():
-        out, err = proc.communicate(timeout=600)
+        out, err = proc.communicate(timeout=1800)
         if w < writers and proc.returncode != 0:
             raise RuntimeError(f"writer {w} failed ({proc.returncode}): {err.strip()[-2000:]}")
-        finished[w] = out.count("done")
+        lines = [line.split() for line in out.splitlines()]
+        finished[w] = sum(1 for line in lines if line[0] == "done")
+        gave_up[w] = sum(1 for line in lines if line[0] == "busy")
+        seconds += [float(line[2]) for line in lines if line[0] == "done"]
     party.stop.set()
     thread.join()
     conn = sqlite3.connect(target)
@@ -140,7 +152,7 @@ def soak(folder: Path, *, writers: int = 8, rounds: int = 10, killed: int = 2, j
     integrity = conn.execute("PRAGMA integrity_check").fetchone()[0]
     conn.close()
     leftovers = sorted(p.name for p in folder.iterdir() if p.name.startswith(".urbangng-"))
-    return SoakResult(finished, signals, layers, edits, party, integrity, leftovers, time.perf_counter() - start)
+    return SoakResult(finished, gave_up, seconds, signals, layers, edits, party, integrity, leftovers, time.perf_counter() - start)
 
 
 if __name__ == "__main__":

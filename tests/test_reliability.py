@@ -70,6 +70,7 @@ def test_concurrent_writers_signals_and_a_third_party_editor_lose_nothing(tmp_pa
     result = soak.soak(tmp_path, writers=writers, rounds=rounds, killed=2, journal_mode=journal_mode)
     expected = {f"w{w}_r{r}_{part}": rows for w in range(writers) for r in range(rounds)
                 for part, rows in (("a", soak.ROWS_A), ("b", soak.ROWS_B))}
+    assert all(result.gave_up[w] == 0 for w in range(writers))  # nobody waited LOCK_TIMEOUT in vain
     assert {k: result.layers.get(k) for k in expected} == expected  # every layer of every writer, complete
     for w in result.killed:  # a writer ended by a signal: each of its writes is all there or not at all
         names = {k.rsplit("_", 1)[0] for k in result.layers if k.startswith(f"w{w}_")}
@@ -137,6 +138,29 @@ def test_a_lock_released_within_the_timeout_is_waited_for(tmp_path):
     threading.Timer(0.5, lambda: holder.execute("COMMIT")).start()
     write_layers({"nodes": _points()}, out, lock_timeout=30)
     holder.close()
+    assert {"parks", "nodes"} <= set(_layers(out))
+
+
+@pytest.mark.parametrize("journal_mode", ["wal", "delete"])
+def test_a_lock_another_process_takes_during_the_write_is_waited_for(tmp_path, monkeypatch, journal_mode):
+    out = tmp_path / "project.gpkg"
+    write_layers({"parks": _points()}, out)
+    hold = (f"import sqlite3, sys, time\nc = sqlite3.connect({str(out)!r}, isolation_level=None)\n"
+            f"c.execute('PRAGMA journal_mode={journal_mode}'); c.execute('BEGIN EXCLUSIVE')\n"
+            "print('held', flush=True); time.sleep(1.5); c.execute('COMMIT')\n")
+    holders = []
+    real_write = pyogrio.write_dataframe
+
+    def lock_meanwhile(*args, **kwargs):  # after the check before the work, before the merge
+        if not holders:
+            holders.append(subprocess.Popen([sys.executable, "-c", hold], stdout=subprocess.PIPE, text=True))
+            holders[0].stdout.readline()
+        return real_write(*args, **kwargs)
+
+    monkeypatch.setattr(pyogrio, "write_dataframe", lock_meanwhile)
+    start = time.perf_counter()
+    write_layers({"nodes": _points()}, out, lock_timeout=60)  # once: "locked" at once, from ATTACH
+    assert time.perf_counter() - start > 1.0 and holders[0].wait(timeout=60) == 0
     assert {"parks", "nodes"} <= set(_layers(out))
 
 

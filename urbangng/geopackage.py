@@ -5,12 +5,12 @@ another urbangng) may have it open while urbangng writes. So urbangng never
 copies or replaces the file. GDAL writes the new layers into a private
 temporary GeoPackage; then one connection to the target:
 
-1. waits, up to ``timeout`` seconds, for SQLite's write lock: ``BEGIN
-   IMMEDIATE`` in WAL mode (readers never hold its commit up), ``BEGIN
-   EXCLUSIVE`` in rollback-journal mode (so that the commit itself never
-   waits for readers). Each attempt waits a few milliseconds inside SQLite and
-   the loop sleeps in Python between attempts, so Ctrl-C and SIGTERM are acted
-   on at once. Concurrent writers are serialised by SQLite itself;
+1. waits, up to ``timeout`` seconds, for SQLite's write lock, ``BEGIN
+   EXCLUSIVE``: in rollback-journal mode the commit then never waits for
+   readers, in WAL mode readers go on reading. It tries in attempts of 0.1 s, at a steady pace so
+   that no writer is starved by newcomers, and Python runs its signal
+   handlers between attempts, so Ctrl-C and SIGTERM are acted on at once.
+   Concurrent writers are serialised by SQLite itself;
 2. checks, inside the transaction, that the file is a GeoPackage and which of
    the layers exist, so the answer cannot change before the commit;
 3. drops the layers being replaced (their tables, R-tree indexes, metadata
@@ -33,7 +33,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+import random
 import sqlite3
+import stat
 import struct
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -68,11 +70,16 @@ MAX_LOCK_TIMEOUT = 1_000_000.0
 OWNERS_TABLE = "urbangng_layers"
 _OWNERS_SQL = (f"CREATE TABLE IF NOT EXISTS {OWNERS_TABLE} (table_name TEXT NOT NULL PRIMARY KEY COLLATE NOCASE, "
                "study TEXT, written TEXT NOT NULL)")
-#: Seconds SQLite itself waits per attempt at a lock: short, so signals are handled between attempts.
-_ATTEMPT = 0.05
+#: Seconds SQLite may wait inside one attempt at a lock. While it waits it holds its place: in
+#: rollback-journal mode its PENDING lock keeps new readers out, so a stream of brief reads cannot
+#: starve the writer. Between attempts Python runs signal handlers, so Ctrl-C waits at most this long.
+_ATTEMPT = 0.1
+#: Seconds between two attempts, at random in this range: a steady pace, with none of the growing
+#: back-off of SQLite's own busy handler, which lets newcomers overtake a writer that waited long.
+_POLL = (0.002, 0.010)
+_JITTER = random.Random()  # its own generator: the caller's random module state stays as it was
 #: ``application_id`` values of GeoPackage 1.0 ("GP10"), 1.1 ("GP11") and 1.2+ ("GPKG").
 _APPLICATION_IDS = {0x47503130, 0x47503131, 0x47504B47}
-_SQLITE_MAGIC = b"SQLite format 3\x00"
 _RESERVED_PREFIXES = ("gpkg_", "rtree_", "sqlite_")
 _STYLES = "layer_styles"
 _ASCII_LOWER = str.maketrans("ABCDEFGHIJKLMNOPQRSTUVWXYZ", "abcdefghijklmnopqrstuvwxyz")
@@ -100,19 +107,33 @@ def fold(name: str) -> str:
 
 
 def is_geopackage(path: str | PathLike[str]) -> bool:
-    """True when the regular file ``path`` starts as an SQLite database with a GeoPackage ``application_id``.
+    """True when the regular file ``path`` is an SQLite database with a GeoPackage ``application_id``.
 
-    Reads the file's first 100 bytes only: no lock is needed, so a file another
-    program holds locked is still recognised at once.
+    Reads the header through SQLite with ``immutable=1``: no lock is taken, so
+    a file another program holds locked is recognised at once. (Not with a
+    plain ``open``: closing any descriptor of a database file drops every POSIX
+    lock this process holds on it, those of its other SQLite connections too;
+    SQLite's own descriptors avoid that.) Without a lock a read can catch a
+    page half-written by another program's commit; it is read again then.
     """
     try:
-        with open(path, "rb") as f:
-            header = f.read(100)
+        if not stat.S_ISREG(os.stat(path).st_mode) or os.stat(path).st_size < 100:
+            return False
     except OSError:
         return False
-    if len(header) < 72 or not header.startswith(_SQLITE_MAGIC):
-        return False
-    return struct.unpack(">I", header[68:72])[0] in _APPLICATION_IDS
+    uri = f"{Path(path).resolve().as_uri()}?mode=ro&immutable=1"
+    for _ in range(50):
+        try:
+            conn = sqlite3.connect(uri, uri=True)
+            try:
+                return conn.execute("PRAGMA application_id").fetchone()[0] & 0xFFFFFFFF in _APPLICATION_IDS
+            finally:
+                conn.close()
+        except sqlite3.Error as exc:
+            if getattr(exc, "sqlite_errorcode", None) != sqlite3.SQLITE_CORRUPT:
+                return False  # not a database (SQLITE_NOTADB), unreadable, ...
+            time.sleep(0.01)  # a torn read of a page being written: read again
+    return False
 
 
 def check_layer_names(names: Sequence[str]) -> None:
@@ -159,15 +180,22 @@ def _connect(path: Path) -> Iterator[sqlite3.Connection]:
         conn.close()
 
 
-def _begin(conn: sqlite3.Connection, path: Path, timeout: float, *, write: bool) -> None:
-    """Start a transaction, retrying until ``timeout``; for a write, take the lock its commit will need."""
-    statement = "BEGIN"
-    if write:
-        wal = conn.execute("PRAGMA journal_mode").fetchone()[0].lower() == "wal"
-        statement = "BEGIN IMMEDIATE" if wal else "BEGIN EXCLUSIVE"
+def _begin(conn: sqlite3.Connection, path: Path, timeout: float, *, write: bool, attach: str | None = None) -> None:
+    """Start a transaction, retrying until ``timeout``; for a write, take the lock its commit will need.
+
+    ``attach`` is a database URI to attach first as ``src``: attaching reads the
+    main database's schema, so it too waits for the lock, in the same retries.
+    """
+    # EXCLUSIVE: in rollback-journal mode the commit then never waits for readers; in WAL mode it is the
+    # same as IMMEDIATE (readers go on reading). Reading the journal mode first would take a lock itself.
+    statement = "BEGIN EXCLUSIVE" if write else "BEGIN"
     deadline = time.monotonic() + timeout
     while True:
+        left = max(deadline - time.monotonic(), 0.0)
+        conn.execute(f"PRAGMA busy_timeout = {int(1000 * min(_ATTEMPT, left))}")
         try:
+            if attach is not None and not any(row[1] == "src" for row in conn.execute("PRAGMA database_list")):
+                conn.execute("ATTACH DATABASE ? AS src", (attach,))
             conn.execute(statement)
             conn.execute("SELECT count(*) FROM sqlite_master").fetchone()  # a plain BEGIN locks only on a read
             return
@@ -178,7 +206,7 @@ def _begin(conn: sqlite3.Connection, path: Path, timeout: float, *, write: bool)
                 raise
             if time.monotonic() >= deadline:
                 raise _busy(path, timeout) from None
-            time.sleep(_ATTEMPT)  # Python runs signal handlers here: Ctrl-C is never held up
+            time.sleep(_JITTER.uniform(*_POLL))
 
 
 # ------------------------------------------------------------------- what a file holds
@@ -514,8 +542,7 @@ def merge_layers(
     try:
         with _connect(target) as conn:
             conn.create_function("ug_with_srs_id", 2, _with_srs_id, deterministic=True)
-            conn.execute("ATTACH DATABASE ? AS src", (Path(source).resolve().as_uri() + "?mode=ro",))
-            _begin(conn, target, timeout, write=True)
+            _begin(conn, target, timeout, write=True, attach=Path(source).resolve().as_uri() + "?mode=ro")
             try:
                 _merge(conn, target, names, overwrite=overwrite, study=study)
                 with deferred_signals(), (with_commit() if with_commit else contextlib.nullcontext()):
