@@ -163,8 +163,8 @@ def write_layers(
     path = Path(path)
     geopackage.lock_timeout(lock_timeout)  # a bad value fails now, not when a lock is met
     with signals_as_exceptions():  # SIGTERM and SIGHUP clean up the temporary files, as Ctrl-C does
-        fmt = check_writable(list(layers), path, driver=driver, overwrite=overwrite, lock_timeout=lock_timeout,
-                             study=study)
+        # The layers of an existing GeoPackage are checked once, inside the write's own transaction.
+        fmt = _check_paths(list(layers), path, driver=driver, overwrite=overwrite)
         texts = {Path(p): text for p, text in (sidecars or {}).items()}
         for p in texts:
             check_output_path(p, what="sidecar")
@@ -192,17 +192,23 @@ def check_writable(
     (``"GPKG"`` or ``"GeoJSON"``).
     """
     path = Path(path)
+    fmt = _check_paths(layer_names, path, driver=driver, overwrite=overwrite)
+    if fmt == "GPKG" and path.exists():
+        refused = geopackage.refusal(path, geopackage.inventory(path, timeout=lock_timeout), layer_names,
+                                     overwrite=overwrite, study=study)
+        if refused is not None:
+            raise refused
+    return fmt
+
+
+def _check_paths(layer_names: list[str], path: Path, *, driver: str | None, overwrite: bool) -> str:
+    """:func:`check_writable` but for a GeoPackage's layers, which the write itself checks in its transaction."""
     fmt = driver_for(path, driver)
     if fmt == "GPKG":
         geopackage.check_layer_names(layer_names)
         check_output_path(path, reserve=len("-journal"))
-        if path.exists():
-            if not geopackage.is_geopackage(path):
-                raise OutputExistsError(f"{str(path)!r} exists and is not a GeoPackage; choose another output path")
-            refused = geopackage.refusal(path, geopackage.inventory(path, timeout=lock_timeout), layer_names,
-                                         overwrite=overwrite, study=study)
-            if refused is not None:
-                raise refused
+        if path.exists() and not geopackage.is_geopackage(path):
+            raise OutputExistsError(f"{str(path)!r} exists and is not a GeoPackage; choose another output path")
     else:
         targets = _geojson_targets(layer_names, path).values()
         for target in targets:

@@ -328,8 +328,7 @@ def _clip_mask(mesh: TriangleMesh, clip: Any) -> np.ndarray:
     tri = mesh.triangles
     if clip is None:
         return np.ones(len(tri), bool)
-    _check_clip(clip)
-    if isinstance(clip, str):
+    if isinstance(clip, str):  # "auto": check_mesh_parameters refused every other value
         k = min(AUTO_CLIP_NEIGHBOUR, mesh.n_vertices - 1)
         spacing, _ = cKDTree(mesh.points).query(mesh.points, k=k + 1)
         local = spacing[:, k][tri].max(axis=1)
