@@ -26,7 +26,6 @@ from pathlib import Path
 import geopandas as gpd
 import numpy as np
 import shapely
-
 from _timing import timed
 
 from urbangng import datasets, load_buildings, load_roads
@@ -36,7 +35,7 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def street_grid(n: int, step: float = 80.0):
-    """n x n junctions, 2 n (n - 1) streets; every 5th row and column primary, the rest residential."""
+    """N x n junctions, 2 n (n - 1) streets; every 5th row and column primary, the rest residential."""
     i, j = np.meshgrid(np.arange(n), np.arange(n - 1), indexing="ij")
     i, j = i.ravel(), j.ravel()
     ax = np.column_stack([j, i, j + 1, i]) * step  # along x

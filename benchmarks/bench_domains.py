@@ -21,7 +21,6 @@ from pathlib import Path
 
 import geopandas as gpd
 import shapely
-
 from _timing import timed
 
 from urbangng import datasets, load_buildings, load_parcels
@@ -39,7 +38,7 @@ def footprints(n: int) -> gpd.GeoDataFrame:
 
 
 def samples() -> dict[str, tuple[gpd.GeoDataFrame, str | None]]:
-    """name -> (layer, value), the layers the tests use."""
+    """Name -> (layer, value), the layers the tests use."""
     get = datasets.get_path
     return {
         "Helsinki buildings (floor area)": (load_buildings(get("helsinki")), "floor_area_m2"),

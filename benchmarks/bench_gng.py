@@ -124,7 +124,8 @@ def main() -> None:
     name = "bench_gng_quick.json" if args.quick else "bench_gng.json"
     if args.end_to_end_only:
         report["throughput"] = json.loads((RESULTS / name).read_text())["throughput"]
-    for layout, make in (() if args.end_to_end_only else (("clustered", clustered_points), ("uniform", uniform_points))):
+    layouts = () if args.end_to_end_only else (("clustered", clustered_points), ("uniform", uniform_points))
+    for layout, make in layouts:
         points = make(n)
         for m in (100, 1_000, 10_000):
             rates = throughput(points, m, signals, args.repeat)

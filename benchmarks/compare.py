@@ -46,8 +46,8 @@ import math
 import os
 import shutil
 import subprocess
-import tempfile
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -286,7 +286,7 @@ def report() -> None:
     df = df.sort_values(["_i", "divisor", "_m"]).drop(columns=["_i", "_m"]).reset_index(drop=True)
     ref = df[df.method == "kmeans-paper"].set_index(["input", "divisor"])["quantization_mse_m2"]
     grid_ref = df[df.method == "grid-paper"].set_index(["input", "divisor"])["quantization_mse_m2"]
-    key = list(zip(df.input, df.divisor))
+    key = list(zip(df.input, df.divisor, strict=True))
     df["qe_vs_kmeans"] = [df.quantization_mse_m2.iloc[i] / ref.get(k, np.nan) for i, k in enumerate(key)]
     df["qe_vs_grid"] = [df.quantization_mse_m2.iloc[i] / grid_ref.get(k, np.nan) for i, k in enumerate(key)]
     shown = ["gng-paper", "gng-paper-1000", "gng-planar", "kmeans-paper", "kmeans-planar", "minibatch-paper",
@@ -304,8 +304,8 @@ def report() -> None:
         ("peak resident memory of the process, MB", "peak_mb", "{:.0f}"),
         ("peak memory above the process's size at the start of the method, MB", "peak_above_start_mb", "{:.0f}"),
     ]
-    df["holes"] = [f"{a}/{b}" for a, b in zip(df.holes_simplified, df.holes_original)]
-    df["parts"] = [f"{a}/{b}" for a, b in zip(df.components_simplified, df.components_original)]
+    df["holes"] = [f"{a}/{b}" for a, b in zip(df.holes_simplified, df.holes_original, strict=True)]
+    df["parts"] = [f"{a}/{b}" for a, b in zip(df.components_simplified, df.components_original, strict=True)]
     df["overlap_pct"] = 100 * df.overlap_fraction
     for divisor in sorted(set(df.divisor)):
         sub = df[df.divisor == divisor]
@@ -329,7 +329,7 @@ def report() -> None:
     for j, method in enumerate(methods):
         part = sub[sub.method == method]
         y = [ypos[i] + (j - len(methods) / 2) * 0.07 for i in part.input]
-        for ax, col in zip(axes, ["qe_vs_grid", "area_iou", "seconds"]):
+        for ax, col in zip(axes, ["qe_vs_grid", "area_iou", "seconds"], strict=True):
             ax.scatter(part[col], y, color=colours[j], s=28, label=method if col == "qe_vs_grid" else None,
                        marker="o" if method.startswith("gng") else "x")
     axes[0].set_yticks(range(len(inputs_)), inputs_)

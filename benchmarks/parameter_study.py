@@ -109,7 +109,7 @@ def report() -> None:
     df["qe_rel"] = df.qe_m2 / df.converged
     inputs_ = list(dict.fromkeys(df.input))
     settings_ = list(dict.fromkeys(df.setting))
-    colours = dict(zip(settings_, plt.cm.tab10(np.arange(len(settings_)))))
+    colours = dict(zip(settings_, plt.cm.tab10(np.arange(len(settings_))), strict=True))
     fig, axes = plt.subplots(2, len(inputs_), figsize=(4.2 * len(inputs_), 7.5), sharex=True)
     for j, name in enumerate(inputs_):
         part = df[df.input == name]

@@ -152,7 +152,8 @@ def soak(folder: Path, *, writers: int = 8, rounds: int = 10, killed: int = 2, j
     integrity = conn.execute("PRAGMA integrity_check").fetchone()[0]
     conn.close()
     leftovers = sorted(p.name for p in folder.iterdir() if p.name.startswith(".urbangng-"))
-    return SoakResult(finished, gave_up, seconds, signals, layers, edits, party, integrity, leftovers, time.perf_counter() - start)
+    return SoakResult(finished, gave_up, seconds, signals, layers, edits, party, integrity, leftovers,
+                      time.perf_counter() - start)
 
 
 if __name__ == "__main__":

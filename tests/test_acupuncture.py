@@ -106,7 +106,8 @@ def test_top_three_are_stable_over_ten_seeds_and_a_perturbed_input(districts):
 def test_gi_permutations_give_pseudo_p_values(districts):
     result = hotspots(districts, 10, gi_permutations=99, random_state=0)
     p = result.gi_cells["gi_p"]
-    assert p.min() == pytest.approx(2 / 100) and p.max() <= 1.0  # the smallest two-sided pseudo p-value of 99 permutations
+    # The smallest two-sided pseudo p-value of 99 permutations:
+    assert p.min() == pytest.approx(2 / 100) and p.max() <= 1.0
     assert result.metrics["gi_permutations"] == 99
 
 

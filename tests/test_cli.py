@@ -12,7 +12,6 @@ import numpy as np
 import pyogrio
 import pytest
 import shapely
-
 from conftest import spatial_layers
 
 from urbangng import datasets, load_buildings
@@ -103,7 +102,7 @@ def bad_inputs(tmp_path):
         ("plots", ["-n", "10", "--n-iter", "-3"], "n_iter must be a positive integer"),
         ("plots", ["-n", "10", "--seed", "-1"], "argument --seed: a seed is a non-negative whole number, got '-1'"),
         ("plots", ["-n", "ten"], "expected a whole number, got 'ten'"),
-        ("plots", [], "the following arguments are required: -n/--nodes"),
+        ("plots", [], "the following arguments are required: -n/--n-nodes"),
         ("no_crs", ["-n", "10"], "the layer has no CRS"),
         ("empty", ["-n", "10"], "has no feature with a geometry"),
         ("corrupt", ["-n", "10"], "cannot read"),
@@ -203,7 +202,7 @@ def test_simplify_osm_buildings_by_floor_area(tmp_path):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--weight", "dwellings"], "--weight needs --kind"),
+        (["--points", "middle"], "choose from centroid, vertices, nodes"),
         (["--kind", "buildings", "--weight", "height"], "weight column 'height' not in the layer"),
         (["--kind", "points", "--weight", "currentUse"], "weight column 'currentUse' is not numeric"),
     ],
@@ -225,7 +224,7 @@ def test_bike_network_nodes_from_an_osm_extract(tmp_path):
     assert len(nodes) == 80 and nodes.crs.to_epsg() == 32635
     wrong = run("mesh", str(datasets.get_path("helsinki")), "--kind", "roads", "--points", "vertices",
                 "-o", str(tmp_path / "m.gpkg"))
-    assert wrong.returncode == 2 and "--points does not apply to --kind roads" in wrong.stderr
+    assert wrong.returncode == 2 and "a road network is meshed at its nodes" in wrong.stderr
 
 
 def test_output_into_a_closed_pipe_is_quiet():
@@ -271,7 +270,7 @@ def test_evaluate_geojson_outputs_and_skip_the_measures(bubenec_path, tmp_path, 
     base = tmp_path / "g"
     assert main(["simplify", str(bubenec_path), "--layer", "buildings", "-n", "40", "-o", str(base), "--format",
                  "geojson", "--with-mesh", "--no-evaluate", "-q"]) == 0
-    assert "quality:     not measured (--no-evaluate)" in capsys.readouterr().out
+    assert "quality:     not measured (evaluate off: --no-evaluate)" in capsys.readouterr().out
     assert main(["evaluate", str(base), "--format", "geojson"]) == 0
     assert "area IoU" in capsys.readouterr().out
 

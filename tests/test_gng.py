@@ -7,8 +7,7 @@ import pytest
 from conftest import two_squares
 from reference_gng import reference_fit
 
-from urbangng import GNG2D, DataError, ParameterError, UrbanGNGError
-
+from urbangng import GNG2D, DataError, NotFittedError, ParameterError, UrbanGNGError
 
 CASES = {
     "uniform-sample": dict(n_nodes=25, eps_winner=0.05, eps_neighbor=0.005, epoch_length=400, n_iter=3000),
@@ -35,7 +34,7 @@ def test_matches_plain_python_reference_bit_for_bit(case, weighted):
     ref = reference_fit(points, weights, final_step_ratio=ratio, random_state=5, **params)
     schedule = "constant" if ratio == 1.0 else "exponential"
     ours = GNG2D(params.pop("n_nodes"), schedule=schedule, final_step_ratio=ratio, random_state=5,
-                 **params).fit(points, weights)
+                 **params).fit(points, sample_weight=weights)
     np.testing.assert_array_equal(ours.nodes_, ref["nodes"])
     np.testing.assert_array_equal(ours.local_counter_, ref["local_counter"])
     np.testing.assert_array_equal(ours.n_relocated_, ref["n_relocated"])
@@ -94,7 +93,7 @@ def test_weights_pull_nodes_where_the_weight_is():
     rng = np.random.default_rng(1)
     points = rng.random((6000, 2)) * [2000.0, 1000.0]
     weights = np.where(points[:, 0] < 1000.0, 9.0, 1.0)
-    gng = GNG2D(100, random_state=0).fit(points, weights)
+    gng = GNG2D(100, random_state=0).fit(points, sample_weight=weights)
     left = (gng.nodes_[:, 0] < 1000.0).sum()
     # Node density follows weight density to the power 1/2 in the plane: 3:1.
     assert left >= 65
@@ -194,7 +193,7 @@ def test_too_few_positive_weights():
     weights = np.zeros(100)
     weights[:5] = 1.0
     with pytest.raises(ParameterError, match="positive weight"):
-        GNG2D(5).fit(points, weights)
+        GNG2D(5).fit(points, sample_weight=weights)
 
 
 @pytest.mark.parametrize(
@@ -212,13 +211,14 @@ def test_too_few_positive_weights():
 )
 def test_bad_data_is_refused(points, weights, match):
     with pytest.raises(DataError, match=match):
-        GNG2D(3).fit(points, weights)
+        GNG2D(3).fit(points, sample_weight=weights)
 
 
 def test_errors_are_one_family():
     assert issubclass(ParameterError, UrbanGNGError) and issubclass(DataError, ValueError)
 
 
-def test_predict_before_fit():
-    with pytest.raises(ParameterError, match="not fitted"):
-        GNG2D(3).predict(np.zeros((3, 2)))
+@pytest.mark.parametrize("method", ["predict", "quantization_error"])
+def test_methods_that_need_nodes_refuse_before_fit(method):
+    with pytest.raises(NotFittedError, match=f"not fitted yet: call fit\\(X\\) before {method}"):
+        getattr(GNG2D(3), method)(np.zeros((3, 2)))

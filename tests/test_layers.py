@@ -122,3 +122,34 @@ def test_road_mesh_weights_junctions_and_main_roads():
         mesh_from(roads, densify=-5)
     with pytest.raises(ParameterError, match="densify applies to road networks only"):
         mesh_from(datasets.synthetic_city(100, seed=0), densify=10)
+
+
+def test_road_mesh_weighs_list_valued_highway_text_by_its_classes():
+    from urbangng import load_roads
+
+    # A GeoPackage export of an osmnx graph writes a merged street's classes as text.
+    lines = gpd.GeoDataFrame(
+        {"highway": ["['primary', 'residential']", "footway"]},
+        geometry=[shapely.LineString([(0, 0), (100, 0)]), shapely.LineString([(100, 0), (100, 100)])], crs=32633)
+    mesh = mesh_from(load_roads(lines), weight="road_class", clip=None)
+    assert mesh.weights.sum() == pytest.approx(4.0 + 0.5)  # the highest class of the merged street, a footway
+
+
+def test_the_weight_reader_counts_missing_values_as_zero_with_one_warning():
+    from urbangng import UrbanGNGWarning
+    from urbangng._validation import read_weights
+
+    layer = gpd.GeoDataFrame({"w": [1.0, np.nan, 3.0, np.nan]}, geometry=shapely.points(np.eye(4)[:, :2]),
+                             crs=32633)
+    with pytest.warns(UrbanGNGWarning, match=r"weight column 'w': 2 of 4 values are missing \(NaN\) and count as 0"
+                      ) as record:
+        values = read_weights(layer, "w")
+    assert values.tolist() == [1.0, 0.0, 3.0, 0.0] and len(record) == 1
+    with pytest.warns(UrbanGNGWarning, match="value: 1 of 2 values are missing"):
+        read_weights(layer, layer["w"], role="value", rows=np.array([True, True, False, False]))
+    assert read_weights(layer, None) is None
+    with pytest.raises(DataError, match="zero everywhere"), pytest.warns(UrbanGNGWarning):
+        read_weights(layer.assign(w=[0.0, np.nan, 0.0, 0.0]), "w")
+    with pytest.raises(ParameterError, match="not in the layer; use 'road_class' or None"):
+        read_weights(layer, "class", suggest=("road_class",))
+

@@ -33,10 +33,12 @@ def test_catastro_building_parts_give_dwellings_and_floor_areas():
     np.testing.assert_allclose(parts["floor_area_m2"], parts["area_m2"] * parts["levels"])
 
 
-def test_inspire_buildingpart_gml_levels():
+def test_inspire_buildingpart_gml_levels_and_estimated_dwellings():
     parts = load_buildings(datasets.get_path("catastro-tenerife").parent / "buildingpart.gml")
     assert len(parts) == 25 and parts.crs.to_epsg() == 32628
-    assert parts["levels"].max() == 2 and "dwellings" not in parts
+    assert parts["levels"].max() == 2
+    # No dwelling column and no building type: every part is estimated by its floor area.
+    assert set(parts["dwellings_source"]) == {"floor area, type unknown"}
 
 
 @pytest.mark.parametrize(

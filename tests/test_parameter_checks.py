@@ -29,7 +29,7 @@ from urbangng.domains import (
     site_access_points,
 )
 from urbangng.layers import check_mesh_parameters
-from urbangng.simplify import check_simplify_parameters
+from urbangng.simplification import check_simplify_parameters
 
 MiB = 2**20
 
@@ -136,7 +136,8 @@ def test_each_check_function_alone_refuses_a_bad_value(check, args, kwargs, matc
 
 
 @pytest.mark.parametrize(("check", "args", "kwargs"), [
-    (check_simplify_parameters, (50,), dict(random_state=0, reconstruction="planar", n_iter=1000, schedule="exponential")),
+    (check_simplify_parameters, (50,),
+     dict(random_state=0, reconstruction="planar", n_iter=1000, schedule="exponential")),
     (check_mesh_parameters, (), dict(points="vertices", weight="dwellings", clip=None, max_edge=50.0)),
     (check_mesh_parameters, (), dict(roads=True, weight="road_class", densify=20.0)),
     (check_concentration_parameters, (12,), dict(weight=None, study_area=shapely.box(0, 0, 1, 1))),
@@ -379,7 +380,8 @@ def test_the_domains_take_a_weight_array_and_give_what_its_column_gives(town):
 
 
 def test_a_road_network_refuses_a_weight_array(leeds):
-    with pytest.raises(ParameterError, match="weight of a road network must be 'road_class', the name of a numeric edge attribute or None, got ndarray"):
+    with pytest.raises(ParameterError, match="weight of a road network must be 'road_class', the name of a numeric "
+                                             "edge attribute or None, got ndarray"):
         mesh_from(leeds, weight=np.ones(10))
     with pytest.raises(ParameterError, match="weight of a road network must be"):
         design_network(leeds, 5, weight=np.ones(10))

@@ -612,7 +612,8 @@ def test_a_full_disk_gives_one_clear_line_and_keeps_the_file(tmp_path):
 import resource, signal, sys
 import geopandas as gpd, numpy as np, shapely
 from urbangng import UrbanGNGError, write_layers
-big = gpd.GeoDataFrame({{"v": np.arange(50000)}}, geometry=shapely.points(np.random.default_rng(0).uniform(0, 1e4, (50000, 2))), crs=32633)
+xy = np.random.default_rng(0).uniform(0, 1e4, (50000, 2))
+big = gpd.GeoDataFrame({{"v": np.arange(50000)}}, geometry=shapely.points(xy), crs=32633)
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails with EFBIG, like a full disk
 resource.setrlimit(resource.RLIMIT_FSIZE, ({size} + 20000, {size} + 20000))
 try:

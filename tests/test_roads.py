@@ -103,3 +103,27 @@ def test_parallel_lines_between_the_same_ends_are_two_streets():
     roads = load_roads(gpd.GeoDataFrame(geometry=lines, crs=32633))
     assert roads.graph.number_of_nodes() == 2 and roads.graph.number_of_edges() == 4  # both ways each
     assert sorted(round(d["length"]) for _, _, d in roads.graph.edges(data=True)) == [100, 100, 117, 117]
+
+
+def test_streets_are_the_undirected_graph_one_row_per_street():
+    import osmnx as ox
+
+    roads = load_roads(datasets.get_path("leeds"))
+    streets = roads.streets
+    undirected = ox.convert.to_undirected(roads.graph)
+    assert len(streets) == undirected.number_of_edges() < roads.graph.number_of_edges()
+    assert streets["length"].sum() == pytest.approx(sum(d["length"] for *_, d in undirected.edges(data=True)))
+    assert list(streets.columns[:8]) == ["u", "v", "key", "osmid", "highway", "road_class", "road_weight", "length"]
+    assert streets.crs == roads.crs and "oneway" in streets.columns
+    # Every geometry runs from its u to its v.
+    ends = [shapely.get_coordinates(shapely.get_point(np.asarray(streets.geometry.values), i)) for i in (0, -1)]
+    nodes = roads.nodes
+    np.testing.assert_allclose(ends[0], nodes.loc[streets["u"], ["x", "y"]].to_numpy(), atol=1e-6)
+    np.testing.assert_allclose(ends[1], nodes.loc[streets["v"], ["x", "y"]].to_numpy(), atol=1e-6)
+
+
+def test_a_graph_without_edges_has_no_streets(helsinki):
+    bare = helsinki.graph.copy()
+    bare.remove_edges_from(list(bare.edges))
+    streets = RoadNetwork(bare).streets
+    assert len(streets) == 0 and "road_weight" in streets.columns and streets.crs == helsinki.crs

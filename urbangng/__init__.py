@@ -9,30 +9,38 @@ The pipeline, one stage per module::
     simplify                    -> GNG2D + reconstruct in one call, a Simplification
     evaluate                    -> quality measures (urbangng.metrics)
     write_layers                -> GeoPackage / GeoJSON layers
+
+Every public name is imported from its module on first use (PEP 562), so
+``import urbangng`` (and ``urbangng --help``) loads none of NumPy, SciPy or
+geopandas.
 """
 
+import importlib
 import logging
+from typing import TYPE_CHECKING, Any
 
-from urbangng import datasets, metrics
-from urbangng._errors import (
-    CRSError,
-    DataError,
-    InputFileError,
-    OutputBusyError,
-    OutputExistsError,
-    ParameterError,
-    UrbanGNGError,
-    UrbanGNGWarning,
-)
-from urbangng.export import write_layers
-from urbangng.gng import GNG2D
-from urbangng.layers import check_mesh_parameters, mesh_from
-from urbangng.loaders import RoadNetwork, load_buildings, load_parcels, load_roads, read_layer
-from urbangng.mesh import TriangleMesh
-from urbangng.metrics import evaluate, evaluate_meshes
-from urbangng.projection import to_metric
-from urbangng.reconstruct import Reconstruction, reconstruct
-from urbangng.simplify import Simplification, check_simplify_parameters, simplify
+if TYPE_CHECKING:
+    from urbangng import datasets, metrics
+    from urbangng._errors import (
+        CRSError,
+        DataError,
+        InputFileError,
+        NotFittedError,
+        OutputBusyError,
+        OutputExistsError,
+        ParameterError,
+        UrbanGNGError,
+        UrbanGNGWarning,
+    )
+    from urbangng.export import write_layers
+    from urbangng.gng import GNG2D
+    from urbangng.layers import check_mesh_parameters, mesh_from
+    from urbangng.loaders import RoadNetwork, load_buildings, load_parcels, load_roads, read_layer
+    from urbangng.mesh import TriangleMesh
+    from urbangng.metrics import evaluate, evaluate_meshes
+    from urbangng.projection import to_metric
+    from urbangng.reconstruction import Reconstruction, reconstruct
+    from urbangng.simplification import Simplification, check_simplify_parameters, simplify
 
 __version__ = "0.1.0"
 
@@ -66,7 +74,57 @@ __all__ = [
     "DataError",
     "CRSError",
     "InputFileError",
+    "NotFittedError",
     "OutputBusyError",
     "OutputExistsError",
     "__version__",
 ]
+
+#: Public name -> the module it lives in (a submodule itself when the name is the module's).
+_LAZY = {
+    "GNG2D": "urbangng.gng",
+    "TriangleMesh": "urbangng.mesh",
+    "mesh_from": "urbangng.layers",
+    "check_mesh_parameters": "urbangng.layers",
+    "Reconstruction": "urbangng.reconstruction",
+    "reconstruct": "urbangng.reconstruction",
+    "Simplification": "urbangng.simplification",
+    "simplify": "urbangng.simplification",
+    "check_simplify_parameters": "urbangng.simplification",
+    "evaluate": "urbangng.metrics",
+    "evaluate_meshes": "urbangng.metrics",
+    "metrics": "urbangng.metrics",
+    "datasets": "urbangng.datasets",
+    "read_layer": "urbangng.loaders",
+    "load_buildings": "urbangng.loaders",
+    "load_parcels": "urbangng.loaders",
+    "load_roads": "urbangng.loaders",
+    "RoadNetwork": "urbangng.loaders",
+    "to_metric": "urbangng.projection",
+    "write_layers": "urbangng.export",
+    "UrbanGNGError": "urbangng._errors",
+    "UrbanGNGWarning": "urbangng._errors",
+    "ParameterError": "urbangng._errors",
+    "DataError": "urbangng._errors",
+    "CRSError": "urbangng._errors",
+    "InputFileError": "urbangng._errors",
+    "NotFittedError": "urbangng._errors",
+    "OutputBusyError": "urbangng._errors",
+    "OutputExistsError": "urbangng._errors",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name from its module on first use (PEP 562)."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    imported = importlib.import_module(module)
+    value = imported if module == f"{__name__}.{name}" else getattr(imported, name)
+    globals()[name] = value  # found once; later lookups do not come here
+    return value
+
+
+def __dir__() -> list[str]:
+    """The public names too, imported or not."""
+    return sorted(set(globals()) | set(__all__))

@@ -16,6 +16,7 @@ __all__ = [
     "InputFileError",
     "OutputExistsError",
     "OutputBusyError",
+    "NotFittedError",
     "UrbanGNGWarning",
 ]
 
@@ -46,6 +47,15 @@ class OutputExistsError(UrbanGNGError):
 
 class OutputBusyError(UrbanGNGError):
     """Another program holds the output file locked for longer than urbangng waits; nothing was written."""
+
+
+class NotFittedError(UrbanGNGError, AttributeError):
+    """A fitted attribute or method of an estimator was used before its ``fit``.
+
+    Also an ``AttributeError``, as scikit-learn's ``NotFittedError`` is, so that
+    ``hasattr(gng, "nodes_")`` is False before fit and scikit-learn's checks
+    read the estimator as unfitted.
+    """
 
 
 class UrbanGNGWarning(UserWarning):

@@ -8,17 +8,21 @@ of a few values), :func:`check_flag` (True or False), :func:`check_seed` (a
 random state). :func:`check_layer` refuses anything but a GeoDataFrame with a
 geometry, saying how to make one; :func:`weight_spec` and
 :func:`weight_values` accept a weight as a column name or as one value per
-feature. :func:`warn` logs a warning and issues it at the caller's line.
+feature, and :func:`read_weights` is the one reader of weights that every
+layer consumer calls (one NaN rule: missing counts as 0, with a warning).
+:func:`warn` logs a warning and issues it at the caller's line.
 """
 
 from __future__ import annotations
 
+import contextlib
+import difflib
 import logging
 import numbers
 import os
 import sys
 import warnings
-from collections.abc import Hashable, Iterable, Mapping, Set
+from collections.abc import Hashable, Iterable, Iterator, Mapping, Set
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -40,7 +44,9 @@ __all__ = [
     "check_number",
     "check_seed",
     "count_distinct",
+    "info_as_debug",
     "merge_coincident",
+    "read_weights",
     "warn",
     "weight_spec",
     "weight_values",
@@ -70,6 +76,49 @@ def warn(message: str, *, logger: logging.Logger | None = None, category: type[W
     """
     (logger or log).warning("%s", message)
     warnings.warn(message, category, stacklevel=_caller_stacklevel())
+
+
+def _info_to_debug(record: logging.LogRecord) -> bool:
+    if record.levelno == logging.INFO:
+        record.levelno, record.levelname = logging.DEBUG, logging.getLevelName(logging.DEBUG)
+    return True
+
+
+@contextlib.contextmanager
+def info_as_debug(name: str = "urbangng") -> Iterator[None]:
+    """Inside the block, the INFO records of logger ``name`` and its children count as DEBUG.
+
+    For a study that repeats a whole pipeline (:func:`urbangng.domains.hotspot_stability`):
+    each run would log its CRS choice, mesh and training at INFO, so the study
+    logs one summary at INFO and the runs' lines only where DEBUG is shown.
+    Warnings pass unchanged. Logging levels are process-wide: records of
+    other threads logging through ``name`` during the block count as DEBUG too.
+    """
+    package = logging.getLogger(name)
+    if not package.isEnabledFor(logging.INFO):  # nothing at INFO is shown anyway
+        yield
+        return
+    if not package.isEnabledFor(logging.DEBUG):
+        # Drop INFO as DEBUG is dropped; the level also covers loggers created in the block.
+        level = package.level
+        package.setLevel(logging.WARNING)
+        try:
+            yield
+        finally:
+            package.setLevel(level)
+        return
+    # DEBUG is shown: keep the records, labelled DEBUG (handlers set to INFO then drop them).
+    loggers = [package] + [
+        child for child_name, child in logging.root.manager.loggerDict.items()
+        if child_name.startswith(name + ".") and isinstance(child, logging.Logger)
+    ]
+    for logger in loggers:
+        logger.addFilter(_info_to_debug)
+    try:
+        yield
+    finally:
+        for logger in loggers:
+            logger.removeFilter(_info_to_debug)
 
 
 # ------------------------------------------------------------------ parameters
@@ -257,7 +306,7 @@ def _geometry_hint(df: Any) -> str:
 
 
 def check_layer(layer: Any, name: str, *, wanted: str = "a GeoDataFrame",
-                loader: str = "urbangng.read_layer") -> "gpd.GeoDataFrame":
+                loader: str = "urbangng.read_layer") -> gpd.GeoDataFrame:
     """``layer`` if it is a GeoDataFrame with an active geometry column, else a DataError saying how to make one.
 
     Parameters
@@ -324,19 +373,44 @@ def weight_spec(name: str, value: Any, *, arrays: bool = True, what: str | None 
     raise ParameterError(f"{name} must be {kind}, got {type(value).__name__}" + (f": {hint}" if hint else ""))
 
 
-def weight_values(layer: "gpd.GeoDataFrame", weight: Any, *, role: str = "weight") -> tuple[NDArray[np.float64], str]:
+#: Columns a layer's weight most often is (made by :func:`urbangng.load_buildings` and
+#: :func:`urbangng.load_parcels`): named first when the weight column asked for is missing.
+LIKELY_WEIGHTS = ("floor_area_m2", "dwellings", "area_m2")
+
+
+def _missing_column(role: str, weight: str, columns: Iterable[Any], suggest: Iterable[str]) -> ParameterError:
+    """The error for a weight column the layer lacks: close names and the likely weights first, then every column."""
+    columns = [str(c) for c in columns]
+    close = difflib.get_close_matches(weight, columns, n=3, cutoff=0.6)
+    likely = list(dict.fromkeys([*suggest, *(c for c in LIKELY_WEIGHTS if c in columns)]))
+    text = f"{role} column {weight!r} not in the layer"
+    if close:
+        text += f"; did you mean {' or '.join(map(repr, close))}?"
+    if likely:
+        text += f"; use {', '.join(map(repr, likely))} or None ('none' on the command line: every feature alike)"
+    else:
+        text += ("; use None ('none' on the command line: every feature alike), or load the layer with "
+                 "load_buildings (--kind buildings), which adds floor_area_m2, dwellings and area_m2")
+    return ParameterError(text + f"; all its columns: {columns}")
+
+
+def weight_values(layer: gpd.GeoDataFrame, weight: Any, *, role: str = "weight",
+                  suggest: Iterable[str] = ()) -> tuple[NDArray[np.float64], str]:
     """The raw values of a weight, one per feature of ``layer``, and how to name them in messages.
 
     ``weight`` is a column name, a pandas Series (aligned to ``layer.index``
     by label) or an array-like of ``len(layer)`` values in the layer's order.
-    NaN is kept (see :func:`checked_weights`).
+    NaN is kept (see :func:`read_weights` for the rule that reads it). A
+    missing column is a ParameterError that names close column names, then
+    ``suggest`` (weights that are not columns, e.g. ``"road_class"``) and the
+    :data:`LIKELY_WEIGHTS` the layer has, before its columns.
     """
     import pandas as pd
 
     n = len(layer)
     if isinstance(weight, str):
         if weight not in layer.columns:
-            raise ParameterError(f"{role} column {weight!r} not in the layer; columns: {list(layer.columns)}")
+            raise _missing_column(role, weight, layer.columns, suggest)
         series, label = layer[weight], f"{role} column {weight!r}"
     elif isinstance(weight, pd.Series):
         label = role
@@ -366,11 +440,75 @@ def weight_values(layer: "gpd.GeoDataFrame", weight: Any, *, role: str = "weight
         raise DataError(f"{label} is not numeric") from None
 
 
+def read_weights(
+    layer: gpd.GeoDataFrame,
+    weight: Any,
+    *,
+    role: str = "weight",
+    rows: NDArray[np.bool_] | None = None,
+    suggest: Iterable[str] = (),
+    logger: logging.Logger | None = None,
+) -> NDArray[np.float64] | None:
+    """The weight of each feature of ``layer``: the one reader of weight columns and values.
+
+    Parameters
+    ----------
+    layer : GeoDataFrame
+        The features (a DataFrame of street edges works too).
+    weight : str, pandas Series, array-like or None
+        A numeric column, or one value per feature (see :func:`weight_values`).
+    role : str, default "weight"
+        How messages name the weight (``"value"``, ``"weight of a road network"``).
+    rows : bool array, optional
+        Only these features (e.g. those with a geometry); counts in messages
+        are over them.
+    suggest : names, optional
+        Weights that are not columns (``"road_class"``), named first when
+        ``weight`` is a column the layer lacks.
+    logger : logging.Logger, optional
+        Where the missing-value warning is logged.
+
+    Returns
+    -------
+    ndarray of float or None
+        None when ``weight`` is None; else finite, non-negative values with a
+        positive sum.
+
+    Notes
+    -----
+    The NaN rule: a missing value (NaN, None, ``pd.NA``) counts as 0, and
+    one warning (:func:`warn`: logged and issued as an
+    :class:`~urbangng.UrbanGNGWarning` at the caller's line) names the
+    weight, how many values of how many are missing and how to fill them.
+    Infinite or negative values, and weights that are 0 everywhere once the
+    missing ones count as 0, are a DataError.
+
+    Raises
+    ------
+    ParameterError
+        A column the layer lacks (likely columns named first), or values that
+        do not fit the layer.
+    DataError
+        Values that are not numeric, infinite, negative or all 0.
+    """
+    if weight is None:
+        return None
+    values, label = weight_values(layer, weight, role=role, suggest=suggest)
+    if rows is not None:
+        values = values[rows]
+    if isinstance(weight, str):
+        fill = f" (in Python: layer[{weight!r}].fillna(...))"
+    else:
+        fill = " (in Python: Series.fillna(...) or numpy.nan_to_num)"
+    return checked_weights(values, label, fill_hint=fill, logger=logger)
+
+
 def checked_weights(values: NDArray[np.float64], label: str, *, fill_hint: str = "",
                     logger: logging.Logger | None = None) -> NDArray[np.float64]:
     """Non-negative finite weights with a positive sum; NaN counts as 0, with a warning naming ``label``.
 
-    ``fill_hint`` (e.g. ``" (in Python: layer['w'].fillna(...))"``) ends the warning.
+    The NaN rule of :func:`read_weights`, which calls this; ``fill_hint``
+    (e.g. ``" (in Python: layer['w'].fillna(...))"``) ends the warning.
     """
     if np.isinf(values).any():
         raise DataError(f"{label} has infinite values: give finite numbers")

@@ -92,7 +92,7 @@ _CENTRE = np.array([701_500.0, 4_238_500.0])
 _HALF_SIZE = 6_000.0  # metres: a 12 km x 12 km square
 
 
-def synthetic_city(n_points: int, *, seed: int = 0) -> "gpd.GeoDataFrame":
+def synthetic_city(n_points: int, *, seed: int = 0) -> gpd.GeoDataFrame:
     """A reproducible synthetic city of ``n_points`` building points, in metres.
 
     A 12 km x 12 km square in ETRS89 / UTM 30N (EPSG:25830): a dense centre

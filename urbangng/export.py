@@ -26,7 +26,6 @@ from __future__ import annotations
 import logging
 import os
 import warnings
-from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from os import PathLike
 from pathlib import Path
@@ -53,29 +52,11 @@ from urbangng.safefiles import (
 if TYPE_CHECKING:
     import geopandas as gpd
 
-__all__ = ["write_layers", "check_writable", "driver_for", "LayeredResult"]
+__all__ = ["write_layers", "check_writable", "driver_for", "geojson_files"]
 
 log = logging.getLogger(__name__)
 
 _DRIVERS = {".gpkg": "GPKG", ".geojson": "GeoJSON", ".json": "GeoJSON"}
-
-
-class LayeredResult(ABC):
-    """What every urbangng result offers once it has :meth:`to_gdfs`: files and a web map of its layers."""
-
-    @abstractmethod
-    def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
-        """The result's layers, name -> GeoDataFrame, in drawing order."""
-
-    def to_file(self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False) -> list[str]:
-        """Write the layers of :meth:`to_gdfs` (see :func:`write_layers`, styles included); the paths written."""
-        return write_layers(self.to_gdfs(), path, driver=driver, overwrite=overwrite)
-
-    def explore(self, **kwargs):
-        """An interactive web map of the layers (:func:`urbangng.plot.explore`; needs ``urbangng[maps]``)."""
-        from urbangng.plot import explore
-
-        return explore(self.to_gdfs(), **kwargs)
 
 
 def driver_for(path: str | PathLike[str], driver: str | None = None) -> str:
@@ -101,7 +82,7 @@ def driver_for(path: str | PathLike[str], driver: str | None = None) -> str:
 
 
 def write_layers(
-    layers: Mapping[str, "gpd.GeoDataFrame"],
+    layers: Mapping[str, gpd.GeoDataFrame],
     path: str | PathLike[str],
     *,
     driver: str | None = None,
@@ -210,7 +191,7 @@ def _check_paths(layer_names: list[str], path: Path, *, driver: str | None, over
         if path.exists() and not geopackage.is_geopackage(path):
             raise OutputExistsError(f"{str(path)!r} exists and is not a GeoPackage; choose another output path")
     else:
-        targets = _geojson_targets(layer_names, path).values()
+        targets = geojson_files(layer_names, path).values()
         for target in targets:
             check_output_path(target)
             check_output_path(target.with_suffix(".qml"))
@@ -223,12 +204,25 @@ def _check_paths(layer_names: list[str], path: Path, *, driver: str | None, over
     return fmt
 
 
-def _geojson_targets(layer_names: list[str], path: Path) -> dict[str, Path]:
+def geojson_files(layer_names: list[str], path: str | PathLike[str]) -> dict[str, Path]:
+    """The file of each layer of a GeoJSON output: one per layer, ``out_<layer>.geojson`` beside ``path``.
+
+    ``path`` is ``out.geojson`` (or ``out.json``) or the base name ``out``.
+    :func:`write_layers` writes there, and :func:`urbangng.loaders.meshes.read_mesh`
+    reads back from there.
+
+    Examples
+    --------
+    >>> from urbangng.export import geojson_files
+    >>> geojson_files(["nodes"], "results/out.geojson")["nodes"].as_posix()
+    'results/out_nodes.geojson'
+    """
+    path = Path(path)
     stem = path.stem if path.suffix.lower() in (".geojson", ".json") else path.name
     return {name: path.with_name(f"{stem}_{name}.geojson") for name in layer_names}
 
 
-def _write_quietly(gdf: "gpd.GeoDataFrame", path: Path, **kwargs) -> None:
+def _write_quietly(gdf: gpd.GeoDataFrame, path: Path, **kwargs) -> None:
     """pyogrio.write_dataframe with GDAL's warnings logged at DEBUG instead of printed."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -251,7 +245,7 @@ def _temporary_texts(texts: Mapping[Path, str]) -> list[tuple[Path, Path]]:
     return moves
 
 
-def _write_geopackage(layers: Mapping[str, "gpd.GeoDataFrame"], path: Path, *, overwrite: bool,
+def _write_geopackage(layers: Mapping[str, gpd.GeoDataFrame], path: Path, *, overwrite: bool,
                       timeout: float | None, texts: Mapping[Path, str], study: str | None) -> str:
     tmp = temporary_sibling(path, ".gpkg")
     side: list[tuple[Path, Path]] = []
@@ -319,7 +313,7 @@ _STYLE_COLUMNS = ("f_table_catalog", "f_table_schema", "f_table_name", "f_geomet
                   "styleQML", "styleSLD", "useAsDefault", "description", "owner", "ui", "update_time")
 
 
-def _write_styles(gpkg: Path, layers: Mapping[str, "gpd.GeoDataFrame"]) -> None:
+def _write_styles(gpkg: Path, layers: Mapping[str, gpd.GeoDataFrame]) -> None:
     """Each layer's default QGIS style into the ``layer_styles`` table of the fresh GeoPackage ``gpkg``."""
     import pandas as pd
 
@@ -338,10 +332,10 @@ def _write_styles(gpkg: Path, layers: Mapping[str, "gpd.GeoDataFrame"]) -> None:
         _write_quietly(pd.DataFrame(rows, columns=list(_STYLE_COLUMNS)), gpkg, layer="layer_styles", driver="GPKG")
 
 
-def _write_geojson(layers: Mapping[str, "gpd.GeoDataFrame"], path: Path, texts: Mapping[Path, str]) -> list[str]:
+def _write_geojson(layers: Mapping[str, gpd.GeoDataFrame], path: Path, texts: Mapping[Path, str]) -> list[str]:
     from urbangng.styles import qml
 
-    targets = _geojson_targets(list(layers), path)
+    targets = geojson_files(list(layers), path)
     moves: list[tuple[Path, Path]] = []
     stale: list[Path] = []
     try:

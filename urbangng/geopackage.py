@@ -40,7 +40,7 @@ import struct
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from os import PathLike
 from pathlib import Path
 
@@ -291,19 +291,19 @@ def refusal(path: Path, inv: Inventory, names: Sequence[str], *, overwrite: bool
             f"{str(path)!r} already has layer(s) {named(theirs, inv.layers)} that urbangng did not write; they are "
             "never replaced, even with --overwrite: rename or delete them (e.g. in QGIS), or choose another output "
             "path")
+    if study is not None and not overwrite and study in inv.owners.values():
+        return OutputExistsError(f"{str(path)!r} holds the layers of an earlier run of this case study; pass "
+                                 "overwrite=True (--overwrite) to replace them (other layers are kept)")
     clash = [k for k in keys if k in inv.layers]
     if clash and not overwrite:
         return OutputExistsError(f"{str(path)!r} already has layer(s) {named(clash, inv.layers)}; pass "
-                                 "overwrite=True (--overwrite) to replace them (other layers are kept)")
-    if study is not None and not overwrite and study in inv.owners.values():
-        return OutputExistsError(f"{str(path)!r} holds the layers of an earlier run of this case study; pass "
                                  "overwrite=True (--overwrite) to replace them (other layers are kept)")
     return None
 
 
 def record_owner(gpkg: str | PathLike[str], names: Sequence[str], study: str | None) -> None:
     """Record ``names`` as written by urbangng (for ``study``) in the fresh temporary GeoPackage ``gpkg``."""
-    written = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    written = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     conn = sqlite3.connect(gpkg)
     try:
         with conn:

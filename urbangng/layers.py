@@ -10,7 +10,6 @@ import logging
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-import pandas as pd
 import shapely
 from scipy.spatial import cKDTree
 
@@ -20,10 +19,10 @@ from urbangng._validation import (
     check_choice,
     check_layer,
     check_number,
-    checked_weights,
+    read_weights,
     weight_spec,
-    weight_values,
 )
+from urbangng.loaders.roads import ROAD_CLASS_WEIGHTS
 from urbangng.mesh import TriangleMesh
 from urbangng.projection import to_metric
 
@@ -35,14 +34,8 @@ if TYPE_CHECKING:
 
 __all__ = ["mesh_from", "check_mesh_parameters", "AUTO_CLIP_FACTOR", "AUTO_CLIP_NEIGHBOUR", "ROAD_CLASS_WEIGHTS"]
 
-#: Importance of a street by its OSM highway class (``weight="road_class"``);
-#: ``*_link`` ramps weigh as their road, unknown classes 1.
-ROAD_CLASS_WEIGHTS = {
-    "motorway": 6.0, "trunk": 5.0, "primary": 4.0, "secondary": 3.0, "tertiary": 2.0,
-    "unclassified": 1.0, "residential": 1.0, "living_street": 1.0, "road": 1.0, "busway": 1.0,
-    "service": 0.5, "track": 0.5, "pedestrian": 0.5, "footway": 0.5, "path": 0.5, "cycleway": 0.5,
-    "bridleway": 0.5, "steps": 0.5, "corridor": 0.5, "trail": 0.5,
-}
+# ROAD_CLASS_WEIGHTS (the importance of a street by its OSM highway class, for
+# weight="road_class") lives with the street model in urbangng.loaders.roads.
 
 log = logging.getLogger(__name__)
 
@@ -58,10 +51,10 @@ AUTO_CLIP_NEIGHBOUR = 8
 
 
 def mesh_from(
-    layer: "gpd.GeoDataFrame | RoadNetwork",
+    layer: gpd.GeoDataFrame | RoadNetwork,
     *,
     points: Literal["centroid", "vertices", "nodes"] | None = None,
-    weight: "str | ArrayLike | None" = None,
+    weight: str | ArrayLike | None = None,
     clip: Any = "auto",
     max_edge: float | None = None,
     densify: float | None = None,
@@ -88,7 +81,8 @@ def mesh_from(
         that says how many. With ``points="vertices"`` a feature's weight is shared
         equally by its vertices, so the total weight stays that of the layer.
         Roads: ``"road_class"`` (:data:`ROAD_CLASS_WEIGHTS`) or a numeric edge
-        attribute; each street segment's weight is shared by its two end nodes,
+        attribute, read from :attr:`urbangng.RoadNetwork.streets` (a two-way
+        street counts once); each street segment's weight is shared by its two end nodes,
         so junctions of main roads weigh the most, and a densified point
         carries the weight of its street.
     clip : "auto", polygon or None
@@ -154,7 +148,7 @@ def mesh_from(
 def check_mesh_parameters(
     *,
     points: Literal["centroid", "vertices", "nodes"] | None = None,
-    weight: "str | ArrayLike | None" = None,
+    weight: str | ArrayLike | None = None,
     clip: Any = "auto",
     max_edge: float | None = None,
     densify: float | None = None,
@@ -221,37 +215,28 @@ def _check_clip(clip: Any) -> None:
     raise ParameterError(f"clip must be 'auto', a shapely (Multi)Polygon or None, got {type(clip).__name__}")
 
 
-def _layer_points(layer: "gpd.GeoDataFrame", points: str, weight: "str | ArrayLike | None"):
+def _layer_points(layer: gpd.GeoDataFrame, points: str, weight: str | ArrayLike | None):
     geoms = np.asarray(layer.geometry.values)
     present = ~(shapely.is_missing(geoms) | shapely.is_empty(geoms))
     if not present.any():
         raise DataError("the layer has no feature with a geometry to mesh")
-    values = _weights(layer, weight, present)
+    values = read_weights(layer, weight, rows=present, logger=log)
     if points == "centroid":
         return shapely.get_coordinates(shapely.centroid(geoms[present])), values, layer.crs
     xy, owner = shapely.get_coordinates(geoms[present], return_index=True)
     return xy, None if values is None else (values / np.bincount(owner))[owner], layer.crs
 
 
-def _road_points(roads: "RoadNetwork", weight: str | None, densify: float | None):
+def _road_points(roads: RoadNetwork, weight: str | None, densify: float | None):
     """Street-graph nodes (and densified street points) with their weights."""
-    import osmnx as ox
-
-    nodes, edges = ox.graph_to_gdfs(roads.graph)
-    # A two-way street counts once: its two directions are the same OSM way(s) between the same
-    # two nodes, with the same length (to rounding). ox.convert.to_undirected keeps the same
-    # edges, but takes minutes on 100,000 streets.
-    u_id, v_id = edges.index.get_level_values("u"), edges.index.get_level_values("v")
-    pair = pd.DataFrame({"a": np.minimum(u_id, v_id), "b": np.maximum(u_id, v_id),
-                         "way": edges["osmid"].map(_way_key).to_numpy() if "osmid" in edges else "",
-                         "length": np.round(edges["length"].to_numpy(dtype=np.float64), 3)})
-    edges = edges[~pair.duplicated().to_numpy()]
+    nodes = roads.nodes
+    edges = roads.streets  # a two-way street counts once
     xy = nodes[["x", "y"]].to_numpy(dtype=np.float64)
     street_w = _street_weights(edges, weight)
     w = None
     if street_w is not None:
-        u = nodes.index.get_indexer(edges.index.get_level_values("u"))
-        v = nodes.index.get_indexer(edges.index.get_level_values("v"))
+        u = nodes.index.get_indexer(edges["u"])
+        v = nodes.index.get_indexer(edges["v"])
         w = np.bincount(u, weights=street_w / 2, minlength=len(xy)) + np.bincount(v, weights=street_w / 2,
                                                                                    minlength=len(xy))
     if densify is not None:
@@ -287,41 +272,14 @@ def _check_densify_memory(densify: float, n_extra: float, length_m: float, n_nod
     )
 
 
-def _way_key(osmid) -> str:
-    """The OSM way(s) of a street, in an order both its directions share."""
-    return ",".join(sorted(map(str, osmid))) if isinstance(osmid, list) else str(osmid)
-
-
-def _street_weights(edges: "gpd.GeoDataFrame", weight: str | None) -> np.ndarray | None:
+def _street_weights(streets: gpd.GeoDataFrame, weight: str | None) -> np.ndarray | None:
+    """The weight of each street of :attr:`RoadNetwork.streets`."""
     if weight is None:
         return None
     if weight == "road_class":
-        highway = edges["highway"]
-        merged = highway.map(lambda h: isinstance(h, list)).to_numpy(bool)
-        base = highway.where(~merged, "").astype(str).str.removesuffix("_link")
-        values = np.array(base.map(ROAD_CLASS_WEIGHTS).fillna(1.0), dtype=np.float64)  # a writable copy
-        # Simplification can merge streets of several classes into one edge: the highest counts.
-        values[merged] = [max(ROAD_CLASS_WEIGHTS.get(str(c).removesuffix("_link"), 1.0) for c in h)
-                          for h in highway[merged]]
-        return values
-    return _weights(edges, weight, np.ones(len(edges), bool))
-
-
-def _weights(layer: "gpd.GeoDataFrame", weight: "str | ArrayLike | None", present: np.ndarray, *,
-             role: str = "weight") -> np.ndarray | None:
-    """The weight of each present feature as non-negative floats; ``role`` names it in errors.
-
-    ``weight`` is a column or one value per feature (see :func:`urbangng._validation.weight_values`).
-    Missing values count as 0, with a warning naming the column and their number.
-    """
-    if weight is None:
-        return None
-    values, label = weight_values(layer, weight, role=role)
-    if isinstance(weight, str):
-        fill = f" (in Python: layer[{weight!r}].fillna(...))"
-    else:
-        fill = " (in Python: Series.fillna(...) or numpy.nan_to_num)"
-    return checked_weights(values[present], label, fill_hint=fill, logger=log)
+        # A street osmnx merged from several classes weighs as its highest (class_values).
+        return streets["road_weight"].to_numpy(dtype=np.float64)
+    return read_weights(streets, weight, suggest=("road_class", "length"), logger=log)
 
 
 def _clip_mask(mesh: TriangleMesh, clip: Any) -> np.ndarray:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -25,7 +26,16 @@ from urbangng.projection import check_coordinates, crs_checked, require_metric_c
 if TYPE_CHECKING:
     import geopandas as gpd
 
-__all__ = ["TriangleMesh", "boundary_edges", "delaunay_simplices", "edge_uses", "unique_edges"]
+__all__ = [
+    "TriangleMesh",
+    "boundary_edges",
+    "delaunay_simplices",
+    "doubled_signed_areas",
+    "drop_degenerate",
+    "edge_uses",
+    "non_degenerate",
+    "unique_edges",
+]
 
 log = logging.getLogger(__name__)
 
@@ -96,7 +106,7 @@ class TriangleMesh:
         crs: Any,
         weights: ArrayLike | None = None,
         max_edge: float | None = None,
-    ) -> "TriangleMesh":
+    ) -> TriangleMesh:
         """Delaunay-triangulate a point set.
 
         Coincident points are merged into one vertex (their weights summed;
@@ -143,7 +153,7 @@ class TriangleMesh:
                 f"the {len(unique)} distinct points are collinear (or nearly so): "
                 "a triangle mesh needs points that span an area"
             ) from None
-        tri = _drop_degenerate(unique, tri)
+        tri = drop_degenerate(unique, tri)
         if len(tri) == 0:
             raise DataError(f"the {len(unique)} distinct points are collinear: no triangle has an area")
         if max_edge is not None:
@@ -157,12 +167,12 @@ class TriangleMesh:
     @classmethod
     def from_geometries(
         cls,
-        layer: "gpd.GeoDataFrame | gpd.GeoSeries",
+        layer: gpd.GeoDataFrame | gpd.GeoSeries,
         *,
         weight: str | None = None,
         max_edge: float | None = None,
         check_crs: bool = True,
-    ) -> "TriangleMesh":
+    ) -> TriangleMesh:
         """Triangulate every vertex of every feature of a projected layer.
 
         Parameters
@@ -189,7 +199,8 @@ class TriangleMesh:
         """
         geoms = layer.geometry if hasattr(layer, "geometry") else layer
         if layer.crs is None:
-            raise CRSError("the layer has no CRS: say which CRS its coordinates are in, e.g. layer.set_crs('EPSG:25830')")
+            raise CRSError("the layer has no CRS: say which CRS its coordinates are in, "
+                           "e.g. layer.set_crs('EPSG:25830')")
         crs = require_metric_crs(layer.crs)
         # Positions, not index labels: a layer's index may repeat (after concat).
         present = np.asarray(~(geoms.isna() | geoms.is_empty))
@@ -234,7 +245,7 @@ class TriangleMesh:
     @property
     def triangle_areas(self) -> NDArray[np.float64]:
         """Area in m² of each triangle (non-negative: triangles are counter-clockwise)."""
-        return 0.5 * _doubled_signed_areas(self.points, self.triangles)
+        return 0.5 * doubled_signed_areas(self.points, self.triangles)
 
     @property
     def area(self) -> float:
@@ -242,17 +253,41 @@ class TriangleMesh:
         return float(self.triangle_areas.sum())
 
     def region(self) -> shapely.Geometry:
-        """The region the triangles cover, as one (Multi)Polygon in :attr:`crs`
-        (:func:`urbangng.metrics.covered_region`)."""
-        from urbangng.metrics import covered_region
+        """The region the triangles cover: one (Multi)Polygon in :attr:`crs`, holes included.
 
-        return covered_region(self)
+        Degenerate triangles cover nothing. Computed once per mesh (a mesh is
+        frozen) and kept: one original is compared with many simplifications.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from urbangng import TriangleMesh
+        >>> square = TriangleMesh(np.array([[0.0, 0], [10, 0], [10, 10], [0, 10]]), [[0, 1, 2], [0, 2, 3]], 32633)
+        >>> square.region().area
+        100.0
+        """
+        return self._cover[0]
+
+    @property
+    def overlap_area(self) -> float:
+        """Area covered more than once, m²: the sum of the triangle areas minus the covered area.
+
+        A point under ``k`` triangles counts ``k - 1`` times. Zero for a valid
+        planar mesh (every Delaunay mesh); positive where triangles fold over
+        each other.
+        """
+        return self._cover[1]
+
+    @cached_property
+    def _cover(self) -> tuple[shapely.Geometry, float]:
+        # cached_property writes the instance's __dict__ directly, so it works on a frozen dataclass.
+        return _covered_region(self.points, self.triangles)
 
     def _triangle_polygons(self) -> NDArray[np.object_]:
         return shapely.polygons(self.points[self.triangles])
 
     # -------------------------------------------------------------- conversion
-    def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
+    def to_gdfs(self) -> dict[str, gpd.GeoDataFrame]:
         """The mesh as three GeoDataFrames: ``vertices``, ``edges``, ``triangles``.
 
         ``vertices`` has ``vertex_id`` and ``weight`` (1 per vertex when the mesh
@@ -269,7 +304,7 @@ class TriangleMesh:
         )
         return {"vertices": vertices, **self._edge_and_triangle_gdfs()}
 
-    def _edge_and_triangle_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
+    def _edge_and_triangle_gdfs(self) -> dict[str, gpd.GeoDataFrame]:
         import geopandas as gpd
 
         e = self.edges
@@ -360,7 +395,12 @@ def boundary_edges(triangles: NDArray[np.int64]) -> NDArray[np.int64]:
     return edges[(n_forward + n_backward) == 1]
 
 
-def _doubled_signed_areas(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.float64]:
+def doubled_signed_areas(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.float64]:
+    """Twice the signed area of each triangle (m²): positive when counter-clockwise, negative when clockwise.
+
+    ``tri`` is an (L, 3) array of indices into ``points``; a fold of a
+    simplified mesh shows as a change of sign.
+    """
     a = points[tri[:, 0]]
     b = points[tri[:, 1]]
     c = points[tri[:, 2]]
@@ -370,7 +410,7 @@ def _doubled_signed_areas(points: NDArray[np.float64], tri: NDArray[np.int64]) -
 def _counter_clockwise(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.int64]:
     if len(tri) == 0:
         return tri
-    cw = _doubled_signed_areas(points, tri) < 0
+    cw = doubled_signed_areas(points, tri) < 0
     if cw.any():
         tri = tri.copy()
         tri[cw, 1], tri[cw, 2] = tri[cw, 2], tri[cw, 1].copy()
@@ -380,11 +420,51 @@ def _counter_clockwise(points: NDArray[np.float64], tri: NDArray[np.int64]) -> N
 def non_degenerate(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.bool_]:
     """Which triangles have an area: doubled area above DEGENERATE_RELATIVE_AREA x extent²."""
     extent = float(np.ptp(points, axis=0).max())
-    return np.abs(_doubled_signed_areas(points, tri)) > DEGENERATE_RELATIVE_AREA * extent * extent
+    return np.abs(doubled_signed_areas(points, tri)) > DEGENERATE_RELATIVE_AREA * extent * extent
 
 
-def _drop_degenerate(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.int64]:
+def drop_degenerate(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.int64]:
+    """The triangles of ``tri`` that have an area (see :func:`non_degenerate`)."""
     return tri[non_degenerate(points, tri)]
+
+
+def _covered_region(points: NDArray[np.float64], triangles: NDArray[np.int64]) -> tuple[shapely.Geometry, float]:
+    """Covered region and overlap area, without a polygon per triangle when it can.
+
+    Crossing an edge used by ``t`` triangles changes the number of triangles
+    over a point by an amount of the parity of ``t``. So the area that the
+    edges used an odd number of times enclose (filled even-odd, as GEOS'
+    BuildArea does) is the area covered an odd number of times; it equals the
+    summed triangle area exactly when no point is covered twice. Then that
+    area is the covered region, built from the outline alone: fast, and light
+    for meshes of millions of triangles. Otherwise (folds, or outline linework
+    GEOS cannot polygonize, such as a vertex on another triangle's edge) the
+    region is the union of every triangle.
+    """
+    tri = triangles[non_degenerate(points, triangles)]
+    if len(tri) == 0:
+        return shapely.Polygon(), 0.0
+    # Coordinates near the origin: with UTM coordinates (10^5..10^6 m) the
+    # shoelace sums of a big region lose digits to cancellation.
+    origin = points.min(axis=0)
+    pts = points - origin
+    total = 0.5 * float(doubled_signed_areas(pts, tri).sum())
+    edges, n_forward, n_backward = edge_uses(tri)
+    odd = (n_forward + n_backward) % 2 == 1
+    region = None
+    if odd.any():
+        outline = shapely.multilinestrings(shapely.linestrings(pts[edges[odd]]))
+        try:
+            region = shapely.build_area(outline)
+        except shapely.errors.GEOSException:
+            region = None
+    if region is not None and shapely.is_valid(region) and abs(region.area - total) <= 1e-9 * total:
+        overlap = 0.0
+    else:
+        region = shapely.union_all(shapely.polygons(pts[tri]))
+        overlap = total - float(region.area)
+        overlap = overlap if overlap > 1e-9 * total else 0.0  # rounding, not overlap
+    return shapely.transform(region, lambda xy: xy + origin), overlap
 
 
 def _longest_edges(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.float64]:

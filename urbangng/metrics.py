@@ -20,7 +20,6 @@ their own. Distances are in metres and areas in m², in the meshes' CRS.
 
 from __future__ import annotations
 
-import weakref
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -31,10 +30,10 @@ from scipy.stats import spearmanr
 
 from urbangng._errors import CRSError, DataError
 from urbangng._validation import as_points, as_weights, check_integer
-from urbangng.mesh import TriangleMesh, _doubled_signed_areas, edge_uses, non_degenerate
+from urbangng.mesh import TriangleMesh, non_degenerate
 
 if TYPE_CHECKING:
-    from urbangng.simplify import Simplification
+    from urbangng.simplification import Simplification
 
 __all__ = [
     "area_iou",
@@ -68,8 +67,12 @@ def quantization_error(points: ArrayLike, nodes: ArrayLike, weights: ArrayLike |
 
 
 def covered_region(mesh: TriangleMesh) -> shapely.Geometry:
-    """The region the mesh's triangles cover: one (Multi)Polygon, holes included."""
-    return _cover(mesh)[0]
+    """The region the mesh's triangles cover: one (Multi)Polygon, holes included.
+
+    The mesh's own :meth:`TriangleMesh.region <urbangng.TriangleMesh.region>`
+    (computed once per mesh), as a function for the measures below.
+    """
+    return mesh.region()
 
 
 def overlap_fraction(mesh: TriangleMesh) -> float:
@@ -79,8 +82,8 @@ def overlap_fraction(mesh: TriangleMesh) -> float:
     point under ``k`` triangles counts ``k - 1`` times. Zero for a valid planar
     mesh (every Delaunay mesh); positive where triangles fold over each other.
     """
-    region, overlap = _cover(mesh)
-    return overlap / region.area if region.area > 0 else 0.0
+    area = mesh.region().area
+    return mesh.overlap_area / area if area > 0 else 0.0
 
 
 def area_iou(a: shapely.Geometry, b: shapely.Geometry) -> float:
@@ -135,7 +138,7 @@ def density_fidelity(
     """
     node_xy = as_points(nodes, min_points=1)
     check_integer("nodes_per_cell", nodes_per_cell, low=1)
-    covered = _cover(original)[0].area
+    covered = original.region().area
     if not covered > 0:
         raise DataError("the original mesh's triangles cover no area: there is no density to compare")
     side = np.sqrt(covered * nodes_per_cell / len(node_xy))
@@ -159,7 +162,7 @@ def density_fidelity(
 
 
 # --------------------------------------------------------------- everything
-def evaluate(simplification: "Simplification") -> dict[str, Any]:
+def evaluate(simplification: Simplification) -> dict[str, Any]:
     """Every quality measure of a GNG2D simplification, as a flat dict.
 
     See :func:`evaluate_meshes` for the keys; ``n_isolated`` is added.
@@ -175,11 +178,11 @@ def evaluate(simplification: "Simplification") -> dict[str, Any]:
     >>> 0.8 < report["area_iou"] <= 1.0  # the paper's reconstruction; reconstruction="planar" gives 0.996
     True
     """
-    from urbangng.simplify import Simplification
+    from urbangng.simplification import Simplification
 
     if not isinstance(simplification, Simplification):
         raise DataError(
-            f"evaluate needs a Simplification (from urbangng.simplify), got {type(simplification).__name__}; "
+            f"evaluate needs a Simplification (from urbangng.simplification), got {type(simplification).__name__}; "
             "for two meshes use evaluate_meshes(original, simplified)"
         )
     report = evaluate_meshes(
@@ -245,8 +248,8 @@ def evaluate_meshes(
         report["quantization_rms_weighted_m"] = float(
             np.sqrt(quantization_error(original.points, node_xy, original.weights))
         )
-    region_o, _ = _cover(original)
-    region_s, overlap = _cover(simplified)
+    region_o = original.region()
+    region_s = simplified.region()
     report["area_original_m2"] = float(region_o.area)
     report["area_simplified_m2"] = float(region_s.area)
     report["area_iou"] = area_iou(region_o, region_s)
@@ -255,7 +258,7 @@ def evaluate_meshes(
     report["components_simplified"], report["holes_simplified"] = topology(region_s)
     report.update(density_fidelity(original, node_xy))
     report["n_degenerate"] = int((~non_degenerate(simplified.points, simplified.triangles)).sum())
-    report["overlap_fraction"] = overlap / region_s.area if region_s.area > 0 else 0.0
+    report["overlap_fraction"] = overlap_fraction(simplified)
     if inverted is None:
         report["n_inverted"] = None
     else:
@@ -282,7 +285,7 @@ def _check_pair(original: Any, simplified: Any) -> None:
             f"{simplified.crs.to_string()}); build both in one CRS"
         )
     for name, mesh in (("original", original), ("simplified", simplified)):
-        if not _cover(mesh)[0].area > 0:
+        if not mesh.region().area > 0:
             raise DataError(
                 f"the {name} mesh's triangles cover no area (every one is degenerate): there is no region "
                 "to compare"
@@ -293,56 +296,6 @@ def _check_pair(original: Any, simplified: Any) -> None:
         raise DataError(
             "the meshes do not overlap at all: the simplified mesh must be of the same place as the original"
         )
-
-
-def _cover(mesh: TriangleMesh) -> tuple[shapely.Geometry, float]:
-    """Covered region and overlap area (sum of areas minus covered area), cached per mesh."""
-    if mesh not in _COVER_CACHE:
-        _COVER_CACHE[mesh] = _compute_cover(mesh)
-    return _COVER_CACHE[mesh]
-
-
-#: Meshes are immutable, and one original is compared with many simplifications.
-_COVER_CACHE: "weakref.WeakKeyDictionary[TriangleMesh, tuple[shapely.Geometry, float]]" = weakref.WeakKeyDictionary()
-
-
-def _compute_cover(mesh: TriangleMesh) -> tuple[shapely.Geometry, float]:
-    """Covered region and overlap area, without a polygon per triangle when it can.
-
-    Crossing an edge used by ``t`` triangles changes the number of triangles
-    over a point by an amount of the parity of ``t``. So the area that the
-    edges used an odd number of times enclose (filled even-odd, as GEOS'
-    BuildArea does) is the area covered an odd number of times; it equals the
-    summed triangle area exactly when no point is covered twice. Then that
-    area is the covered region, built from the outline alone: fast, and light
-    for meshes of millions of triangles. Otherwise (folds, or outline linework
-    GEOS cannot polygonize, such as a vertex on another triangle's edge) the
-    region is the union of every triangle.
-    """
-    tri = mesh.triangles[non_degenerate(mesh.points, mesh.triangles)]
-    if len(tri) == 0:
-        return shapely.Polygon(), 0.0
-    # Coordinates near the origin: with UTM coordinates (10^5..10^6 m) the
-    # shoelace sums of a big region lose digits to cancellation.
-    origin = mesh.points.min(axis=0)
-    pts = mesh.points - origin
-    total = 0.5 * float(_doubled_signed_areas(pts, tri).sum())
-    edges, n_forward, n_backward = edge_uses(tri)
-    odd = (n_forward + n_backward) % 2 == 1
-    region = None
-    if odd.any():
-        outline = shapely.multilinestrings(shapely.linestrings(pts[edges[odd]]))
-        try:
-            region = shapely.build_area(outline)
-        except shapely.errors.GEOSException:
-            region = None
-    if region is not None and shapely.is_valid(region) and abs(region.area - total) <= 1e-9 * total:
-        overlap = 0.0
-    else:
-        region = shapely.union_all(shapely.polygons(pts[tri]))
-        overlap = total - float(region.area)
-        overlap = overlap if overlap > 1e-9 * total else 0.0  # rounding, not overlap
-    return shapely.transform(region, lambda xy: xy + origin), overlap
 
 
 def _sample_points(mesh: TriangleMesh) -> NDArray[np.float64]:

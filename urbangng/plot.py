@@ -1,10 +1,17 @@
-"""Maps and figures: static maps (matplotlib), web maps (folium, extra ``[maps]``), training convergence."""
+"""Maps and figures: static maps (matplotlib), web maps (folium, extra ``[maps]``), training convergence.
+
+The colours are the house palette (:mod:`urbangng.palette`), shared with the
+QGIS styles. A result's own ``plot`` method draws on :func:`get_axes` and
+finishes with :func:`metric_axes`, as the functions here do.
+"""
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from urbangng.palette import CMAPS, NODES, ORIGINAL, SIMPLIFIED, WEIGHT_RAMP
 
 if TYPE_CHECKING:
     from collections.abc import Mapping
@@ -14,17 +21,13 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
     from urbangng.mesh import TriangleMesh
-    from urbangng.simplify import Simplification
+    from urbangng.simplification import Simplification
 
-__all__ = ["plot_mesh", "plot_simplification", "plot_convergence", "explore"]
-
-# Okabe-Ito colours: distinguishable with every common colour-vision deficiency.
-ORIGINAL = "#999999"
-SIMPLIFIED = "#0072B2"
-NODES = "#D55E00"
+__all__ = ["plot_mesh", "plot_simplification", "plot_convergence", "explore", "get_axes", "metric_axes"]
 
 
-def _axes(ax: "Axes | None", figsize: tuple[float, float] = (8.0, 8.0)) -> "Axes":
+def get_axes(ax: Axes | None = None, figsize: tuple[float, float] = (8.0, 8.0)) -> Axes:
+    """``ax``, or the axes of a new figure of ``figsize`` inches when it is None."""
     if ax is not None:
         return ax
     import matplotlib.pyplot as plt
@@ -33,7 +36,7 @@ def _axes(ax: "Axes | None", figsize: tuple[float, float] = (8.0, 8.0)) -> "Axes
     return ax
 
 
-def _metric_axes(ax: "Axes", crs_name: str) -> None:
+def metric_axes(ax: Axes, crs_name: str) -> None:
     """North up, equal scale, metres on both axes, and a scale bar (one, however often it is called)."""
     ax.set_aspect("equal")
     ax.set_xlabel(f"Easting (m) — {crs_name}")
@@ -50,7 +53,7 @@ def _nice_length(span: float) -> float:
     return float(max(m for m in (1, 2, 5) if m * power <= target) * power)
 
 
-def _scale_bar(ax: "Axes") -> None:
+def _scale_bar(ax: Axes) -> None:
     from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
     for artist in list(ax.artists):
@@ -70,21 +73,21 @@ def _scale_bar(ax: "Axes") -> None:
     ax.add_artist(bar)
 
 
-def plot_mesh(mesh: "TriangleMesh", ax: "Axes | None" = None, *, color: str = ORIGINAL, linewidth: float = 0.3,
-              alpha: float = 1.0, label: str | None = None) -> "Axes":
+def plot_mesh(mesh: TriangleMesh, ax: Axes | None = None, *, color: str = ORIGINAL, linewidth: float = 0.3,
+              alpha: float = 1.0, label: str | None = None) -> Axes:
     """Draw the edges of a triangle mesh, north up, in metres."""
-    ax = _axes(ax)
+    ax = get_axes(ax)
     if mesh.n_triangles:
         ax.triplot(mesh.points[:, 0], mesh.points[:, 1], mesh.triangles, color=color, linewidth=linewidth,
                    alpha=alpha, label=label)
-    _metric_axes(ax, mesh.crs.name)
+    metric_axes(ax, mesh.crs.name)
     return ax
 
 
-def plot_simplification(result: "Simplification", ax: "Axes | None" = None, *, show_original: bool = True,
-                        title: str | None = None) -> "Axes":
+def plot_simplification(result: Simplification, ax: Axes | None = None, *, show_original: bool = True,
+                        title: str | None = None) -> Axes:
     """The original mesh (faint grey) under the simplified mesh (blue) and its nodes (vermilion)."""
-    ax = _axes(ax)
+    ax = get_axes(ax)
     if show_original:
         plot_mesh(result.original, ax, color=ORIGINAL, linewidth=0.25, alpha=0.6,
                   label=f"original: {result.original.n_vertices} vertices")
@@ -97,12 +100,12 @@ def plot_simplification(result: "Simplification", ax: "Axes | None" = None, *, s
     return ax
 
 
-def plot_convergence(result, ax: "Axes | None" = None) -> "Axes":
+def plot_convergence(result, ax: Axes | None = None) -> Axes:
     """Training convergence: GNG2D's quantization-error estimate per epoch (``model.history_``), log scale.
 
     ``result`` is a :class:`~urbangng.Simplification` or any planning result (its ``simplification``).
     """
-    ax = _axes(ax, figsize=(7.0, 4.0))
+    ax = get_axes(ax, figsize=(7.0, 4.0))
     result = getattr(result, "simplification", result)
     history = result.model.history_
     ax.plot(range(1, len(history) + 1), history, color=SIMPLIFIED, linewidth=1.2, marker="o", markersize=2.5)
@@ -114,7 +117,7 @@ def plot_convergence(result, ax: "Axes | None" = None) -> "Axes":
     return ax
 
 
-def explore(layers: "Mapping[str, gpd.GeoDataFrame]", *, tiles: str | None = "OpenStreetMap") -> "folium.Map":
+def explore(layers: Mapping[str, gpd.GeoDataFrame], *, tiles: str | None = "OpenStreetMap") -> folium.Map:
     """An interactive web map of the layers, one toggle each (geopandas ``explore``; needs ``urbangng[maps]``).
 
     Layers are drawn in order, so give the background first. A layer with a
@@ -132,7 +135,7 @@ def explore(layers: "Mapping[str, gpd.GeoDataFrame]", *, tiles: str | None = "Op
     m = None
     for name, gdf in layers.items():
         column = next((c for c in ("score", "weight", "load", "rank") if c in gdf.columns), None)
-        style = {"cmap": "viridis", "column": column} if column else {"color": SIMPLIFIED}
+        style = {"cmap": CMAPS[WEIGHT_RAMP], "column": column} if column else {"color": SIMPLIFIED}
         m = gdf.explore(m=m, name=name, tiles=tiles if m is None else None, legend=column is not None, **style)
     folium.LayerControl().add_to(m)
     return m

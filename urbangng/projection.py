@@ -221,7 +221,7 @@ def settle_crs(
     )
 
 
-def _unmarked(layer: "gpd.GeoDataFrame") -> "gpd.GeoDataFrame":
+def _unmarked(layer: gpd.GeoDataFrame) -> gpd.GeoDataFrame:
     if DEFAULT_CRS_ATTR not in layer.attrs:
         return layer
     out = layer.copy(deep=False)
@@ -230,8 +230,8 @@ def _unmarked(layer: "gpd.GeoDataFrame") -> "gpd.GeoDataFrame":
 
 
 def declare_crs(
-    layer: "gpd.GeoDataFrame", *, assume_crs: Any = None, check_crs: bool = True, what: str = "the layer"
-) -> "gpd.GeoDataFrame":
+    layer: gpd.GeoDataFrame, *, assume_crs: Any = None, check_crs: bool = True, what: str = "the layer"
+) -> gpd.GeoDataFrame:
     """``layer`` with its CRS settled by the ``assume_crs`` rule and checked, not reprojected.
 
     Parameters
@@ -486,7 +486,7 @@ def check_coordinates(
 
 
 # ------------------------------------------------------------ reprojection
-def to_metric(layer: "gpd.GeoDataFrame", *, assume_crs: Any = None, check_crs: bool = True) -> "gpd.GeoDataFrame":
+def to_metric(layer: gpd.GeoDataFrame, *, assume_crs: Any = None, check_crs: bool = True) -> gpd.GeoDataFrame:
     """Return ``layer`` in a metric CRS, reprojecting to its local UTM zone if needed.
 
     Parameters

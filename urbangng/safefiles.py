@@ -73,25 +73,36 @@ def _in_main_thread() -> bool:
 
 
 @contextlib.contextmanager
-def signals_as_exceptions() -> Iterator[None]:
+def signals_as_exceptions(arrived: list[int] | None = None) -> Iterator[None]:
     """Within the block, SIGTERM and SIGHUP raise :class:`Terminated` instead of killing the process.
 
     Only signals whose handler is the default one are taken over (a program that
     handles them itself keeps its handler), and only in the main thread, where
-    Python runs signal handlers. SIGINT already raises ``KeyboardInterrupt``.
+    Python runs signal handlers. SIGINT still raises ``KeyboardInterrupt``.
+    Each signal that arrives is appended to ``arrived``: one that lands inside a
+    library's module initialisation comes out as another error (``ImportError:
+    initialization failed``), and the caller can still tell it was the signal.
     """
     if not _in_main_thread():
         yield
         return
     previous = {}
+    record = arrived if arrived is not None else []
 
     def raise_terminated(signum, frame):
+        record.append(signum)
         raise Terminated(signum)
+
+    def raise_interrupt(signum, frame):
+        record.append(signum)
+        raise KeyboardInterrupt
 
     for name in ("SIGTERM", "SIGHUP"):
         signum = getattr(signal, name, None)
         if signum is not None and signal.getsignal(signum) is signal.SIG_DFL:
             previous[signum] = signal.signal(signum, raise_terminated)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        previous[signal.SIGINT] = signal.signal(signal.SIGINT, raise_interrupt)
     try:
         yield
     finally:

@@ -3,7 +3,8 @@
 Every layer gets a style chosen by its name (:data:`RULES`): graduated colours
 for ranks, scores and loads (five quantile classes, colour-blind-safe ramps),
 line widths for networks, translucent fills for catchments and coverage; any
-other layer a plain style for its geometry type. :mod:`urbangng.export` stores
+other layer a plain style for its geometry type. The colours are the maps'
+(:mod:`urbangng.palette`): a thing looks the same in QGIS and in the figures. :mod:`urbangng.export` stores
 them in the GeoPackage's ``layer_styles`` table (QGIS applies the default one
 when the layer is opened) and beside GeoJSON files as ``.qml`` sidecars.
 """
@@ -17,28 +18,24 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from urbangng.palette import COVERAGE, NODES, ORIGINAL, SCORE_RAMP, SIMPLIFIED, WEIGHT_RAMP, Z_RAMP
+
 if TYPE_CHECKING:
     import geopandas as gpd
 
 __all__ = ["RULES", "Style", "qml"]
 
-# Colour-blind-safe ramps: viridis and cividis (sequential), and a blue-red diverging one.
-VIRIDIS = ("#440154", "#3b528b", "#21918c", "#5ec962", "#fde725")
-CIVIDIS = ("#00224e", "#414d6b", "#7c7b78", "#bcaf6f", "#fee838")
-BLUE_RED = ("#2166ac", "#92c5de", "#f7f7f7", "#f4a582", "#b2182b")
-BLUE = "#0072B2"  # Okabe-Ito
-SKY = "#56B4E9"
-GREY = "#999999"
-VERMILION = "#D55E00"
-
 
 @dataclass(frozen=True)
 class Style:
-    """How one layer is drawn: a colour, or a ramp over a field; opacity; a size or line width (mm)."""
+    """How one layer is drawn: a colour, or a ramp over a field; opacity; a size or line width (mm).
 
-    color: str = GREY
+    With a ``field``, ``color`` is the colour used when the field does not vary.
+    """
+
+    color: str = ORIGINAL
     field: str | None = None
-    ramp: tuple[str, ...] = VIRIDIS
+    ramp: tuple[str, ...] = WEIGHT_RAMP
     opacity: float = 1.0
     size: float = 0.6
     outline_only: bool = False
@@ -47,32 +44,32 @@ class Style:
 
 #: Layer name -> style. A name not listed gets a plain style for its geometry.
 RULES: dict[str, Style] = {
-    "nodes": Style(field="weight", size=2.0),
-    "edges": Style(color=BLUE, size=0.4),
-    "triangles": Style(color=BLUE, outline_only=True, size=0.3),
-    "vertices": Style(color=GREY, size=1.0),
-    "mesh_vertices": Style(color=GREY, size=0.8),
-    "mesh_triangles": Style(color=GREY, outline_only=True, size=0.15),
-    "density_nodes": Style(field="weight", size=3.0),
+    "nodes": Style(color=NODES, field="weight", size=2.0),
+    "edges": Style(color=SIMPLIFIED, size=0.4),
+    "triangles": Style(color=SIMPLIFIED, outline_only=True, size=0.3),
+    "vertices": Style(color=ORIGINAL, size=1.0),
+    "mesh_vertices": Style(color=ORIGINAL, size=0.8),
+    "mesh_triangles": Style(color=ORIGINAL, outline_only=True, size=0.15),
+    "density_nodes": Style(color=NODES, field="weight", size=3.0),
     "density_catchments": Style(field="weight", opacity=0.55),
-    "hotspots": Style(field="score", ramp=CIVIDIS, size=3.5),
-    "hotspot_areas": Style(field="score", ramp=CIVIDIS, opacity=0.55),
-    "gi_star_cells": Style(field="gi_z", ramp=BLUE_RED, opacity=0.5),
-    "bike_nodes": Style(field="weight", size=2.5),
-    "bike_links": Style(color=BLUE, size=0.9),
-    "bike_network": Style(color=BLUE, size=1.4),
-    "bike_links_mst": Style(color=GREY, size=0.5, dashed=True),
-    "bike_links_greedy_triangulation": Style(color=GREY, size=0.5, dashed=True),
-    "bike_links_mesh": Style(color=GREY, size=0.5, dashed=True),
-    "wifi_aps": Style(field="load", size=3.0),
-    "wifi_coverage": Style(color=SKY, opacity=0.3),
+    "hotspots": Style(color=NODES, field="score", ramp=SCORE_RAMP, size=3.5),
+    "hotspot_areas": Style(field="score", ramp=SCORE_RAMP, opacity=0.55),
+    "gi_star_cells": Style(field="gi_z", ramp=Z_RAMP, opacity=0.5),
+    "bike_nodes": Style(color=NODES, field="weight", size=2.5),
+    "bike_links": Style(color=SIMPLIFIED, size=0.9),
+    "bike_network": Style(color=SIMPLIFIED, size=1.4),
+    "bike_links_mst": Style(color=ORIGINAL, size=0.5, dashed=True),
+    "bike_links_greedy_triangulation": Style(color=ORIGINAL, size=0.5, dashed=True),
+    "bike_links_mesh": Style(color=ORIGINAL, size=0.5, dashed=True),
+    "wifi_aps": Style(color=NODES, field="load", size=3.0),
+    "wifi_coverage": Style(color=COVERAGE, opacity=0.3),
 }
 
 _KIND = {"Point": "marker", "MultiPoint": "marker", "LineString": "line", "MultiLineString": "line",
          "Polygon": "fill", "MultiPolygon": "fill"}
 
 
-def qml(name: str, gdf: "gpd.GeoDataFrame") -> str | None:
+def qml(name: str, gdf: gpd.GeoDataFrame) -> str | None:
     """The QML style of layer ``name``, or None for a layer without geometry."""
     kinds = {_KIND.get(t) for t in gdf.geom_type.dropna().unique()} - {None}
     if not kinds:
@@ -80,8 +77,8 @@ def qml(name: str, gdf: "gpd.GeoDataFrame") -> str | None:
     kind = sorted(kinds)[0]
     # A case study's second analysis of a kind writes density_nodes_2, ...: styled as density_nodes.
     style = RULES.get(name) or RULES.get(re.sub(r"_\d+$", "", name)) or \
-        Style(color=VERMILION if kind == "marker" else BLUE)
-    breaks = _breaks(gdf, style.field, centred=style.ramp is BLUE_RED) if style.field else None
+        Style(color=NODES if kind == "marker" else SIMPLIFIED)
+    breaks = _breaks(gdf, style.field, centred=style.ramp is Z_RAMP) if style.field else None
     if breaks is None:
         renderer = (f'<renderer-v2 type="singleSymbol" symbollevels="0" enableorderby="0" forceraster="0">'
                     f'<symbols>{_symbol(kind, "0", style.color, style)}</symbols></renderer-v2>')
@@ -100,7 +97,7 @@ def qml(name: str, gdf: "gpd.GeoDataFrame") -> str | None:
             f'<layerOpacity>{style.opacity:g}</layerOpacity></qgis>\n')
 
 
-def _breaks(gdf: "gpd.GeoDataFrame", field: str, centred: bool = False) -> np.ndarray | None:
+def _breaks(gdf: gpd.GeoDataFrame, field: str, centred: bool = False) -> np.ndarray | None:
     """Five quantile classes of ``field`` (fewer where values repeat); None if it does not vary.
 
     ``centred`` (a diverging ramp, e.g. Gi* z): five equal classes symmetric about 0 instead, so

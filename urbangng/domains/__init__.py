@@ -1,16 +1,24 @@
-"""Planning uses of GNG2D: simplified meshes -> planning layers and their metrics."""
+"""Planning uses of GNG2D: simplified meshes -> planning layers and their metrics.
 
-from urbangng.domains.acupuncture import (
-    HotspotResult,
-    StabilityReport,
-    check_hotspot_parameters,
-    check_stability_parameters,
-    hotspot_stability,
-    hotspots,
-)
-from urbangng.domains.bikepaths import BikeNetwork, check_network_parameters, design_network
-from urbangng.domains.density import DensityResult, check_concentration_parameters, concentration_nodes
-from urbangng.domains.wifi import AccessPoints, check_access_point_parameters, site_access_points
+Each name is imported from its module on first use (PEP 562), so one use
+does not load the others.
+"""
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from urbangng.domains.acupuncture import (
+        HotspotResult,
+        StabilityReport,
+        check_hotspot_parameters,
+        check_stability_parameters,
+        hotspot_stability,
+        hotspots,
+    )
+    from urbangng.domains.bikepaths import BikeNetwork, check_network_parameters, design_network
+    from urbangng.domains.density import DensityResult, check_concentration_parameters, concentration_nodes
+    from urbangng.domains.wifi import AccessPoints, check_access_point_parameters, site_access_points
 
 __all__ = [
     "AccessPoints",
@@ -29,3 +37,37 @@ __all__ = [
     "check_network_parameters",
     "check_stability_parameters",
 ]
+
+#: Public name -> the module it lives in.
+_LAZY = {
+    "HotspotResult": "urbangng.domains.acupuncture",
+    "StabilityReport": "urbangng.domains.acupuncture",
+    "check_hotspot_parameters": "urbangng.domains.acupuncture",
+    "check_stability_parameters": "urbangng.domains.acupuncture",
+    "hotspot_stability": "urbangng.domains.acupuncture",
+    "hotspots": "urbangng.domains.acupuncture",
+    "BikeNetwork": "urbangng.domains.bikepaths",
+    "check_network_parameters": "urbangng.domains.bikepaths",
+    "design_network": "urbangng.domains.bikepaths",
+    "DensityResult": "urbangng.domains.density",
+    "check_concentration_parameters": "urbangng.domains.density",
+    "concentration_nodes": "urbangng.domains.density",
+    "AccessPoints": "urbangng.domains.wifi",
+    "check_access_point_parameters": "urbangng.domains.wifi",
+    "site_access_points": "urbangng.domains.wifi",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name from its module on first use (PEP 562)."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # found once; later lookups do not come here
+    return value
+
+
+def __dir__() -> list[str]:
+    """The public names too, imported or not."""
+    return sorted(set(globals()) | set(__all__))

@@ -21,13 +21,13 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from urbangng._errors import DataError, ParameterError
-from urbangng._validation import check_layer, checked_weights, weight_values
+from urbangng._validation import check_layer, read_weights, warn
 from urbangng.projection import to_metric
 
 if TYPE_CHECKING:
     import geopandas as gpd
 
-    from urbangng.simplify import Simplification
+    from urbangng.simplification import Simplification
 
 log = logging.getLogger(__name__)
 
@@ -39,7 +39,7 @@ PUNCTUAL = ("Point", "MultiPoint")
 POINT_RADIUS_M = 1.0
 
 
-def feature_layer(layer: Any, what: str, kinds: tuple[str, ...] = POLYGONAL) -> "gpd.GeoDataFrame":
+def feature_layer(layer: Any, what: str, kinds: tuple[str, ...] = POLYGONAL) -> gpd.GeoDataFrame:
     """``layer`` as a projected GeoDataFrame of the geometry ``kinds``, or a clear error.
 
     Invalid polygons are repaired (logged), so the overlays downstream never
@@ -74,7 +74,7 @@ def feature_layer(layer: Any, what: str, kinds: tuple[str, ...] = POLYGONAL) -> 
     return layer
 
 
-def optional_column(layer: "gpd.GeoDataFrame", column: str) -> NDArray[np.float64] | None:
+def optional_column(layer: gpd.GeoDataFrame, column: str) -> NDArray[np.float64] | None:
     """A column reported when present (``dwellings``, ``floor_area_m2``): None if absent or unusable."""
     if column not in layer.columns:
         return None
@@ -82,25 +82,25 @@ def optional_column(layer: "gpd.GeoDataFrame", column: str) -> NDArray[np.float6
         values = np.nan_to_num(np.asarray(layer[column].to_numpy(), dtype=np.float64), nan=0.0,
                                posinf=np.nan, neginf=np.nan)
     except (TypeError, ValueError):
-        log.warning("column %r is not numeric: not reported", column)
+        warn(f"column {column!r} is not numeric: not reported; convert it to numbers to have it reported",
+             logger=log)
         return None
     if not np.isfinite(values).all() or (values < 0).any():
-        log.warning("column %r has negative or infinite values: not reported", column)
+        warn(f"column {column!r} has negative or infinite values: not reported; fix or drop those values to "
+             "have it reported", logger=log)
         return None
     return values
 
 
-def numeric_column(layer: "gpd.GeoDataFrame", column: str | None, role: str = "weight") -> NDArray[np.float64]:
+def numeric_column(layer: gpd.GeoDataFrame, column: str | None, role: str = "weight") -> NDArray[np.float64]:
     """A non-negative numeric column with a positive total (1 per feature when None).
 
-    Missing values count as 0, with a warning (log and ``warnings``) that names
-    the column and their number.
+    Read by :func:`urbangng._validation.read_weights`: missing values count as
+    0, with a warning (log and ``warnings``) that names the column and their number.
     """
-    from urbangng.layers import _weights
-
     if column is None:
         return np.ones(len(layer))
-    return _weights(layer, column, np.ones(len(layer), bool), role=role)
+    return read_weights(layer, column, role=role, logger=log)
 
 
 def with_weight_column(layer: Any, weight: Any, role: str = "weight") -> tuple[Any, str | None]:
@@ -121,8 +121,7 @@ def with_weight_column(layer: Any, weight: Any, role: str = "weight") -> tuple[A
 
     if weight is None or isinstance(weight, str) or not isinstance(layer, gpd.GeoDataFrame):
         return layer, weight
-    values, label = weight_values(layer, weight, role=role)
-    values = checked_weights(values, label, fill_hint=" (in Python: Series.fillna(...) or numpy.nan_to_num)", logger=log)
+    values = read_weights(layer, weight, role=role, logger=log)
     name = getattr(weight, "name", None)
     candidates = ([name] if isinstance(name, str) and name else []) + [role]
     column = next((c for c in candidates if c not in layer.columns), None)
@@ -137,14 +136,14 @@ def check_gng_run(count_name: str, n_nodes: Any, *, random_state: Any, progress:
                   gng_params: dict[str, Any]) -> None:
     """Check a domain's node count (named ``count_name``), seed, progress flag and GNG2D parameters."""
     from urbangng.gng.estimator import check_gng_parameters
-    from urbangng.simplify import check_gng_names
+    from urbangng.simplification import check_gng_names
 
     check_gng_names(gng_params)
     check_gng_parameters(n_nodes, random_state=random_state, progress=progress, count_name=count_name,
                          **gng_params)
 
 
-def default_study_area(region: shapely.Geometry, layer: "gpd.GeoDataFrame") -> shapely.Geometry:
+def default_study_area(region: shapely.Geometry, layer: gpd.GeoDataFrame) -> shapely.Geometry:
     """The mesh's covered region together with the features' own ground.
 
     Only the features not inside the region are dissolved into it, so this
@@ -201,7 +200,7 @@ def ground_in(cut: Cut, geoms: NDArray[np.object_]) -> NDArray[np.float64]:
     return ground
 
 
-def given_study_area(layer: "gpd.GeoDataFrame", study_area: Any) -> shapely.Geometry:
+def given_study_area(layer: gpd.GeoDataFrame, study_area: Any) -> shapely.Geometry:
     """A study area the user gave, in the (projected) layer's CRS, valid, checked to meet the layer.
 
     A GeoDataFrame or GeoSeries is reprojected from its own CRS; a bare
@@ -315,11 +314,11 @@ class Service:
         Each node's catchment.
     """
 
-    layer: "gpd.GeoDataFrame"
+    layer: gpd.GeoDataFrame
     values: NDArray[np.float64]
     centroids: NDArray[np.float64]
     area: shapely.Geometry
-    simplification: "Simplification" = field(repr=False)
+    simplification: Simplification = field(repr=False)
     node_ids: NDArray[np.int64]
     node: NDArray[np.int64]
     distance: NDArray[np.float64]
@@ -333,7 +332,7 @@ class Service:
         """Positions of the serving nodes, (M, 2)."""
         return self.simplification.nodes[self.node_ids]
 
-    def served_layer(self) -> "gpd.GeoDataFrame":
+    def served_layer(self) -> gpd.GeoDataFrame:
         """The features with the ``node_id`` and ``node_rank`` of the node serving each."""
         return self.layer.assign(node_id=self.node_ids[self.node], node_rank=self.rank[self.node])
 
@@ -348,7 +347,7 @@ class Service:
 
 
 def serve(
-    layer: "gpd.GeoDataFrame",
+    layer: gpd.GeoDataFrame,
     values: NDArray[np.float64],
     n_nodes: int,
     *,
@@ -368,7 +367,7 @@ def serve(
     """
     from urbangng.layers import mesh_from
     from urbangng.metrics import covered_region
-    from urbangng.simplify import simplify
+    from urbangng.simplification import simplify
 
     centroids = shapely.get_coordinates(shapely.centroid(np.asarray(layer.geometry.values)))
     if study_area is not None:
@@ -397,8 +396,9 @@ def serve(
     _, first = np.unique(result.nodes, axis=0, return_index=True)
     node_ids = np.sort(first)
     if len(node_ids) < len(result.nodes):
-        log.warning("GNG2D put %d node(s) on the point of another (a feature with much of the weight): "
-                    "%d distinct nodes serve the features", len(result.nodes) - len(node_ids), len(node_ids))
+        warn(f"GNG2D put {len(result.nodes) - len(node_ids)} node(s) on the point of another (a feature with "
+             f"much of the weight): {len(node_ids)} distinct nodes of the {len(result.nodes)} asked serve the "
+             "features; ask for fewer nodes to have each serve on its own", logger=log)
     nodes = result.nodes[node_ids]
     node, dist = nearest(centroids, nodes)
     m = len(nodes)
@@ -470,7 +470,9 @@ def square_grid(area: shapely.Geometry, *, n_cells: int | None = None, side: flo
     return SquareGrid((lo_x, lo_y), side, (n_rows, n_cols), row[keep], col[keep], cells[keep])
 
 
-def even_points(area: shapely.Geometry, n: int, *, samples_per_point: int = 30, n_iter: int = 30) -> NDArray[np.float64]:
+def even_points(
+    area: shapely.Geometry, n: int, *, samples_per_point: int = 30, n_iter: int = 30
+) -> NDArray[np.float64]:
     """``n`` points spread evenly over ``area``: a centroidal Voronoi tessellation of it.
 
     Lloyd's algorithm on ``samples_per_point * n`` uniform random points of

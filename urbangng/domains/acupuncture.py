@@ -24,9 +24,8 @@ import numpy as np
 import shapely
 
 from urbangng import resources
-from urbangng.export import LayeredResult
 from urbangng._errors import ParameterError
-from urbangng._validation import check_flag, check_integer, check_number, check_seed, weight_spec
+from urbangng._validation import check_flag, check_integer, check_number, check_seed, info_as_debug, warn, weight_spec
 from urbangng.domains._catchments import (
     POINT_RADIUS_M,
     POLYGONAL,
@@ -35,14 +34,15 @@ from urbangng.domains._catchments import (
     check_gng_run,
     check_study_area,
     feature_layer,
-    given_study_area,
     gini,
+    given_study_area,
     numeric_column,
     serve,
     square_grid,
     with_weight_column,
 )
-from urbangng.simplify import Simplification
+from urbangng.results import LayeredResult
+from urbangng.simplification import Simplification
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -110,30 +110,31 @@ class HotspotResult(LayeredResult):
         The area the hot-point areas tile.
     """
 
-    points: "gpd.GeoDataFrame"
-    areas: "gpd.GeoDataFrame"
-    features: "gpd.GeoDataFrame" = field(repr=False)
-    gi_cells: "gpd.GeoDataFrame | None" = field(repr=False)
+    points: gpd.GeoDataFrame
+    areas: gpd.GeoDataFrame
+    features: gpd.GeoDataFrame = field(repr=False)
+    gi_cells: gpd.GeoDataFrame | None = field(repr=False)
     metrics: dict[str, Any]
     simplification: Simplification = field(repr=False)
     study_area: shapely.Geometry = field(repr=False)
 
-    def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
+    def to_gdfs(self) -> dict[str, gpd.GeoDataFrame]:
         """Layers ``hotspots``, ``hotspot_areas`` and, with Gi*, ``gi_star_cells``."""
         layers = {"hotspots": self.points, "hotspot_areas": self.areas}
         if self.gi_cells is not None:
             layers["gi_star_cells"] = self.gi_cells
         return layers
 
-    def plot(self, ax: "Axes | None" = None, *, label: int = 10) -> "Axes":
+    def plot(self, ax: Axes | None = None, *, label: int = 10) -> Axes:
         """Hot-point areas shaded by score, Gi* hot clusters outlined, the top ``label`` points numbered."""
-        from urbangng.plot import NODES, _axes, _metric_axes, plot_mesh
+        from urbangng.palette import CMAPS, FEATURES, NODES, SCORE_RAMP
+        from urbangng.plot import get_axes, metric_axes, plot_mesh
 
-        ax = _axes(ax)
+        ax = get_axes(ax)
         plot_mesh(self.simplification.original, ax, linewidth=0.2, alpha=0.5)  # the input, faint
-        self.areas.plot(ax=ax, column="score", cmap="cividis", alpha=0.6, edgecolor="white", linewidth=0.6,
+        self.areas.plot(ax=ax, column="score", cmap=CMAPS[SCORE_RAMP], alpha=0.6, edgecolor="white", linewidth=0.6,
                         legend=True, legend_kwds={"label": "score (1 = an even share)", "shrink": 0.6})
-        self.features.plot(ax=ax, color="#444444", markersize=2, linewidth=0)
+        self.features.plot(ax=ax, color=FEATURES, markersize=2, linewidth=0)
         if self.gi_cells is not None and self.gi_cells["gi_hot"].any():
             self.gi_cells[self.gi_cells["gi_hot"]].dissolve().boundary.plot(
                 ax=ax, color="black", linewidth=1.0, linestyle="--")
@@ -142,17 +143,17 @@ class HotspotResult(LayeredResult):
                    color=NODES, edgecolor="black", linewidth=0.5, zorder=3)
         for (x, y), r in zip(xy[:label], self.points["rank"].to_numpy()[:label], strict=False):
             ax.annotate(str(r), (x, y), xytext=(4, 4), textcoords="offset points", fontsize=9, weight="bold")
-        _metric_axes(ax, self.points.crs.name)
+        metric_axes(ax, self.points.crs.name)
         gi = " (dashed: Gi* hot clusters)" if self.gi_cells is not None else ""
         ax.set_title(f"{len(self.points)} hot points, numbered by rank{gi}")
         return ax
 
 
 def hotspots(
-    layer: "gpd.GeoDataFrame",
+    layer: gpd.GeoDataFrame,
     n_points: int,
     *,
-    value: "str | ArrayLike | None" = None,
+    value: str | ArrayLike | None = None,
     study_area: Any = None,
     gi_star: bool | None = None,
     gi_cell_m: float | None = None,
@@ -306,8 +307,8 @@ def hotspots(
         metrics["gi_hot_share"] = float(np.mean(gi_at_points["gi_hot"]))
         metrics["gi_hot_share_top3"] = float(np.mean(gi_at_points["gi_hot"][top]))
         if metrics["gi_hot_cells"] == 0:
-            log.warning("Gi* finds no significant hot cluster of %s: the value is not markedly concentrated, "
-                        "so the ranking of the hot points is weak (check hotspot_stability)", metrics["value"])
+            warn(f"Gi* finds no significant hot cluster of {metrics['value']}: the value is not markedly "
+                 "concentrated, so the ranking of the hot points is weak (check hotspot_stability)", logger=log)
 
     order = np.argsort(s.rank)
     points_gdf = gpd.GeoDataFrame(points, geometry=shapely.points(s.nodes), crs=s.layer.crs).iloc[order]
@@ -321,7 +322,7 @@ def hotspots(
 def check_hotspot_parameters(
     n_points: int,
     *,
-    value: "str | ArrayLike | None" = None,
+    value: str | ArrayLike | None = None,
     study_area: Any = None,
     gi_star: bool | None = None,
     gi_cell_m: float | None = None,
@@ -486,7 +487,7 @@ class StabilityReport:
     feature_jaccard_min: float
     match_distance_median_m: float
     match_distance_max_m: float
-    points: "gpd.GeoDataFrame" = field(repr=False)
+    points: gpd.GeoDataFrame = field(repr=False)
 
     def summary(self) -> dict[str, float]:
         """The figures as a flat dict (for a table)."""
@@ -496,13 +497,13 @@ class StabilityReport:
 
 
 def hotspot_stability(
-    layer: "gpd.GeoDataFrame",
+    layer: gpd.GeoDataFrame,
     n_points: int,
     *,
     top_k: int = TOP,
     runs: int = 10,
     drop: float = 0.0,
-    value: "str | ArrayLike | None" = None,
+    value: str | ArrayLike | None = None,
     study_area: Any = None,
     random_state: int | np.random.Generator = 0,
     **gng_params: Any,
@@ -557,8 +558,10 @@ def hotspot_stability(
             rng = np.random.default_rng(seed)
             subset = features.iloc[np.sort(rng.choice(len(features), round(len(features) * (1 - drop)),
                                                       replace=False))]
-        r = hotspots(subset, n_points, value=value, study_area=study_area, gi_star=False,
-                     random_state=int(seed), **gng_params)
+        log.debug("stability run %d of %d (seed %d)", run + 1, runs, int(seed))
+        with info_as_debug():  # every run's CRS, mesh and training lines: the study logs one summary instead
+            r = hotspots(subset, n_points, value=value, study_area=study_area, gi_star=False,
+                         random_state=int(seed), **gng_params)
         area = area or r.study_area.area
         top = r.points.iloc[:top_k]
         tops.append(top.get_coordinates().to_numpy())
@@ -577,12 +580,17 @@ def hotspot_stability(
             sa, sb = sets[a] & both, sets[b] & both
             jaccard.append(len(sa & sb) / len(sa | sb) if sa | sb else 1.0)
     pts = gpd.GeoDataFrame(pd.concat(frames, ignore_index=True), crs=features.crs)
-    return StabilityReport(
+    report = StabilityReport(
         top_k=int(top_k), runs=int(runs), drop=float(drop), match_m=match_m, same_set=float(np.mean(same)),
         feature_jaccard_mean=float(np.mean(jaccard)), feature_jaccard_min=float(np.min(jaccard)),
         match_distance_median_m=float(np.median(distances)), match_distance_max_m=float(np.max(distances)),
         points=pts[["run", "seed", "rank", "score", "geometry"]],
     )
+    log.info("stability of the top %d of %d hot points over %d runs (drop %g): the same set in %.0f%% of the pairs "
+             "of runs, feature Jaccard %.2f mean, %.2f min; matched within %.1f m median, %.1f m max",
+             report.top_k, n_points, report.runs, report.drop, 100 * report.same_set, report.feature_jaccard_mean,
+             report.feature_jaccard_min, report.match_distance_median_m, report.match_distance_max_m)
+    return report
 
 
 def check_stability_parameters(
@@ -591,7 +599,7 @@ def check_stability_parameters(
     top_k: int = TOP,
     runs: int = 10,
     drop: float = 0.0,
-    value: "str | ArrayLike | None" = None,
+    value: str | ArrayLike | None = None,
     study_area: Any = None,
     random_state: int | np.random.Generator = 0,
     **gng_params: Any,

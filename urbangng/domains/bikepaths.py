@@ -25,11 +25,12 @@ from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
 from urbangng import resources
-from urbangng.export import LayeredResult
 from urbangng._errors import CRSError, DataError, ParameterError
-from urbangng._validation import check_choice, check_layer, check_number, weight_spec
+from urbangng._validation import check_choice, check_layer, check_number, warn, weight_spec
 from urbangng.domains._catchments import check_gng_run
 from urbangng.domains._links import greedy_triangulation_links, mesh_links, mst_links
+from urbangng.loaders.roads import class_values, tag_values
+from urbangng.results import LayeredResult
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -37,7 +38,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
     from urbangng.loaders.roads import RoadNetwork
-    from urbangng.simplify import Simplification
+    from urbangng.simplification import Simplification
 
 __all__ = ["BikeNetwork", "design_network", "check_network_parameters", "BIKE_COST", "LINKS", "COVER_M"]
 
@@ -94,16 +95,16 @@ class BikeNetwork(LayeredResult):
         The street network the links follow.
     """
 
-    nodes: "gpd.GeoDataFrame"
-    links: "gpd.GeoDataFrame"
-    network: "gpd.GeoDataFrame"
+    nodes: gpd.GeoDataFrame
+    links: gpd.GeoDataFrame
+    network: gpd.GeoDataFrame
     metrics: dict[str, Any]
-    comparison: "pd.DataFrame"
-    baseline_links: dict[str, "gpd.GeoDataFrame"] = field(repr=False)
-    simplification: "Simplification" = field(repr=False)
-    roads: "RoadNetwork" = field(repr=False)
+    comparison: pd.DataFrame
+    baseline_links: dict[str, gpd.GeoDataFrame] = field(repr=False)
+    simplification: Simplification = field(repr=False)
+    roads: RoadNetwork = field(repr=False)
 
-    def to_gdfs(self, *, baselines: bool = False) -> dict[str, "gpd.GeoDataFrame"]:
+    def to_gdfs(self, *, baselines: bool = False) -> dict[str, gpd.GeoDataFrame]:
         """Layers ``bike_nodes``, ``bike_links``, ``bike_network`` (and ``bike_links_<rule>`` of the baselines)."""
         layers = {"bike_nodes": self.nodes, "bike_links": self.links, "bike_network": self.network}
         if baselines:
@@ -117,9 +118,11 @@ class BikeNetwork(LayeredResult):
 
         return write_layers(self.to_gdfs(baselines=baselines), path, driver=driver, overwrite=overwrite)
 
-    def plot(self, ax: "Axes | None" = None) -> "Axes":
+    def plot(self, ax: Axes | None = None) -> Axes:
         """The streets faint, the bike network on top, the key nodes sized by weight; north up, in metres."""
-        from urbangng.plot import NODES, ORIGINAL, SIMPLIFIED, _axes, _metric_axes
+        from urbangng.palette import NODES, ORIGINAL, SIMPLIFIED
+        from urbangng.plot import get_axes as _axes
+        from urbangng.plot import metric_axes as _metric_axes
 
         ax = _axes(ax)
         self.roads.edges.plot(ax=ax, color=ORIGINAL, linewidth=0.4, alpha=0.7)
@@ -162,24 +165,16 @@ class _Streets:
         return coo_matrix((w[first], (u[first], v[first])), shape=(n, n)).tocsr()
 
 
-def _street_arrays(roads: "RoadNetwork") -> _Streets:
-    import osmnx as ox
-
-    # Cyclists ride both ways: the edges are taken undirected. A two-way street's two
-    # directions fall on one node pair, where the matrix and the edge index keep one.
-    # (ox.convert.to_undirected would do the same, but takes minutes on 100,000 streets.)
-    nodes, edges = ox.graph_to_gdfs(roads.graph)
+def _street_arrays(roads: RoadNetwork) -> _Streets:
+    # Cyclists ride both ways: the streets are taken undirected (RoadNetwork.streets, a
+    # two-way street once), each geometry running from its u.
+    nodes, edges = roads.nodes, roads.streets
     osmid = nodes.index.to_numpy()
-    u = nodes.index.get_indexer(edges.index.get_level_values("u"))
-    v = nodes.index.get_indexer(edges.index.get_level_values("v"))
+    u = nodes.index.get_indexer(edges["u"])
+    v = nodes.index.get_indexer(edges["v"])
     length = edges["length"].to_numpy(dtype=np.float64)
-    geometry = np.asarray(edges.geometry.values)
-    # A street's geometry runs from u to v or the other way: orient every one from u.
+    geometry = np.asarray(edges.geometry.values).copy()
     xy = nodes[["x", "y"]].to_numpy(dtype=np.float64)
-    start = shapely.get_coordinates(shapely.get_point(geometry, 0))
-    flip = np.hypot(*(start - xy[u]).T) > np.hypot(*(start - xy[v]).T)
-    geometry = geometry.copy()
-    geometry[flip] = shapely.reverse(geometry[flip])
     # Store each edge with u < v, so that a path step (a, b) finds it either way.
     swap = u > v
     u, v = np.where(swap, v, u), np.where(swap, u, v)
@@ -187,13 +182,9 @@ def _street_arrays(roads: "RoadNetwork") -> _Streets:
     return _Streets(osmid, xy, u, v, length, length * _bike_factor(edges), geometry, roads.crs)
 
 
-def _bike_factor(edges: "gpd.GeoDataFrame") -> NDArray[np.float64]:
+def _bike_factor(edges: gpd.GeoDataFrame) -> NDArray[np.float64]:
     """:data:`BIKE_COST` of each street (the dearest class of a merged one) times its speed factor."""
-    def cost(highway: Any) -> float:
-        classes = highway if isinstance(highway, list) else [highway]
-        return max(BIKE_COST.get(str(c).removesuffix("_link"), 1.0) for c in classes)
-
-    factor = edges["highway"].map(cost).to_numpy(dtype=np.float64) if "highway" in edges else np.ones(len(edges))
+    factor = class_values(edges["highway"], BIKE_COST) if "highway" in edges else np.ones(len(edges))
     if "maxspeed" in edges:
         speed = edges["maxspeed"].map(_speed_kmh).to_numpy(dtype=np.float64)
         factor = factor * np.where(speed <= 30, 0.8, np.where(speed >= 60, 1.5, 1.0))
@@ -202,7 +193,7 @@ def _bike_factor(edges: "gpd.GeoDataFrame") -> NDArray[np.float64]:
 
 def _speed_kmh(value: Any) -> float:
     """An OSM ``maxspeed`` in km/h (the highest of a list; mph converted), NaN if not a number."""
-    values = value if isinstance(value, list) else [value]
+    values = tag_values(value)
     best = np.nan
     for v in values:
         text = str(v).strip().lower()
@@ -235,13 +226,13 @@ def _check_roads(roads: Any) -> None:
 
 
 def design_network(
-    roads: "RoadNetwork",
+    roads: RoadNetwork,
     n_nodes: int,
     *,
     weight: str | None = "road_class",
     link: Literal["mesh", "mst", "greedy_triangulation"] = "mesh",
     max_link_m: float | None = None,
-    buildings: "gpd.GeoDataFrame | None" = None,
+    buildings: gpd.GeoDataFrame | None = None,
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
     **gng_params: Any,
@@ -319,7 +310,7 @@ def design_network(
     import pandas as pd
 
     from urbangng.layers import mesh_from
-    from urbangng.simplify import simplify
+    from urbangng.simplification import simplify
 
     check_network_parameters(n_nodes, weight=weight, link=link, max_link_m=max_link_m, buildings=buildings,
                              random_state=random_state, progress=progress, **gng_params)
@@ -346,8 +337,9 @@ def design_network(
     street_node = bikeable[nearest_bikeable]
     key_street, key_of = np.unique(street_node, return_inverse=True)
     if len(key_street) < len(result.nodes):
-        log.warning("%d key node(s) snapped to the street node of another: %d distinct key nodes",
-                    len(result.nodes) - len(key_street), len(key_street))
+        warn(f"{len(result.nodes) - len(key_street)} key node(s) snapped to the street node of another: "
+             f"{len(key_street)} distinct key nodes of the {len(result.nodes)} asked; ask for fewer nodes to "
+             "get as many distinct ones", logger=log)
     k = len(key_street)
     key_xy = streets.xy[key_street]
     # Parts of the street graph as a cyclist can ride it: closed streets (motorways) do not join.
@@ -355,8 +347,9 @@ def design_network(
     main = part == np.bincount(part).argmax()
     off_main = ~main[key_street]
     if off_main.any():
-        log.warning("%d key node(s) lie in a part of the street graph cut off from its largest part: they are "
-                    "linked only within their part", int(off_main.sum()))
+        warn(f"{int(off_main.sum())} key node(s) lie in a part of the street graph cut off from its largest "
+             "part: they are linked only within their part; give a street network whose parts join "
+             "(a larger extract, or the missing streets) to link them", logger=log)
     key_weight = np.bincount(key_of, weights=result.simplified.weights if result.simplified.weights is not None
                              else np.ones(len(result.nodes)), minlength=k)
 
@@ -409,7 +402,7 @@ def check_network_parameters(
     weight: str | None = "road_class",
     link: Literal["mesh", "mst", "greedy_triangulation"] = "mesh",
     max_link_m: float | None = None,
-    buildings: "gpd.GeoDataFrame | None" = None,
+    buildings: gpd.GeoDataFrame | None = None,
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
     **gng_params: Any,
@@ -450,7 +443,7 @@ def check_network_parameters(
     )
 
 
-def _check_network_memory(k: int, n_streets: int, grid: "_Raster") -> None:
+def _check_network_memory(k: int, n_streets: int, grid: _Raster) -> None:
     """The key-by-street distances of the efficiency metric, and the coverage raster, must fit the memory."""
     per_key = n_streets * 8  # one float64 distance per street node
     resources.require_memory(
@@ -471,7 +464,7 @@ def _check_network_memory(k: int, n_streets: int, grid: "_Raster") -> None:
 
 def _route(streets: _Streets, key_street: NDArray[np.int64], pairs: NDArray[np.int64],
            batch: int = 32) -> dict[tuple[int, int], NDArray[np.int64] | None]:
-    """key pair -> the street nodes of its cheapest path (bike cost), None when there is none.
+    """Key pair -> the street nodes of its cheapest path (bike cost), None when there is none.
 
     Dijkstra from each pair's first key node, a batch of sources at a time.
     """

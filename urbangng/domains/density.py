@@ -16,16 +16,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import shapely
 
-from urbangng.export import LayeredResult
 from urbangng._validation import weight_spec
 from urbangng.domains._catchments import (
     check_gng_run,
     check_study_area,
+    cut_by_cells,
     cv,
+    even_points,
     feature_layer,
     gini,
-    cut_by_cells,
-    even_points,
     ground_in,
     nearest,
     numeric_column,
@@ -33,7 +32,8 @@ from urbangng.domains._catchments import (
     serve,
     with_weight_column,
 )
-from urbangng.simplify import Simplification
+from urbangng.results import LayeredResult
+from urbangng.simplification import Simplification
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -79,37 +79,38 @@ class DensityResult(LayeredResult):
         The area the catchments tile.
     """
 
-    nodes: "gpd.GeoDataFrame"
-    catchments: "gpd.GeoDataFrame"
-    buildings: "gpd.GeoDataFrame" = field(repr=False)
+    nodes: gpd.GeoDataFrame
+    catchments: gpd.GeoDataFrame
+    buildings: gpd.GeoDataFrame = field(repr=False)
     metrics: dict[str, float]
     simplification: Simplification = field(repr=False)
     study_area: shapely.Geometry = field(repr=False)
 
-    def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
+    def to_gdfs(self) -> dict[str, gpd.GeoDataFrame]:
         """Layers ``density_nodes`` and ``density_catchments``."""
         return {"density_nodes": self.nodes, "density_catchments": self.catchments}
 
-    def plot(self, ax: "Axes | None" = None) -> "Axes":
+    def plot(self, ax: Axes | None = None) -> Axes:
         """Catchments shaded by the weight they serve, nodes sized by it, north up, in metres."""
-        from urbangng.plot import NODES, _axes, _metric_axes, plot_mesh
+        from urbangng.palette import CMAPS, NODES, WEIGHT_RAMP
+        from urbangng.plot import get_axes, metric_axes, plot_mesh
 
-        ax = _axes(ax)
+        ax = get_axes(ax)
         plot_mesh(self.simplification.original, ax, linewidth=0.2, alpha=0.5)  # the input, faint
-        self.catchments.plot(ax=ax, column="weight", cmap="viridis", alpha=0.55, edgecolor="white",
+        self.catchments.plot(ax=ax, column="weight", cmap=CMAPS[WEIGHT_RAMP], alpha=0.55, edgecolor="white",
                              linewidth=0.6, legend=True, legend_kwds={"label": "weight served", "shrink": 0.6})
         size = 20 + 180 * self.nodes["share"] / max(self.nodes["share"].max(), 1e-12)
         self.nodes.plot(ax=ax, color=NODES, markersize=size, edgecolor="black", linewidth=0.4)
-        _metric_axes(ax, self.nodes.crs.name)
+        metric_axes(ax, self.nodes.crs.name)
         ax.set_title(f"{len(self.nodes)} density concentration nodes and their catchments")
         return ax
 
 
 def concentration_nodes(
-    buildings: "gpd.GeoDataFrame",
+    buildings: gpd.GeoDataFrame,
     n_nodes: int,
     *,
-    weight: "str | ArrayLike | None" = "floor_area_m2",
+    weight: str | ArrayLike | None = "floor_area_m2",
     study_area: Any = None,
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
@@ -229,7 +230,7 @@ def concentration_nodes(
 def check_concentration_parameters(
     n_nodes: int,
     *,
-    weight: "str | ArrayLike | None" = "floor_area_m2",
+    weight: str | ArrayLike | None = "floor_area_m2",
     study_area: Any = None,
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
@@ -241,7 +242,7 @@ def check_concentration_parameters(
     before it reads any data: ``n_nodes`` (an integer >= 3), ``weight`` (a
     column name, one value per building, or None), the kind of
     ``study_area``, ``random_state``, ``progress`` and the GNG2D parameters
-    (see :func:`urbangng.simplify.check_simplify_parameters`).
+    (see :func:`urbangng.simplification.check_simplify_parameters`).
 
     Raises
     ------

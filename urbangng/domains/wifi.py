@@ -10,15 +10,15 @@ an access point, and served by the nearest one.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
 
-from urbangng.export import LayeredResult
 from urbangng._errors import DataError
-from urbangng._validation import check_integer, check_number, weight_spec
+from urbangng._validation import check_integer, check_number, warn, weight_spec
 from urbangng.domains._catchments import (
     Service,
     check_gng_run,
@@ -29,13 +29,14 @@ from urbangng.domains._catchments import (
     serve,
     with_weight_column,
 )
+from urbangng.results import LayeredResult
 
 if TYPE_CHECKING:
     import geopandas as gpd
     from matplotlib.axes import Axes
     from numpy.typing import ArrayLike
 
-    from urbangng.simplify import Simplification
+    from urbangng.simplification import Simplification
 
 __all__ = ["AccessPoints", "site_access_points", "check_access_point_parameters"]
 
@@ -70,31 +71,32 @@ class AccessPoints(LayeredResult):
         The area the coverage is clipped to.
     """
 
-    aps: "gpd.GeoDataFrame"
-    coverage: "gpd.GeoDataFrame"
-    buildings: "gpd.GeoDataFrame" = field(repr=False)
+    aps: gpd.GeoDataFrame
+    coverage: gpd.GeoDataFrame
+    buildings: gpd.GeoDataFrame = field(repr=False)
     metrics: dict[str, Any]
     search: list[dict[str, float]] = field(repr=False)
-    simplification: "Simplification" = field(repr=False)
+    simplification: Simplification = field(repr=False)
     study_area: shapely.Geometry = field(repr=False)
 
-    def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
+    def to_gdfs(self) -> dict[str, gpd.GeoDataFrame]:
         """Layers ``wifi_aps`` and ``wifi_coverage``."""
         return {"wifi_aps": self.aps, "wifi_coverage": self.coverage}
 
-    def plot(self, ax: "Axes | None" = None) -> "Axes":
+    def plot(self, ax: Axes | None = None) -> Axes:
         """Coverage translucent, buildings covered or not, access points on top; north up, in metres."""
-        from urbangng.plot import NODES, SIMPLIFIED, _axes, _metric_axes, plot_mesh
+        from urbangng.palette import COVERAGE, FEATURES, NODES, SIMPLIFIED, UNSERVED
+        from urbangng.plot import get_axes, metric_axes, plot_mesh
 
-        ax = _axes(ax)
+        ax = get_axes(ax)
         plot_mesh(self.simplification.original, ax, linewidth=0.2, alpha=0.5)  # the input, faint
-        self.coverage.plot(ax=ax, color=SIMPLIFIED, alpha=0.2, edgecolor=SIMPLIFIED, linewidth=0.6)
+        self.coverage.plot(ax=ax, color=COVERAGE, alpha=0.3, edgecolor=SIMPLIFIED, linewidth=0.6)
         covered = self.buildings["covered"].to_numpy(bool)
-        self.buildings[covered].plot(ax=ax, color="#444444", linewidth=0)
+        self.buildings[covered].plot(ax=ax, color=FEATURES, linewidth=0)
         if (~covered).any():
-            self.buildings[~covered].plot(ax=ax, color="#CC79A7", linewidth=0)  # Okabe-Ito reddish purple
+            self.buildings[~covered].plot(ax=ax, color=UNSERVED, linewidth=0)
         self.aps.plot(ax=ax, color=NODES, markersize=30, edgecolor="black", linewidth=0.5, zorder=3)
-        _metric_axes(ax, self.aps.crs.name)
+        metric_axes(ax, self.aps.crs.name)
         m = self.metrics
         ax.set_title(f"{m['n_aps']} access points of {m['radius_m']:.0f} m: "
                      f"{100 * m['weight_covered']:.1f}% of the {m['weight']} covered")
@@ -102,12 +104,12 @@ class AccessPoints(LayeredResult):
 
 
 def site_access_points(
-    buildings: "gpd.GeoDataFrame",
+    buildings: gpd.GeoDataFrame,
     *,
     radius_m: float,
     n_aps: int | None = None,
     target_coverage: float = 0.95,
-    weight: "str | ArrayLike | None" = "dwellings",
+    weight: str | ArrayLike | None = "dwellings",
     capacity: float | None = None,
     study_area: Any = None,
     random_state: int | np.random.Generator | None = None,
@@ -206,9 +208,15 @@ def site_access_points(
     if n_aps is not None:
         s, cover = run(int(n_aps))
         if cover["weight_covered"] < target_coverage:
-            log.warning("%d access points of %g m cover %.1f%% of the %s, short of the %.1f%% asked: give more "
-                        "access points or a larger radius", len(s.nodes), radius_m, 100 * cover["weight_covered"],
-                        weight or "buildings", 100 * target_coverage)
+            # Floored, so that a shortfall never prints as the target itself (94.96% is not "95.0%").
+            reached = math.floor(1000 * cover["weight_covered"]) / 10
+            warn(f"{len(s.nodes)} access points of {radius_m:g} m cover {reached:.1f}% of "
+                 f"the {weight or 'buildings'}, short of the {100 * target_coverage:.1f}% asked: give more "
+                 "access points or a larger radius", logger=log)
+        if capacity is not None and cover["max_load"] > capacity:
+            warn(f"{len(s.nodes)} access points leave a load of {cover['max_load']:g}, more than "
+                 f"capacity={capacity:g} (the overloaded ones are flagged over_capacity): give more access "
+                 "points, or n_aps=None to search for enough", logger=log)
     else:
         from urbangng._validation import count_distinct
 
@@ -223,7 +231,7 @@ def check_access_point_parameters(
     radius_m: float,
     n_aps: int | None = None,
     target_coverage: float = 0.95,
-    weight: "str | ArrayLike | None" = "dwellings",
+    weight: str | ArrayLike | None = "dwellings",
     capacity: float | None = None,
     study_area: Any = None,
     random_state: int | np.random.Generator | None = None,

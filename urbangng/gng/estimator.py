@@ -1,21 +1,22 @@
 """The GNG2D estimator: the training phase of Martínez, Oliver, Tortosa and Vicent.
 
-The reconstruction phase lives in :mod:`urbangng.reconstruct`; this module only
+The reconstruction phase lives in :mod:`urbangng.reconstruction`; this module only
 learns node positions from points.
 """
 
 from __future__ import annotations
 
+import inspect
 import logging
 import math
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from urbangng import resources
-from urbangng._errors import ParameterError
+from urbangng._errors import NotFittedError, ParameterError
 from urbangng._validation import (
     as_points,
     as_weights,
@@ -49,6 +50,11 @@ _MAX_SIGNALS = 1 << 62
 _MAX_NODES = 1 << 25
 #: Signals used to measure the cost of a candidate grid.
 _PROBE_QUERIES = 2048
+#: What fit learns: reading one of these before fit raises NotFittedError.
+_FITTED_ATTRIBUTES = frozenset({
+    "nodes_", "local_counter_", "n_relocated_", "n_dead_", "history_",
+    "n_iter_", "epoch_length_", "n_epochs_", "n_grid_refills_",
+})
 
 
 def check_gng_parameters(
@@ -75,8 +81,13 @@ def check_gng_parameters(
     available. What needs the points (``n_nodes`` below their number of
     distinct points) is checked by :meth:`GNG2D.fit`.
 
-    ``count_name`` is what the caller calls the node count (``n_points`` for
-    hot points), for the messages.
+    Parameters
+    ----------
+    n_nodes, eps_winner, eps_neighbor, epoch_length, n_iter, init, schedule, final_step_ratio, random_state, progress
+        As for :class:`GNG2D` (types, defaults and ranges there).
+    count_name : str, default "n_nodes"
+        What the caller calls the node count (``n_points`` for hot points), for
+        the messages.
 
     Raises
     ------
@@ -147,27 +158,30 @@ class GNG2D:
     Parameters
     ----------
     n_nodes : int
-        Number of nodes ``M`` to learn; at least 3 and fewer than the number of
-        distinct input points.
+        Number of nodes ``M`` to learn, an integer from 3 to 2**25 and fewer
+        than the distinct input points (required, no default).
     eps_winner : float, default 0.1
-        Step of the winner, in (0, 1].
+        Step of the winner, in (0, 1], default 0.1.
     eps_neighbor : float, default 0.001
-        Step of the second and third nearest nodes, in (0, eps_winner]. The paper
+        Step of the second and third nearest nodes, in (0, eps_winner], default 0.001. The paper
         asks for ``eps_winner`` much larger than ``eps_neighbor``; a large
         neighbour step pulls nodes together and blurs the shape. The default
         pair gave the lowest quantization error and the highest area IoU of
         the pairs measured, on every input of the parameter study
         (docs/parameters.md).
     epoch_length : int or None, default None
-        λ, signals per epoch; ``None`` means ``100 * n_nodes``.
+        Signals per epoch λ, an integer from 1 to 2**62 (at most 1,000,000
+        epochs), default None for ``100 * n_nodes``.
     n_iter : int or None, default None
-        It, total signals; ``None`` means ``3000 * n_nodes`` (thirty epochs of
-        the default length; about three thousand wins per node). Measured:
+        Total signals It, an integer from 1 to 2**62, default None for
+        ``3000 * n_nodes``. That is thirty epochs of the default length and
+        about three thousand wins per node. Measured:
         within 1% of the converged error on the bundled samples and 1.3-1.4%
         on synthetic cities; ``1000 * n_nodes`` is within 1-3.5% in a third of
         the time, ``10_000 * n_nodes`` within 0.2% (docs/parameters.md).
     init : {"spread", "sample", "uniform"}, default "spread"
-        Initial node positions. ``"spread"`` draws ``n_nodes`` distinct input
+        Initial node positions, ``"spread"``, ``"sample"`` or ``"uniform"``,
+        default ``"spread"``. ``"spread"`` draws ``n_nodes`` distinct input
         points with probability proportional to the distance to their 8th
         nearest neighbour (times the square root of their weight), so that the
         start nodes' density is the square root of the signal density, as for a
@@ -181,17 +195,20 @@ class GNG2D:
         positions in R²"; nodes that start in empty space die and are relocated
         at the end of the first epoch).
     schedule : {"constant", "exponential"}, default "constant"
+        Step-size schedule, ``"constant"`` or ``"exponential"``, default ``"constant"``.
         ``"constant"`` keeps both steps fixed (the paper). ``"exponential"``
         multiplies both by ``final_step_ratio ** (t / n_iter)`` at signal ``t``
         (updated every 1024 signals), so nodes stop jittering at the end.
     final_step_ratio : float, default 0.01
-        Ratio of the last to the first step size under ``schedule="exponential"``;
-        in (0, 1]. Ignored by the constant schedule.
-    random_state : int, numpy.random.Generator or None
-        Seed of every random step (initial positions, signals, relocations). The
+        Ratio of the last to the first step size under the exponential
+        schedule, in (0, 1], default 0.01. Ignored by the constant schedule.
+    random_state : int, numpy.random.Generator or None, default None
+        Seed of every random step (initial positions, signals, relocations), an
+        integer >= 0, a Generator or None, default None (a fresh seed). The
         same seed and data give bit-identical nodes.
     progress : bool, default False
-        Show a progress bar (tqdm) over the signals.
+        Whether to show a progress bar (tqdm) over the signals, True or False,
+        default False.
 
     Attributes
     ----------
@@ -200,18 +217,31 @@ class GNG2D:
     local_counter_ : ndarray of shape (n_nodes,)
         Wins of each node during the last epoch (which is shorter than
         ``epoch_length`` when ``n_iter`` is not a multiple of it).
-    n_relocated_ : ndarray of shape (n_epochs_ - 1,)
+    n_relocated_ : ndarray of shape ``(n_epochs_ - 1,)``
         Number of dead nodes relocated at the end of each epoch. The last epoch
         has no relocation step (training ends), so it has no entry.
     n_dead_ : int
         Nodes that won nothing in the last epoch (``local_counter_ == 0``).
-    history_ : ndarray of shape (n_epochs_,)
+    history_ : ndarray of shape ``(n_epochs_,)``
         Quantization error per epoch: the mean squared distance (units²) from each
         signal of the epoch to its winner, measured before the winner moves. It is
         the online estimate of the quantization error under the signal
         distribution and costs nothing extra to compute.
     n_iter_, epoch_length_, n_epochs_ : int
         The budget actually used (defaults resolved).
+    n_grid_refills_ : int
+        Times the search grid refiled its nodes (a speed diagnostic only).
+
+    Reading any of these before :meth:`fit` raises
+    :class:`urbangng.NotFittedError` (an ``AttributeError``, so
+    ``hasattr(gng, "nodes_")`` is False until then).
+
+    Notes
+    -----
+    GNG2D follows the scikit-learn estimator conventions without depending on
+    it: :meth:`get_params` and :meth:`set_params` read the parameters from
+    ``__init__``, so ``sklearn.base.clone`` and parameter searches work, and
+    ``fit(X, y=None, *, sample_weight=None)`` has scikit-learn's signature.
 
     Examples
     --------
@@ -250,11 +280,93 @@ class GNG2D:
         self.progress = progress
 
     def __repr__(self) -> str:
-        return (
-            f"GNG2D(n_nodes={self.n_nodes!r}, eps_winner={self.eps_winner!r}, "
-            f"eps_neighbor={self.eps_neighbor!r}, epoch_length={self.epoch_length!r}, "
-            f"n_iter={self.n_iter!r}, init={self.init!r}, schedule={self.schedule!r})"
-        )
+        # Every parameter, in the order of __init__: with plain values the repr
+        # evaluates back to an equal estimator.
+        params = ", ".join(f"{name}={value!r}" for name, value in self.get_params(deep=False).items())
+        return f"{type(self).__name__}({params})"
+
+    # --------------------------------------------------- scikit-learn contract
+    @classmethod
+    def _get_param_names(cls) -> list[str]:
+        """The parameter names of ``__init__``, in its order (as scikit-learn reads them)."""
+        signature = inspect.signature(cls.__init__)
+        return [p.name for p in signature.parameters.values()
+                if p.name != "self" and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The parameters of this estimator, as given to ``__init__``.
+
+        Parameters
+        ----------
+        deep : bool, default True
+            Also list, as ``name__sub``, the parameters of any parameter that is
+            itself an estimator (none is, today); as in scikit-learn.
+
+        Returns
+        -------
+        dict
+            Parameter name to value, in the order of ``__init__``.
+        """
+        out: dict[str, Any] = {}
+        for name in self._get_param_names():
+            value = getattr(self, name)
+            if deep and hasattr(value, "get_params") and not isinstance(value, type):
+                out.update((f"{name}__{key}", sub) for key, sub in value.get_params().items())
+            out[name] = value
+        return out
+
+    def set_params(self, **params: Any) -> GNG2D:
+        """Set parameters by name, as scikit-learn's ``set_params`` does; returns ``self``.
+
+        Values are checked by :meth:`fit`, as those given to ``__init__`` are.
+
+        Raises
+        ------
+        ParameterError
+            For a name that is no parameter, listing the valid ones.
+        """
+        valid = self.get_params(deep=True)
+        nested: dict[str, dict[str, Any]] = {}
+        for key, value in params.items():
+            name, delim, sub = key.partition("__")
+            if name not in valid:
+                raise ParameterError(
+                    f"unknown GNG2D parameter {name!r}; the valid parameters are: "
+                    f"{', '.join(self._get_param_names())}"
+                )
+            if delim:
+                nested.setdefault(name, {})[sub] = value
+            else:
+                setattr(self, name, value)
+                valid[name] = value
+        for name, sub_params in nested.items():
+            valid[name].set_params(**sub_params)
+        return self
+
+    def __getattr__(self, name: str) -> Any:
+        # Called only when normal lookup fails: a learned attribute missing
+        # means fit has not run. NotFittedError is an AttributeError, so
+        # hasattr() answers False, as scikit-learn's checks expect.
+        if name in _FITTED_ATTRIBUTES:
+            raise NotFittedError(
+                f"this GNG2D is not fitted yet, so it has no {name}: call fit(X) first"
+            )
+        return object.__getattribute__(self, name)  # the usual AttributeError
+
+    def __sklearn_is_fitted__(self) -> bool:
+        """Whether :meth:`fit` has run (read by ``sklearn.utils.validation.check_is_fitted``)."""
+        return "nodes_" in vars(self)
+
+    def __sklearn_tags__(self) -> Any:
+        """The scikit-learn tags of an unsupervised estimator (read by scikit-learn >= 1.6 only)."""
+        # Imported here: scikit-learn is optional, and only its own code calls this.
+        from sklearn.utils import Tags, TargetTags
+
+        return Tags(estimator_type=None, target_tags=TargetTags(required=False))
+
+    def _require_fitted(self, method: str) -> None:
+        if not self.__sklearn_is_fitted__():
+            raise NotFittedError(f"this GNG2D is not fitted yet: call fit(X) before {method}")
 
     # ------------------------------------------------------------------ checks
     def _check_params(self) -> None:
@@ -265,26 +377,63 @@ class GNG2D:
         )
 
     # --------------------------------------------------------------------- fit
-    def fit(self, points: ArrayLike, weights: ArrayLike | None = None) -> "GNG2D":
-        """Learn ``n_nodes`` node positions from ``points``.
+    def fit(
+        self,
+        X: ArrayLike,
+        y: None = None,
+        *,
+        sample_weight: ArrayLike | None = None,
+        weights: ArrayLike | None = None,
+    ) -> GNG2D:
+        """Learn ``n_nodes`` node positions from the points ``X``.
 
         Parameters
         ----------
-        points : array-like of shape (N, 2)
-            Finite coordinates in a projected CRS (metres).
-        weights : array-like of shape (N,), optional
+        X : array-like of shape (N, 2)
+            The points: finite coordinates in a projected CRS (metres).
+        y : None
+            Unused: GNG2D learns no target; the argument is there for
+            scikit-learn's ``fit(X, y)``. It must be None. Before this
+            signature the second positional argument was the weights, so
+            ``fit(X, w)`` is refused rather than silently trained unweighted:
+            write ``fit(X, sample_weight=w)``.
+        sample_weight : array-like of shape (N,), optional
             Non-negative importance of each point. Signals and relocations
             draw points with probability proportional to it (and ``init``
             uses it as described there).
+        weights : array-like of shape (N,), optional
+            Alias of ``sample_weight`` (its earlier name); give one of the two.
 
         Returns
         -------
         GNG2D
             ``self``, fitted.
+
+        Raises
+        ------
+        ParameterError
+            For a ``y`` that is not None, for both ``sample_weight`` and
+            ``weights``, or for a bad parameter.
+        DataError
+            For unusable points or weights.
         """
+        if y is not None:
+            shape = getattr(y, "shape", None)
+            got = f"an array of shape {tuple(shape)}" if shape is not None else f"a {type(y).__name__}"
+            raise ParameterError(
+                f"GNG2D.fit takes no target: y must be None (it is unused), got {got}; "
+                "pass point weights by name, fit(X, sample_weight=w)"
+            )
+        if weights is not None:
+            if sample_weight is not None:
+                raise ParameterError(
+                    "fit got both sample_weight and weights (its alias); give the point weights once, "
+                    "as sample_weight"
+                )
+            sample_weight = weights
         self._check_params()
-        pts = as_points(points)
-        w = as_weights(weights, len(pts))
+        pts = as_points(X)
+        w = as_weights(sample_weight, len(pts))
         m = int(self.n_nodes)
         n_distinct = count_distinct(pts if w is None else pts[w > 0])
         if m >= n_distinct:
@@ -371,17 +520,27 @@ class GNG2D:
         return self
 
     def predict(self, points: ArrayLike) -> NDArray[np.int64]:
-        """Index of the nearest learned node of each point (KD-tree query)."""
-        if not hasattr(self, "nodes_"):
-            raise ParameterError("this GNG2D is not fitted yet: call fit(points) first")
+        """Index of the nearest learned node of each point (KD-tree query).
+
+        Raises
+        ------
+        NotFittedError
+            Before :meth:`fit`.
+        """
+        self._require_fitted("predict")
         pts = as_points(points, min_points=1)
         _, idx = cKDTree(self.nodes_).query(pts)
         return idx.astype(np.int64)
 
     def quantization_error(self, points: ArrayLike) -> float:
-        """Mean squared distance from ``points`` to their nearest node (units²)."""
-        if not hasattr(self, "nodes_"):
-            raise ParameterError("this GNG2D is not fitted yet: call fit(points) first")
+        """Mean squared distance from ``points`` to their nearest node (units²).
+
+        Raises
+        ------
+        NotFittedError
+            Before :meth:`fit`.
+        """
+        self._require_fitted("quantization_error")
         pts = as_points(points, min_points=1)
         d, _ = cKDTree(self.nodes_).query(pts)
         return float(np.mean(d * d))

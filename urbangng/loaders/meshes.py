@@ -10,11 +10,11 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from urbangng._errors import DataError, InputFileError
+from urbangng._errors import DataError, InputFileError, UrbanGNGError
 from urbangng.loaders.vector import read_layer
 from urbangng.mesh import TriangleMesh
 
-__all__ = ["MeshLayers", "layer_source", "read_mesh"]
+__all__ = ["MeshLayers", "layer_source", "read_mesh", "read_simplification"]
 
 
 class MeshLayers(NamedTuple):
@@ -35,12 +35,12 @@ def layer_source(path: str | PathLike[str], layer: str, *, driver: str | None = 
     name ``out`` with ``driver="geojson"``) is one file per layer,
     ``out_<layer>.geojson``, beside it.
     """
-    from urbangng.export import _geojson_targets, driver_for
+    from urbangng.export import driver_for, geojson_files
 
     path = Path(path)
     if driver_for(path, driver) == "GPKG":
         return path, layer
-    return _geojson_targets([layer], path)[layer], None
+    return geojson_files([layer], path)[layer], None
 
 
 def read_mesh(
@@ -117,3 +117,40 @@ def _read(file: Path, layer: str | None, name: str):
         return read_layer(file, layer=layer)
     except DataError as exc:
         raise DataError(f"cannot read the {name!r} layer of {str(file)!r}: {exc}") from None
+
+
+def read_simplification(
+    result: str | PathLike[str], *, original: str | PathLike[str] | None = None, driver: str | None = None
+) -> tuple[TriangleMesh, TriangleMesh, int | None]:
+    """A written simplification and the mesh it was simplified from: (original, simplified, inverted triangles).
+
+    The original is the ``mesh_*`` layers of ``result`` (written by
+    ``simplify --with-mesh``) unless ``original`` names a mesh that
+    ``urbangng mesh`` wrote. A result whose nodes stand for another number of
+    vertices than the original has (a result replaced beside the mesh of an
+    earlier run) is refused.
+    """
+    result = Path(result)
+    if original is None:
+        source, layer = layer_source(result, "mesh_vertices", driver=driver)
+        if not source.exists() or (layer is not None and not _has_layer(source, layer)):
+            raise UrbanGNGError(f"{str(result)!r} holds no input mesh: pass the mesh with --original MESH (from "
+                                "`urbangng mesh`), or write the result with `urbangng simplify --with-mesh`")
+        mesh = read_mesh(result, vertices="mesh_vertices", triangles="mesh_triangles", driver=driver).mesh
+    else:
+        mesh = read_mesh(original).mesh
+    simplified, inverted, represented = read_mesh(result, vertices="nodes", triangles="triangles", driver=driver)
+    if represented is not None and represented != mesh.n_vertices:
+        raise UrbanGNGError(f"the result's nodes stand for {represented:,} vertices but the input mesh has "
+                            f"{mesh.n_vertices:,}: this is not the mesh it was simplified from; pass the right one "
+                            "with --original, or rerun simplify with --with-mesh")
+    return mesh, simplified, inverted
+
+
+def _has_layer(path: Path, layer: str) -> bool:
+    import pyogrio
+
+    try:
+        return layer in {str(name) for name, _ in pyogrio.list_layers(path)}
+    except Exception:  # not a readable GeoPackage: read_mesh reports that precisely
+        return True

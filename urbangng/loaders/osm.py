@@ -30,11 +30,14 @@ from urbangng._errors import InputFileError
 if TYPE_CHECKING:
     import geopandas as gpd
 
-__all__ = ["is_osm_file", "read_osm_layer", "osm_tag"]
+__all__ = ["OSM_LAYERS", "is_osm_file", "read_osm_layer", "osm_tag"]
 
 log = logging.getLogger(__name__)
 
 _OSM_SUFFIXES = (".osm.pbf", ".pbf", ".osm", ".osm.bz2", ".osm.gz")
+
+#: The layers GDAL's OSM driver makes of an extract.
+OSM_LAYERS = ("points", "lines", "multilinestrings", "multipolygons", "other_relations")
 
 
 def is_osm_file(path: str | PathLike[str]) -> bool:
@@ -43,7 +46,7 @@ def is_osm_file(path: str | PathLike[str]) -> bool:
     return name.endswith(_OSM_SUFFIXES)
 
 
-def read_osm_layer(path: str | PathLike[str], layer: str) -> "gpd.GeoDataFrame":
+def read_osm_layer(path: str | PathLike[str], layer: str) -> gpd.GeoDataFrame:
     """One GDAL OSM layer of an extract, in EPSG:4326.
 
     Compressed XML is decompressed to a temporary file first. Geometries that a
@@ -82,7 +85,7 @@ def read_osm_layer(path: str | PathLike[str], layer: str) -> "gpd.GeoDataFrame":
     return gdf[~broken]
 
 
-def osm_tag(gdf: "gpd.GeoDataFrame", key: str) -> pd.Series:
+def osm_tag(gdf: gpd.GeoDataFrame, key: str) -> pd.Series:
     """The value of tag ``key`` per feature, from its column or from ``other_tags``."""
     if key in gdf.columns:
         return gdf[key]

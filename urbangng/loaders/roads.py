@@ -2,42 +2,209 @@
 
 OSM extracts are read here (PBF through pyosmium, XML through the standard
 library), filtered to the ``highway`` ways that osmnx's own ``network_type``
-filter would keep, trimmed where a clipped extract lacks a way's nodes, and
-handed to osmnx (``graph_from_xml``) to build and simplify the street graph.
+filter would keep (:data:`NETWORK_FILTERS`), trimmed where a clipped extract
+lacks a way's nodes, and handed to osmnx (``graph_from_xml``) to build and
+simplify the street graph.
+
+The street graph is directed, as osmnx builds it; :func:`undirected_streets`
+(:attr:`RoadNetwork.streets`) is the one undirected model of it, a row per
+street, that the road mesh and the bike routing share. :func:`highway_classes`
+is the one reading of a street's ``highway`` value (a class, a list of them,
+or such a list as text), behind :func:`highway_class` and :func:`class_values`.
 """
 
 from __future__ import annotations
 
+import ast
 import bz2
 import gzip
 import logging
 import re
 import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 from xml.sax.saxutils import quoteattr
 
+import numpy as np
 import pandas as pd
 
 from urbangng._errors import CRSError, DataError, InputFileError, ParameterError
+from urbangng._validation import warn
 from urbangng.loaders.osm import is_osm_file
 from urbangng.loaders.vector import read_layer
-from urbangng.projection import (check_coordinates, declare_crs, needs_reprojection, require_metric_crs,
-                                 settle_crs, to_metric)
+from urbangng.projection import (
+    check_coordinates,
+    declare_crs,
+    needs_reprojection,
+    require_metric_crs,
+    settle_crs,
+    to_metric,
+)
 
 if TYPE_CHECKING:
     import geopandas as gpd
     import networkx as nx
 
-__all__ = ["RoadNetwork", "load_roads"]
+__all__ = [
+    "RoadNetwork",
+    "load_roads",
+    "undirected_streets",
+    "highway_classes",
+    "highway_class",
+    "class_values",
+    "tag_values",
+    "NETWORK_FILTERS",
+    "NETWORK_TYPES",
+    "ROAD_CLASS_WEIGHTS",
+]
 
 log = logging.getLogger(__name__)
 
-NETWORK_TYPES = ("all", "drive", "bike", "walk")
-_CONDITION = re.compile(r'\["([^"]+)"(?:(!?~)"([^"]*)")?\]')
+#: The ways each ``network_type`` keeps: every way with a ``highway`` tag but
+#: those where one of these keys has a value that the regular expression
+#: matches (searched anywhere in the value, as Overpass's ``["key"!~"regex"]``
+#: does; an absent key never matches). They are osmnx 2.x's own Overpass
+#: filters (``osmnx._overpass._get_network_filter``, with its default
+#: ``settings.default_access``, ``["access"!~"private"]``, in all but
+#: ``"all"``), copied here (osmnx is MIT-licensed, (c) Geoff Boeing) so that an
+#: extract gives the streets osmnx would download for the same network type.
+NETWORK_FILTERS: dict[str, tuple[tuple[str, str], ...]] = {
+    "all": (
+        ("area", "yes"),
+        ("highway", "abandoned|construction|no|planned|platform|proposed|raceway|razed|rest_area|services"),
+    ),
+    "drive": (
+        ("area", "yes"),
+        ("access", "private"),
+        ("highway", "abandoned|bridleway|bus_guideway|construction|corridor|cycleway|elevator|escalator|footway|no|"
+                    "path|pedestrian|planned|platform|proposed|raceway|razed|rest_area|service|services|steps|track"),
+        ("motor_vehicle", "no"),
+        ("motorcar", "no"),
+        ("service", "alley|driveway|emergency_access|parking|parking_aisle|private"),
+    ),
+    "bike": (
+        ("area", "yes"),
+        ("access", "private"),
+        ("highway", "abandoned|bus_guideway|construction|corridor|elevator|escalator|footway|motor|no|planned|"
+                    "platform|proposed|raceway|razed|rest_area|services|steps"),
+        ("bicycle", "no"),
+        ("service", "private"),
+    ),
+    "walk": (
+        ("area", "yes"),
+        ("access", "private"),
+        ("highway", "abandoned|bus_guideway|construction|cycleway|motor|no|planned|platform|proposed|raceway|razed|"
+                    "rest_area|services"),
+        ("foot", "no"),
+        ("service", "private"),
+        ("sidewalk", "separate"),
+        ("sidewalk:both", "separate"),
+        ("sidewalk:left", "separate"),
+        ("sidewalk:right", "separate"),
+    ),
+}
+NETWORK_TYPES = tuple(NETWORK_FILTERS)
+
+#: Importance of a street by its OSM highway class (``weight="road_class"`` of
+#: :func:`urbangng.mesh_from`); ``*_link`` ramps weigh as their road, unknown classes 1.
+ROAD_CLASS_WEIGHTS = {
+    "motorway": 6.0, "trunk": 5.0, "primary": 4.0, "secondary": 3.0, "tertiary": 2.0,
+    "unclassified": 1.0, "residential": 1.0, "living_street": 1.0, "road": 1.0, "busway": 1.0,
+    "service": 0.5, "track": 0.5, "pedestrian": 0.5, "footway": 0.5, "path": 0.5, "cycleway": 0.5,
+    "bridleway": 0.5, "steps": 0.5, "corridor": 0.5, "trail": 0.5,
+}
+
+
+# ------------------------------------------------------------ highway classes
+def tag_values(value: Any) -> list[Any]:
+    """The values of an OSM tag of a street, as a list.
+
+    A list or tuple (osmnx merges the tags of the ways it joins into one edge)
+    as it is; a list written as text (``"['30', '50']"``, as GeoPackage and
+    GeoJSON exports of an osmnx graph store it) parsed, with
+    :func:`ast.literal_eval` and only when it holds plain values; None or NaN
+    as no value; anything else as its one value.
+
+    Examples
+    --------
+    >>> tag_values("['30', '50']"), tag_values("[not a list"), tag_values(None)
+    (['30', '50'], ['[not a list'], [])
+    """
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    if isinstance(value, str):
+        text = value.strip()
+        if text.startswith("[") and text.endswith("]"):
+            # How GeoPackage and GeoJSON exports of an osmnx graph store a list: "['path', 'residential']".
+            try:
+                parsed = ast.literal_eval(text)
+            except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
+                return [value]
+            if isinstance(parsed, (list, tuple)) and all(isinstance(p, (str, int, float)) for p in parsed):
+                return list(parsed)
+        return [value]
+    if value is None or (isinstance(value, float) and value != value):
+        return []
+    return [value]
+
+
+def highway_classes(value: Any) -> list[str]:
+    """The OSM ``highway`` classes of a street, each ``*_link`` ramp as its road.
+
+    Parameters
+    ----------
+    value
+        One class (``"residential"``), a list of them (osmnx merges ways of
+        several classes into one edge when it simplifies a graph), or such a
+        list written as text (``"['path', 'residential']"``, as a GeoPackage
+        or GeoJSON export of an osmnx graph stores it). None or NaN: no class.
+
+    Returns
+    -------
+    list of str
+        The classes in the order given, known or not.
+
+    Examples
+    --------
+    >>> highway_classes("['primary_link', 'residential']")
+    ['primary', 'residential']
+    """
+    return [str(c).strip().removesuffix("_link") for c in tag_values(value)]
+
+
+def highway_class(value: Any) -> str | None:
+    """The class of a street: the first of its :func:`highway_classes` that is known.
+
+    Known classes are the keys of :data:`ROAD_CLASS_WEIGHTS`. A street with
+    none of them has its first class, and one with no class None.
+
+    Examples
+    --------
+    >>> highway_class("['disused', 'path', 'residential']")
+    'path'
+    """
+    classes = highway_classes(value)
+    return next((c for c in classes if c in ROAD_CLASS_WEIGHTS), classes[0] if classes else None)
+
+
+def class_values(highways: Iterable[Any], table: Mapping[str, float], *, default: float = 1.0) -> np.ndarray:
+    """The ``table`` value of each street by its :func:`highway_classes`.
+
+    A street of several classes (merged by osmnx) takes the highest value of
+    them; a class the table lacks, or a street with no class, counts
+    ``default``.
+
+    Examples
+    --------
+    >>> class_values(["primary", "['service', 'footway']", None], ROAD_CLASS_WEIGHTS).tolist()
+    [4.0, 0.5, 1.0]
+    """
+    return np.array([max((table.get(c, default) for c in highway_classes(h)), default=default) for h in highways],
+                    dtype=np.float64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,27 +216,38 @@ class RoadNetwork:
     graph : networkx.MultiDiGraph
         osmnx graph in a metric CRS (``graph.graph["crs"]``); edges carry
         ``highway``, ``length`` (m), ``geometry`` where simplified, ``oneway``.
+        A two-way street is two edges, one per direction: :attr:`streets`
+        counts it once.
     """
 
-    graph: "nx.MultiDiGraph"
+    graph: nx.MultiDiGraph
 
     @property
     def crs(self):
+        """The graph's CRS (``graph.graph["crs"]``)."""
         return self.graph.graph["crs"]
 
     @property
-    def nodes(self) -> "gpd.GeoDataFrame":
+    def nodes(self) -> gpd.GeoDataFrame:
         """Junctions and dead ends, indexed by OSM node id, with ``street_count``."""
         import osmnx as ox
 
         return ox.graph_to_gdfs(self.graph, edges=False)
 
     @property
-    def edges(self) -> "gpd.GeoDataFrame":
+    def edges(self) -> gpd.GeoDataFrame:
         """Street segments between nodes, indexed by (u, v, key)."""
         import osmnx as ox
 
         return ox.graph_to_gdfs(self.graph, nodes=False)
+
+    @property
+    def streets(self) -> gpd.GeoDataFrame:
+        """One row per street, whichever ways it runs: :func:`undirected_streets` of the graph.
+
+        Computed anew on each access, so it follows edits of :attr:`graph`.
+        """
+        return undirected_streets(self.graph)
 
     def __repr__(self) -> str:
         return (f"RoadNetwork({self.graph.number_of_nodes()} nodes, {self.graph.number_of_edges()} edges, "
@@ -95,10 +273,14 @@ def load_roads(
         or an osmnx graph (any CRS). In a line layer every line is a two-way
         street between its end points. Lines that share an end point (to the
         centimetre) meet at a node; lines that cross without a shared vertex
-        are not joined, as in the layer itself.
+        are not joined, as in the layer itself. A line drawn twice (once each
+        way, as an osmnx export such as ``ox.save_graph_geopackage`` stores a
+        two-way street, or twice the same way) with the same ``osmid`` is one
+        street: the repeats are dropped, with a warning saying how many.
     network_type : {"all", "drive", "bike", "walk"}
-        Which ways are streets, exactly as osmnx filters them. A line layer is
-        filtered by its ``highway`` column; without one only ``"all"`` applies.
+        Which ways are streets, exactly as osmnx filters them
+        (:data:`NETWORK_FILTERS`). A line layer is filtered by its
+        ``highway`` column; without one only ``"all"`` applies.
     crs : "auto" or CRS-like
         ``"auto"``: the local UTM zone (or the layer's own metric CRS); or the
         metric CRS to use.
@@ -155,7 +337,7 @@ def load_roads(
     return RoadNetwork(projected)
 
 
-def _declared_graph(graph: "nx.MultiDiGraph", assume_crs: Any, check_crs: bool) -> "nx.MultiDiGraph":
+def _declared_graph(graph: nx.MultiDiGraph, assume_crs: Any, check_crs: bool) -> nx.MultiDiGraph:
     """``graph`` with its CRS settled by the assume_crs rule and its node coordinates checked."""
     import numpy as np
 
@@ -177,25 +359,97 @@ def _declared_graph(graph: "nx.MultiDiGraph", assume_crs: Any, check_crs: bool) 
     return graph
 
 
+# ------------------------------------------------------- undirected streets
+#: Columns of :func:`undirected_streets` before the graph's other edge attributes.
+STREET_COLUMNS = ("u", "v", "key", "osmid", "highway", "road_class", "road_weight", "length")
+
+
+def undirected_streets(graph: nx.MultiDiGraph) -> gpd.GeoDataFrame:
+    """The streets of an osmnx graph, one row per street whichever ways it runs.
+
+    osmnx stores a two-way street as two edges, u to v and v to u, of the same
+    OSM way(s) and the same length; a one-way street as one edge. Here edges
+    between the same two nodes (either way round) of the same way(s)
+    (``osmid``; a merged street's list of ways in any order) and the same
+    length to the millimetre are one street, and the first of them in the
+    graph's edge order stands for it. Parallel streets between two nodes
+    (other ways, or other lengths) stay apart. (``osmnx.convert.to_undirected``
+    keeps the same streets but takes minutes on 100,000 of them.)
+
+    Parameters
+    ----------
+    graph : networkx.MultiDiGraph
+        An osmnx street graph, e.g. :attr:`RoadNetwork.graph`.
+
+    Returns
+    -------
+    GeoDataFrame
+        In the graph's CRS, indexed 0, 1, ...: ``u``, ``v`` (node ids),
+        ``key`` (of the edge kept), ``osmid``, ``highway`` (as in the graph),
+        ``road_class`` (:func:`highway_class`), ``road_weight``
+        (:data:`ROAD_CLASS_WEIGHTS` by :func:`class_values`), ``length`` (in
+        the graph's units, metres once projected), ``geometry`` (a
+        LineString from ``u`` to ``v``; straight where the graph has none),
+        then the graph's other edge attributes (``oneway``, ``maxspeed``,
+        ``name``, ...). No row when the graph has no edge.
+
+    Examples
+    --------
+    >>> from urbangng import datasets, load_roads
+    >>> roads = load_roads(datasets.get_path("leeds"))
+    >>> len(roads.streets) < roads.graph.number_of_edges()  # two-way streets counted once
+    True
+    """
+    import geopandas as gpd
+    import osmnx as ox
+    import shapely
+
+    crs = graph.graph.get("crs")
+    if graph.number_of_edges() == 0:
+        empty = {c: pd.Series(dtype=object if c in ("osmid", "highway", "road_class") else np.float64)
+                 for c in STREET_COLUMNS}
+        return gpd.GeoDataFrame(empty, geometry=gpd.GeoSeries([], crs=crs), crs=crs)
+    nodes, edges = ox.graph_to_gdfs(graph)
+    edges = edges.reset_index()
+    u, v = edges["u"].to_numpy(), edges["v"].to_numpy()
+    pair = pd.DataFrame({"a": np.minimum(u, v), "b": np.maximum(u, v),
+                         "way": edges["osmid"].map(_way_key).to_numpy() if "osmid" in edges else "",
+                         "length": np.round(edges["length"].to_numpy(dtype=np.float64), 3)})
+    edges = edges[~pair.duplicated().to_numpy()].reset_index(drop=True)
+    # A geometry may run either way: orient every one from u.
+    xy = nodes[["x", "y"]].to_numpy(dtype=np.float64)
+    iu, iv = nodes.index.get_indexer(edges["u"]), nodes.index.get_indexer(edges["v"])
+    geometry = np.asarray(edges.geometry.values).copy()
+    start = shapely.get_coordinates(shapely.get_point(geometry, 0))
+    flip = np.hypot(*(start - xy[iu]).T) > np.hypot(*(start - xy[iv]).T)
+    geometry[flip] = shapely.reverse(geometry[flip])
+    if "osmid" not in edges:
+        edges["osmid"] = None
+    if "highway" not in edges:
+        edges["highway"] = None
+    highway = edges["highway"]
+    edges["road_class"] = highway.map(highway_class)
+    edges["road_weight"] = class_values(highway, ROAD_CLASS_WEIGHTS)
+    others = [c for c in edges.columns if c not in STREET_COLUMNS and c != edges.geometry.name]
+    return gpd.GeoDataFrame(edges[list(STREET_COLUMNS) + others], geometry=geometry, crs=crs)
+
+
+def _way_key(osmid: Any) -> str:
+    """The OSM way(s) of a street, in an order both its directions share."""
+    return ",".join(sorted(map(str, tag_values(osmid))))
+
+
 # ------------------------------------------------------------ OSM reading
 def _network_filter(network_type: str):
-    """osmnx's Overpass filter for ``network_type`` as a predicate on a tag dict."""
-    from osmnx._overpass import _get_network_filter
-
-    conditions = [(k, op, re.compile(v) if v is not None else None)
-                  for k, op, v in ((m.group(1), m.group(2), m.group(3))
-                                   for m in _CONDITION.finditer(_get_network_filter(network_type)))]
+    """:data:`NETWORK_FILTERS` of ``network_type`` as a predicate on a way's tag dict."""
+    conditions = [(key, re.compile(pattern)) for key, pattern in NETWORK_FILTERS[network_type]]
 
     def keep(tags: dict[str, str]) -> bool:
-        for key, op, pattern in conditions:
+        if tags.get("highway") is None:
+            return False
+        for key, pattern in conditions:
             value = tags.get(key)
-            if op is None:
-                if value is None:
-                    return False
-            elif op == "!~":
-                if value is not None and pattern.search(value):
-                    return False
-            elif value is None or not pattern.search(value):
+            if value is not None and pattern.search(value):
                 return False
         return True
 
@@ -306,11 +560,10 @@ def _write_osm_xml(path: Path, nodes, pieces) -> None:
 
 
 # ------------------------------------------------------------ line layers
-def _graph_from_lines(lines: "gpd.GeoDataFrame", network_type: str, crs: Any, assume_crs: Any,
+def _graph_from_lines(lines: gpd.GeoDataFrame, network_type: str, crs: Any, assume_crs: Any,
                       check_crs: bool = True):
-    """A two-way osmnx graph whose edges are the layer's lines."""
+    """A two-way osmnx graph whose edges are the layer's lines (each street once)."""
     import geopandas as gpd
-    import numpy as np
     import osmnx as ox
     import shapely
 
@@ -330,11 +583,17 @@ def _graph_from_lines(lines: "gpd.GeoDataFrame", network_type: str, crs: Any, as
             )
         keep = _network_filter(network_type)
         tag_columns = [c for c in lines.columns if c != "geometry"]
-        mask = [keep({k: str(v) for k, v in zip(tag_columns, row) if v is not None and v == v})
+        mask = [keep({k: str(v) for k, v in zip(tag_columns, row, strict=True) if v is not None and v == v})
                 for row in lines[tag_columns].itertuples(index=False)]
         lines = lines[np.asarray(mask, bool)].reset_index(drop=True)
     if lines.empty:
         raise DataError(f"the line layer has no street for network_type={network_type!r}")
+    repeated = _repeated_lines(lines)
+    if repeated.any():
+        warn(f"the line layer draws {int(repeated.sum()):,} of its {len(lines):,} lines twice, once each way (as an "
+             "osmnx export of a street graph does) or twice the same way: each street is kept once, as one "
+             "two-way street, and the repeats are dropped", logger=log)
+        lines = lines[~repeated].reset_index(drop=True)
     geoms = np.asarray(lines.geometry.values)
     ends = np.column_stack([shapely.get_coordinates(shapely.get_point(geoms, 0)),
                             shapely.get_coordinates(shapely.get_point(geoms, -1))]).reshape(-1, 2)
@@ -360,3 +619,20 @@ def _graph_from_lines(lines: "gpd.GeoDataFrame", network_type: str, crs: Any, as
         edges["highway"] = "unclassified"
     log.info("street network from %d lines: %d nodes", len(lines), len(nodes))
     return ox.graph_from_gdfs(nodes, edges, graph_attrs={"crs": lines.crs})
+
+
+def _repeated_lines(lines: gpd.GeoDataFrame) -> np.ndarray:
+    """True for each line that repeats an earlier one.
+
+    A repeat has the same vertices to the centimetre, either way round, and
+    (when the layer has an ``osmid`` column) the same OSM way(s).
+    """
+    import shapely
+
+    geoms = np.asarray(lines.geometry.values)
+    # Centimetres, as the nodes are snapped; normalize() puts a line and its reverse in one order.
+    shape = shapely.to_wkb(shapely.normalize(shapely.transform(geoms, lambda xy: np.round(xy, 2))))
+    key = pd.DataFrame({"shape": shape})
+    if "osmid" in lines.columns:
+        key["way"] = lines["osmid"].map(_way_key).to_numpy()
+    return key.duplicated().to_numpy()

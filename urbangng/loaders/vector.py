@@ -1,4 +1,13 @@
-"""Reading one layer of any vector file GDAL opens, with clear errors."""
+"""Reading one layer of any vector file GDAL opens, with clear errors.
+
+Every layer comes back with valid geometries: features GDAL hands over broken
+(an OpenStreetMap multipolygon whose ring a clipped extract cut to two
+points, a self-crossing ring) are repaired (:func:`shapely.make_valid`,
+``method="structure"``: outer rings filled, inner rings cut out) or, when
+nothing of them is left, dropped; both counts are logged. GeoParquet is read
+through GDAL when its build has the Parquet driver, else through
+:func:`geopandas.read_parquet` (pyarrow, the ``parquet`` extra).
+"""
 
 from __future__ import annotations
 
@@ -9,10 +18,13 @@ from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
 import pyogrio
+import shapely
 from pyogrio.errors import DataLayerError, DataSourceError
 
 from urbangng._errors import DataError, InputFileError
+from urbangng.loaders.osm import OSM_LAYERS, is_osm_file, read_osm_layer
 from urbangng.projection import DEFAULT_CRS_ATTR
 
 if TYPE_CHECKING:
@@ -23,20 +35,26 @@ __all__ = ["read_layer"]
 log = logging.getLogger(__name__)
 
 
-def read_layer(path: str | PathLike[str], *, layer: str | None = None) -> "gpd.GeoDataFrame":
+def read_layer(path: str | PathLike[str], *, layer: str | None = None) -> gpd.GeoDataFrame:
     """Read one vector layer (GeoPackage, GeoJSON, Shapefile, GeoParquet, ...).
 
     Parameters
     ----------
     path : path-like
-        The file.
+        The file. An OpenStreetMap extract (``.osm.pbf``, ``.osm``,
+        ``.osm.bz2``, ``.osm.gz``) is read by GDAL's OSM driver, compressed
+        XML included; its buildings and streets are better read with
+        :func:`urbangng.load_buildings` and :func:`urbangng.load_roads`.
     layer : str, optional
-        Layer to read; required when the file has more than one vector layer.
+        Layer to read; required when the file has more than one vector layer
+        (an OpenStreetMap extract has five: ``points``, ``lines``,
+        ``multilinestrings``, ``multipolygons``, ``other_relations``).
 
     Returns
     -------
     GeoDataFrame
-        The features with a non-empty geometry, in the file's CRS (which may be
+        The features with a non-empty, valid geometry (invalid ones repaired,
+        see the module docstring), in the file's CRS (which may be
         missing: see :func:`urbangng.projection.to_metric`). A GeoJSON file
         without a top-level ``"crs"`` member (or with ``"crs": null``), and any
         GeoJSON Text Sequence file, is WGS84 by RFC 7946 / RFC 8142: GDAL gives
@@ -51,15 +69,18 @@ def read_layer(path: str | PathLike[str], *, layer: str | None = None) -> "gpd.G
     ------
     InputFileError
         Missing, unreadable or corrupt file; unknown layer; several layers and
-        none chosen.
+        none chosen; a GeoParquet file while neither GDAL's Parquet driver
+        nor pyarrow is installed.
     DataError
         The layer has no feature with a geometry.
     """
     path = Path(path)
     if not path.exists():
         raise InputFileError(f"input file {str(path)!r} does not exist")
-    if path.suffix.lower() in (".parquet", ".geoparquet"):
-        return _non_empty(_read_parquet(path), path, layer)
+    if is_osm_file(path):
+        return _non_empty(_valid(_read_osm(path, layer)), path, layer)
+    if path.suffix.lower() in (".parquet", ".geoparquet") and "Parquet" not in pyogrio.list_drivers():
+        return _non_empty(_valid(_read_parquet(path)), path, layer)
     try:
         layers = pyogrio.list_layers(path)
     except (DataSourceError, OSError) as exc:
@@ -79,7 +100,8 @@ def read_layer(path: str | PathLike[str], *, layer: str | None = None) -> "gpd.G
             f"{str(path)!r} has no vector layer {layer!r}; its vector layers are: {', '.join(vector) or 'none'}"
         )
     try:
-        gdf = pyogrio.read_dataframe(path, layer=layer)
+        # "fix": a ring of fewer than 4 points is otherwise a GEOSException out of the WKB parser.
+        gdf = pyogrio.read_dataframe(path, layer=layer, on_invalid="fix")
     except (DataSourceError, DataLayerError, OSError) as exc:
         raise InputFileError(f"cannot read layer {layer!r} of {str(path)!r}: {_first_line(exc)}") from None
     if gdf.crs is not None and gdf.crs.to_epsg() in (4326, 4979):
@@ -87,7 +109,42 @@ def read_layer(path: str | PathLike[str], *, layer: str | None = None) -> "gpd.G
         if fmt is not None:
             gdf.attrs[DEFAULT_CRS_ATTR] = fmt
             log.debug("%s has no \"crs\" member: its EPSG:4326 is only the %s default", path.name, fmt)
-    return _non_empty(gdf, path, layer)
+    return _non_empty(_valid(gdf), path, layer)
+
+
+def _read_osm(path: Path, layer: str | None) -> gpd.GeoDataFrame:
+    """One layer of an OpenStreetMap extract; without ``layer``, an error that points to the loaders."""
+    if layer is None:
+        raise InputFileError(
+            f"{str(path)!r} is an OpenStreetMap extract: load its buildings with load_buildings(path) or its "
+            "streets with load_roads(path) (on the command line: --kind buildings or --kind roads), or name "
+            f"one of its layers with layer= (--layer): {', '.join(OSM_LAYERS)}"
+        )
+    if layer not in OSM_LAYERS:
+        raise InputFileError(
+            f"{str(path)!r} is an OpenStreetMap extract and has no layer {layer!r}; its layers are: "
+            f"{', '.join(OSM_LAYERS)}"
+        )
+    return read_osm_layer(path, layer)
+
+
+def _valid(gdf: gpd.GeoDataFrame) -> gpd.GeoDataFrame:
+    """``gdf`` with its invalid geometries repaired; those that collapse to nothing become empty (dropped next)."""
+    geoms = np.asarray(gdf.geometry.values)
+    invalid = ~(shapely.is_missing(geoms) | shapely.is_valid(geoms))
+    if not invalid.any():
+        return gdf
+    # "structure" keeps a polygon's kind (a ring is filled, a hole cut out) where the
+    # default "linework" can turn it into a collection of polygons and lines, which
+    # every polygon consumer would then refuse. A polygon with no area is dropped.
+    fixed = shapely.make_valid(geoms[invalid], method="structure", keep_collapsed=False)
+    gdf = gdf.copy()
+    geoms = geoms.copy()
+    geoms[invalid] = fixed
+    gdf[gdf.geometry.name] = type(gdf.geometry)(geoms, index=gdf.index, crs=gdf.crs)
+    log.info("repaired %d invalid geometries (%d of them had nothing left and are dropped)", int(invalid.sum()),
+             int(shapely.is_empty(fixed).sum()))
+    return gdf
 
 
 # ------------------------------------------------------ GeoJSON default CRS
@@ -195,16 +252,24 @@ def _top_level_crs(text: str, *, stop_at_features: bool) -> bool | str:
         return _TRUNCATED
 
 
-def _read_parquet(path: Path) -> "gpd.GeoDataFrame":
+def _read_parquet(path: Path) -> gpd.GeoDataFrame:
+    """A GeoParquet file through pyarrow, for a GDAL built without the Parquet driver."""
     import geopandas as gpd
 
+    try:
+        import pyarrow.parquet  # noqa: F401  (geopandas needs it; say which extra brings it)
+    except ImportError:
+        raise InputFileError(
+            f"cannot read {str(path)!r}: reading GeoParquet needs pyarrow (this GDAL has no Parquet driver); "
+            "install it with pip install 'urbangng[parquet]'"
+        ) from None
     try:
         return gpd.read_parquet(path)
     except Exception as exc:  # pyarrow raises many types for corrupt files
         raise InputFileError(f"cannot read {str(path)!r} as GeoParquet: {_first_line(exc)}") from None
 
 
-def _non_empty(gdf: "gpd.GeoDataFrame", path: Path, layer: str | None) -> "gpd.GeoDataFrame":
+def _non_empty(gdf: gpd.GeoDataFrame, path: Path, layer: str | None) -> gpd.GeoDataFrame:
     keep = ~(gdf.geometry.isna() | gdf.geometry.is_empty)
     if not keep.any():
         where = f"layer {layer!r} of {str(path)!r}" if layer else repr(str(path))

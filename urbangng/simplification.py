@@ -12,13 +12,13 @@ import pandas as pd
 import shapely
 from numpy.typing import NDArray
 
-from urbangng.export import LayeredResult
 from urbangng._errors import DataError, ParameterError
+from urbangng._validation import check_choice
 from urbangng.gng import GNG2D
 from urbangng.gng.estimator import check_gng_parameters
-from urbangng._validation import check_choice
 from urbangng.mesh import TriangleMesh
-from urbangng.reconstruct import METHODS, reconstruct
+from urbangng.reconstruction import METHODS, reconstruct
+from urbangng.results import LayeredResult
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -63,15 +63,21 @@ class Simplification(LayeredResult):
 
     @property
     def nodes(self) -> NDArray[np.float64]:
-        """Node positions, (M, 2): the trained ones, except that ``planar``
-        moves boundary nodes onto the original outline."""
+        """Node positions, (M, 2).
+
+        The trained ones, except that ``planar`` moves boundary nodes onto the
+        original outline.
+        """
         return self.simplified.points
 
     @property
     def node_stats(self) -> pd.DataFrame:
-        """Per node: ``n_vertices`` associated, their summed ``weight`` (their
-        number when the original mesh is unweighted) and the ``local_counter``
-        of wins in the last training epoch. Indexed by ``node_id``."""
+        """Per node: vertices, weight and wins, indexed by ``node_id``.
+
+        ``n_vertices`` associated, their summed ``weight`` (their number when
+        the original mesh is unweighted) and the ``local_counter`` of wins in
+        the last training epoch.
+        """
         m = len(self.nodes)
         return pd.DataFrame(
             {
@@ -83,7 +89,7 @@ class Simplification(LayeredResult):
             index=pd.RangeIndex(m, name="node_id"),
         )
 
-    def to_gdfs(self) -> dict[str, "gpd.GeoDataFrame"]:
+    def to_gdfs(self) -> dict[str, gpd.GeoDataFrame]:
         """Layers ``nodes`` (Point), ``edges`` (LineString) and ``triangles`` (Polygon).
 
         ``nodes``: ``node_id``, ``n_vertices``, ``weight``, ``local_counter``;
@@ -95,7 +101,8 @@ class Simplification(LayeredResult):
 
         stats = self.node_stats.reset_index()
         nodes = gpd.GeoDataFrame(stats, geometry=shapely.points(self.nodes), crs=self.simplified.crs)
-        layers = {"nodes": nodes, **self.simplified._edge_and_triangle_gdfs()}
+        mesh_layers = self.simplified.to_gdfs()  # its vertices are the nodes, which have more columns
+        layers = {"nodes": nodes, "edges": mesh_layers["edges"], "triangles": mesh_layers["triangles"]}
         layers["triangles"].insert(len(layers["triangles"].columns) - 1, "inverted", self.inverted)
         return layers
 
@@ -105,7 +112,7 @@ class Simplification(LayeredResult):
 
         return evaluate(self)
 
-    def plot(self, ax: "Axes | None" = None, **kwargs: Any) -> "Axes":
+    def plot(self, ax: Axes | None = None, **kwargs: Any) -> Axes:
         """Original mesh (faint) under the simplified mesh and its nodes."""
         from urbangng.plot import plot_simplification
 
@@ -131,7 +138,7 @@ def simplify(
 
     Trains :class:`urbangng.GNG2D` on the mesh vertices (weighted signals when
     the mesh has weights), then rebuilds the mesh over the nodes with
-    :func:`urbangng.reconstruct.reconstruct`.
+    :func:`urbangng.reconstruction.reconstruct`.
 
     Parameters
     ----------
@@ -145,7 +152,7 @@ def simplify(
         ``paper``: the paper's triangulation phase, exactly (triangles can
         fold). ``planar``: a valid, non-overlapping triangulation of the nodes
         over the original's covered region, boundary nodes on its outline (see
-        :func:`urbangng.reconstruct.reconstruct`).
+        :func:`urbangng.reconstruction.reconstruct`).
     progress : bool
         Show a progress bar during training.
     **gng_params
@@ -171,7 +178,7 @@ def simplify(
             "TriangleMesh.from_points(...) or TriangleMesh.from_geometries(layer)"
         )
     model = GNG2D(n_nodes, random_state=random_state, progress=progress, **gng_params)
-    model.fit(mesh.points, mesh.weights)
+    model.fit(mesh.points, sample_weight=mesh.weights)
     rec = reconstruct(mesh, model.nodes_, method=reconstruction)
     log.info(
         "simplified %d vertices / %d triangles to %d nodes / %d triangles (%s reconstruction, %d isolated nodes)",
@@ -205,7 +212,7 @@ def check_simplify_parameters(
 
     Examples
     --------
-    >>> from urbangng.simplify import check_simplify_parameters
+    >>> from urbangng.simplification import check_simplify_parameters
     >>> check_simplify_parameters(200, random_state=0, n_iter=600_000)
     >>> check_simplify_parameters(200, schedule="linear")
     Traceback (most recent call last):

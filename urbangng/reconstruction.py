@@ -44,14 +44,14 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import QhullError, cKDTree
 
 from urbangng._errors import DataError, ParameterError
-from urbangng._validation import as_points
+from urbangng._validation import as_points, warn
 from urbangng.mesh import (
     DEGENERATE_RELATIVE_AREA,
     TriangleMesh,
-    _doubled_signed_areas,
-    _drop_degenerate,
     boundary_edges,
     delaunay_simplices,
+    doubled_signed_areas,
+    drop_degenerate,
 )
 
 __all__ = ["Reconstruction", "reconstruct"]
@@ -150,8 +150,6 @@ def _node_weights(mesh: TriangleMesh, assoc: NDArray[np.int64], m: int) -> NDArr
 
 
 def _planar(mesh: TriangleMesh, node_xy: NDArray[np.float64]) -> Reconstruction:
-    from urbangng.metrics import covered_region
-
     m = len(node_xy)
     _, owner = cKDTree(node_xy).query(mesh.points)
     # 1. Boundary nodes onto their nearest own boundary vertex.
@@ -164,10 +162,10 @@ def _planar(mesh: TriangleMesh, node_xy: NDArray[np.float64]) -> Reconstruction:
     positions[own[first]] = mesh.points[on_outline[first]]
     # 2. Delaunay of the nodes, restricted to the original's covered region.
     try:
-        tri = _drop_degenerate(positions, delaunay_simplices(positions))
+        tri = drop_degenerate(positions, delaunay_simplices(positions))
     except QhullError:  # the nodes, moved onto the outline, are collinear: no triangle
         tri = np.empty((0, 3), np.int64)
-    region = covered_region(mesh)
+    region = mesh.region()
     shapely.prepare(region)
     centroid = positions[tri].mean(axis=1)
     inside = shapely.contains_xy(region, centroid[:, 0], centroid[:, 1])
@@ -178,9 +176,9 @@ def _planar(mesh: TriangleMesh, node_xy: NDArray[np.float64]) -> Reconstruction:
     same_part = (part[tri[:, 0]] == part[tri[:, 1]]) & (part[tri[:, 1]] == part[tri[:, 2]])
     tri = tri[inside & same_part]
     if len(tri) == 0:
-        log.warning(
-            "the planar reconstruction kept no triangle: the %d nodes are too sparse for the region the "
-            "mesh covers; use fewer nodes, or method='paper'", m,
+        warn(
+            f"the planar reconstruction kept no triangle: the {m} nodes are too sparse for the region the "
+            "mesh covers; use more nodes, or method='paper'", logger=log,
         )
     # 3. Association with the final positions.
     _, assoc = cKDTree(positions).query(mesh.points)
@@ -251,7 +249,7 @@ def _distinct_triples(
     mapped = mapped[distinct]
     if len(mapped) == 0:
         return np.empty((0, 3), np.int64), np.empty(0, bool)
-    flipped = _doubled_signed_areas(node_xy, mapped) < 0
+    flipped = doubled_signed_areas(node_xy, mapped) < 0
     triples, inverse = np.unique(np.sort(mapped, axis=1), axis=0, return_inverse=True)
     inverse = inverse.ravel()
     votes = np.bincount(inverse, weights=flipped, minlength=len(triples))

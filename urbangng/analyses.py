@@ -1,0 +1,735 @@
+"""The analysis registry: one description per planning use, read by every face.
+
+Each planning use is one :class:`Analysis` entry in :data:`ANALYSES`: the
+library function it runs, the input kinds it takes (with the defaults that
+depend on the kind), its parameters, the layers it writes and the summary
+lines it prints. The command line (:mod:`urbangng.cli`), the case-study runner
+(:mod:`urbangng.casestudy`) and any other face build their options from it and
+call :func:`load_input` and :func:`run_analysis`, so no face keeps a parameter
+list, a default or a check of its own.
+
+The parameters are read from the functions' signatures (names, defaults and
+type hints) and their numpydoc docstrings (help text), plus GNG2D's own
+parameters (the keywords of :class:`urbangng.GNG2D`). One word names a
+parameter everywhere: the Python keyword is the TOML key, and the CLI flag is
+the same word with dashes (``target_coverage``, ``--target-coverage``). Older
+spellings stay as aliases (``--coverage``, ``-n``). Nothing here imports a
+planning module until a parameter list or a run is asked for, so that
+``urbangng --help`` answers at once.
+
+Examples
+--------
+>>> from urbangng.analyses import ANALYSES
+>>> list(ANALYSES)
+['mesh', 'simplify', 'density', 'hotspots', 'bikepaths', 'wifi']
+>>> ANALYSES["wifi"].parameter("radius").name
+'radius_m'
+>>> ANALYSES["density"].defaults("parcels")["weight"]
+'area_m2'
+"""
+
+from __future__ import annotations
+
+import ast
+import contextlib
+import functools
+import importlib
+import inspect
+import logging
+import re
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from importlib.util import find_spec
+from pathlib import Path
+from typing import Any, Literal
+
+from urbangng._errors import ParameterError
+
+__all__ = ["ANALYSES", "KINDS", "Analysis", "AnalysisRun", "Parameter", "input_parameters", "load_input", "parse_input",
+           "run_analysis"]
+
+#: Input kinds: how a source is read (:func:`load_input`).
+KINDS = {
+    "geometries": "every vertex of every feature, as the layer is",
+    "features": "one point per feature (a polygon's centroid), as the layer is",
+    "buildings": "building footprints, with floor_area_m2 and dwellings (load_buildings)",
+    "parcels": "cadastral parcels, with area_m2 (load_parcels)",
+    "roads": "a street network: an OSM extract or a line layer (load_roads)",
+}
+#: Older names of kinds.
+KIND_ALIASES = {"points": "features"}
+#: Parameters every face sets itself: the seed (``--seed``, ``study.seed``) and the progress bars.
+FACE_PARAMETERS = ("random_state", "progress")
+_EMPTY = inspect.Parameter.empty
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One parameter of an analysis, as every face shows and takes it.
+
+    ``type`` is ``int``, ``float``, ``str`` or ``bool``; ``nullable`` means
+    None is allowed (the word ``"none"`` in text). A ``reference`` parameter
+    names another layer, read as that kind: a file on the command line, an
+    input's name in a case file. ``low`` and ``high`` are the range a form
+    may offer; the analysis's own checks are the judge.
+    """
+
+    name: str
+    type: type
+    default: Any = None
+    help: str = ""
+    required: bool = False
+    nullable: bool = False
+    choices: tuple[str, ...] = ()
+    #: Old spellings of the name (CLI flags and TOML keys), and of values (``{"greedy": "greedy_triangulation"}``).
+    aliases: tuple[str, ...] = ()
+    value_aliases: Mapping[str, str] = field(default_factory=dict)
+    short: str | None = None
+    reference: str | None = None
+    group: str = "analysis"
+    low: float | None = None
+    high: float | None = None
+    metavar: str | None = None
+
+    @property
+    def flag(self) -> str:
+        """The CLI flag: the name with dashes (``--target-coverage``)."""
+        return "--" + self.name.replace("_", "-")
+
+    def value(self, raw: Any, where: str) -> Any:
+        """A case file's value as the function takes it: type checked, ``"none"`` and value aliases resolved."""
+        if isinstance(raw, str) and raw.lower() == "none" and self.nullable:
+            return None
+        if isinstance(raw, str) and raw in self.value_aliases:
+            raw = self.value_aliases[raw]
+        want = self.type
+        ok = isinstance(raw, want) and not (want is int and isinstance(raw, bool))
+        if want is float:
+            ok = isinstance(raw, (int, float)) and not isinstance(raw, bool)
+            raw = float(raw) if ok else raw
+        if not ok:
+            names = {int: "a whole number", float: "a number", str: "a string", bool: "true or false"}
+            none = ' or "none"' if self.nullable else ""
+            raise ParameterError(f"{where}.{self.name} must be {names[want]}{none}, got {raw!r}")
+        if self.choices and raw not in self.choices:
+            raise ParameterError(f"{where}.{self.name} must be one of {', '.join(map(repr, self.choices))}, "
+                                 f"got {raw!r}")
+        return raw
+
+
+def _function(path: str) -> Callable:
+    module, _, name = path.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def _docstring_help(doc: str | None) -> dict[str, str]:
+    """Parameter name -> description, from a numpydoc ``Parameters`` section."""
+    lines = inspect.cleandoc(doc or "").splitlines()
+    out: dict[str, str] = {}
+    try:
+        start = next(i for i in range(len(lines) - 1) if lines[i].strip() == "Parameters"
+                     and set(lines[i + 1].strip()) == {"-"}) + 2
+    except StopIteration:
+        return out
+    names: list[str] = []
+    for i in range(start, len(lines)):
+        line = lines[i]
+        if i + 1 < len(lines) and line.strip() and set(lines[i + 1].strip()) == {"-"}:
+            break  # the next section
+        if line and not line[0].isspace():
+            names = [n.strip().lstrip("*") for n in line.split(":")[0].split(",")]
+            for n in names:
+                out[n] = ""
+        elif names:
+            for n in names:
+                out[n] = (out[n] + " " + line.strip()).strip()
+    return out
+
+
+#: Abbreviations whose full stop ends no sentence.
+_ABBREVIATIONS = ("e.g", "i.e", "et al", "etc", "cf", "vs")
+
+
+def first_sentence(text: str) -> str:
+    """The first sentence of a help text, for a one-line CLI help (``e.g.`` and ``et al.`` end none)."""
+    for match in re.finditer(r"(?<=[a-z0-9)\]'`])[.;](?=\s|$)", text):
+        if not text[: match.start()].lower().endswith(_ABBREVIATIONS):
+            return text[: match.start() + 1].rstrip(";")
+    return text
+
+
+def _from_annotation(annotation: Any, default: Any) -> dict[str, Any]:
+    """Type, nullability and choices from a signature's (string) type hint."""
+    text = annotation if isinstance(annotation, str) else getattr(annotation, "__name__", str(annotation))
+    parts = [p.strip().strip("'\"") for p in re.split(r"\|(?![^\[]*\])", text)]
+    spec: dict[str, Any] = {"nullable": "None" in parts or default is None}  # a required one's default is _EMPTY
+    for part in parts:
+        if part.startswith("Literal["):
+            spec["type"], spec["choices"] = str, tuple(ast.literal_eval("(" + part[8:-1] + ",)"))
+            break
+        if part in ("bool", "int", "float", "str"):
+            spec["type"] = {"bool": bool, "int": int, "float": float, "str": str}[part]
+            break
+    spec.setdefault("type", type(default) if isinstance(default, (bool, int, float, str)) else str)
+    return spec
+
+
+def parameters_of(function: Callable, *, skip: int = 1, group: str = "analysis",
+                  overrides: Mapping[str, Mapping[str, Any]] | None = None) -> list[Parameter]:
+    """The parameters of ``function`` after its first ``skip`` (the data), from its signature and docstring."""
+    doc = _docstring_help(function.__doc__)  # a class documents its __init__'s parameters itself, as GNG2D does
+    out = []
+    for p in list(inspect.signature(function).parameters.values())[skip:]:
+        if p.kind in (p.VAR_KEYWORD, p.VAR_POSITIONAL) or p.name in FACE_PARAMETERS:
+            continue
+        default = None if p.default is _EMPTY else p.default
+        spec = {**_from_annotation(p.annotation, p.default), "default": default,
+                "required": p.default is _EMPTY, "help": doc.get(p.name, ""), "group": group,
+                **(overrides or {}).get(p.name, {})}
+        out.append(Parameter(p.name, **spec))
+    return out
+
+
+def gng_parameters(overrides: Mapping[str, Mapping[str, Any]] | None = None) -> list[Parameter]:
+    """GNG2D's own parameters (its keywords but the node count, seed and progress bar)."""
+    from urbangng.gng import GNG2D
+
+    # Unset (None) means the use's own default: GNG2D's, or the one a use sets for itself (hot points train
+    # with the exponential schedule). So a face passes only what its user gave.
+    ranges = {"eps_winner": (0.0, 1.0), "eps_neighbor": (0.0, 1.0), "final_step_ratio": (0.0, 1.0),
+              "epoch_length": (1, None), "n_iter": (1, None)}
+    return [replace(p, default=None, nullable=True, low=ranges.get(p.name, (None, None))[0],
+                    high=ranges.get(p.name, (None, None))[1],
+                    help=p.help if p.default is None or "default" in p.help else f"{p.help} (default {p.default})")
+            for p in parameters_of(GNG2D, skip=1, group="gng", overrides=overrides)]
+
+
+@functools.cache
+def input_parameters() -> tuple[Parameter, ...]:
+    """The parameters of :func:`load_input` after the kind and source."""
+    return tuple(parameters_of(load_input, skip=2, group="input",
+                               overrides={"assume_crs": {"metavar": "CRS"}, "layer": {"metavar": "NAME"}}))
+
+
+def parse_input(values: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """An input's kind and :func:`load_input` keywords (a case file's ``[inputs.NAME]``), type checked.
+
+    The kind may be absent (each analysis then reads the input as its
+    default kind) or an old name (``points``).
+    """
+    params = {p.name: p for p in input_parameters()}
+    parsed = {}
+    for key, value in values.items():
+        if key == "kind":
+            kind = KIND_ALIASES.get(value, value) if isinstance(value, str) else None
+            if kind not in KINDS:
+                raise ParameterError(f"{where}.kind must be one of {', '.join(KINDS)}, got {value!r}")
+            parsed["kind"] = kind
+        elif key in params:
+            parsed[key] = params[key].value(value, where)
+        else:
+            raise ParameterError(f"unknown key {where}.{key}; the keys are: kind, {', '.join(params)}")
+    return parsed
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """One planning use, described once for every face.
+
+    Parameters
+    ----------
+    name : str
+        The command and the case file's ``type``.
+    title : str
+        One line on what it does.
+    functions : tuple of str
+        ``"module:function"`` of the function it runs; its signature (after
+        the data) gives the parameters. A mesh-based use lists
+        :func:`urbangng.mesh_from` first.
+    kinds : tuple of str
+        The input kinds it takes (:data:`KINDS`); the first is the default,
+        except that an OSM extract is read as ``buildings`` (or ``roads``)
+        when the use takes them.
+    count : str or None
+        The parameter that counts the nodes (given positionally).
+    layers : callable
+        ``layers(params) -> list[str]``: the layers a run writes.
+    summary : str
+        ``"module:function"`` of ``lines(run) -> list[str]``, its summary lines.
+    check : tuple of str
+        ``"module:function"`` of the functions' own parameter checks, each
+        called with the parameters it names (and GNG2D's, if it takes
+        ``**gng_params``), so every check exists once, in the library.
+    kind_defaults : mapping
+        Kind -> defaults that replace the function's for that kind.
+    overrides : mapping
+        Parameter -> fields of :class:`Parameter` to set (aliases, help).
+    extra : tuple of Parameter
+        Parameters of the run that the functions do not take (what to write, what to add).
+    gng : bool
+        Whether GNG2D's parameters apply.
+    runner : callable, optional
+        ``runner(run, data, params, *, random_state, progress) -> result`` for
+        a use that is more than one call of its function (simplify meshes
+        first; hot points may add a stability study). Default: the function
+        called with the data, the count and the parameters.
+    stages_at_info : bool
+        Log the pipeline's stages (mesh, training, reconstruction) at INFO;
+        otherwise they count as DEBUG and one INFO line says what ran.
+    gdfs : callable, optional
+        ``gdfs(run) -> {name: GeoDataFrame}``, the layers of a run, when they
+        depend on its parameters; default: ``run.result.to_gdfs()``.
+    """
+
+    name: str
+    title: str
+    functions: tuple[str, ...]
+    kinds: tuple[str, ...]
+    count: str | None
+    layers: Callable[[Mapping[str, Any]], list[str]]
+    summary: str
+    check: tuple[str, ...] = ()
+    kind_defaults: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    extra: tuple[Parameter, ...] = ()
+    gng: bool = True
+    runner: Callable[..., Any] | None = None
+    stages_at_info: bool = False
+    gdfs: Callable[[AnalysisRun], dict[str, Any]] | None = None
+
+    @cached_property
+    def parameters(self) -> tuple[Parameter, ...]:
+        """Every parameter, in the order a form shows them: the function's, the run's, then GNG2D's."""
+        seen: dict[str, Parameter] = {}
+        for path in self.functions:
+            for p in parameters_of(_function(path), overrides=self.overrides):
+                if p.name in seen:  # mesh_from's and the use's own weight, say: the first describes it
+                    continue
+                if p.name == self.count:
+                    p = replace(p, required=True, nullable=False, short="-n", metavar="M", low=3)
+                seen[p.name] = p
+        first = [seen.pop(self.count)] if self.count in seen else []  # the node count leads every form
+        params = first + list(seen.values()) + list(self.extra)
+        if self.gng:
+            params += gng_parameters(self.overrides)
+        return tuple(params)
+
+    def parameter(self, name: str) -> Parameter:
+        """A parameter by its name or an alias."""
+        for p in self.parameters:
+            if name == p.name or name in p.aliases:
+                return p
+        raise ParameterError(f"{self.name} has no parameter {name!r}; they are: "
+                             f"{', '.join(p.name for p in self.parameters)}")
+
+    def parse(self, values: Mapping[str, Any], where: str) -> dict[str, Any]:
+        """Values by name or alias (a case file's table, a form's fields), under their names and type checked.
+
+        ``"none"`` and value aliases are resolved; a required parameter must
+        be there. Errors name ``where`` (``analyses[2] (wifi)``) and the key.
+        """
+        known = {key for p in self.parameters for key in (p.name, *p.aliases)}
+        parsed, keys = {}, {}
+        for key, value in values.items():
+            if key not in known:
+                raise ParameterError(f"unknown key {where}.{key}; the keys are: "
+                                     f"{', '.join(p.name for p in self.parameters)}")
+            p = self.parameter(key)
+            if p.name in parsed:
+                raise ParameterError(f"{where}.{p.name} is given twice (as {keys[p.name]} and {key}, two names of "
+                                     "one parameter): keep one")
+            parsed[p.name], keys[p.name] = p.value(value, where), key
+        for p in self.parameters:
+            if p.required and p.name not in parsed:
+                raise ParameterError(f"{where} needs {p.name}")
+        return parsed
+
+    def defaults(self, kind: str) -> dict[str, Any]:
+        """Each parameter's default for an input of this kind."""
+        values = {p.name: p.default for p in self.parameters}
+        values.update(self.kind_defaults.get(kind, {}))
+        return values
+
+    def resolve_kind(self, kind: str | None, source: Any) -> str:
+        """The kind to read ``source`` as: the one given (checked), or this use's default for it."""
+        from urbangng.loaders.osm import is_osm_file
+
+        if kind is not None:
+            kind = KIND_ALIASES.get(kind, kind)
+            if kind not in self.kinds:
+                raise ParameterError(f"{self.name} takes {' or '.join(self.kinds)} as input, got kind {kind!r}")
+            return kind
+        if isinstance(source, (str, Path)) and is_osm_file(source):
+            for osm_kind in ("buildings", "roads"):  # an OSM extract holds both: read what the use takes
+                if osm_kind in self.kinds:
+                    return osm_kind
+        return self.kinds[0]
+
+    def layer_names(self, params: Mapping[str, Any]) -> list[str]:
+        """The layers a run with ``params`` writes."""
+        return self.layers({**self.defaults(""), **params})
+
+    def check_parameters(self, params: Mapping[str, Any], *, kind: str, random_state: Any = None,
+                         progress: bool = False) -> dict[str, Any]:
+        """Every value checked without the data; returns the parameters with this kind's defaults filled in."""
+        values = {**self.defaults(kind), **params}
+        missing = [p.flag for p in self.parameters if p.required and values.get(p.name) is None]
+        if missing:
+            raise ParameterError(f"{self.name} needs {missing[0]} (in a case file: {missing[0][2:].replace('-', '_')})")
+        for path in self.check:
+            check = _function(path)
+            accepted = inspect.signature(check).parameters
+            takes_any = any(p.kind == p.VAR_KEYWORD for p in accepted.values())
+            gng = {p.name for p in self.parameters if p.group == "gng"}
+            kwargs = {k: v for k, v in values.items() if k != self.count and not self._is_reference(k)
+                      and (k in accepted or (takes_any and k in gng and v is not None))}
+            if "random_state" in accepted:
+                kwargs["random_state"] = random_state
+            if "progress" in accepted:
+                kwargs["progress"] = progress
+            if "roads" in accepted:
+                kwargs["roads"] = kind == "roads" if kind else None
+            if "count_name" in accepted:
+                kwargs["count_name"] = self.count
+            args = (values[self.count],) if self.count and self.count in accepted else ()
+            check(*args, **kwargs)
+        return values
+
+    def _is_reference(self, name: str) -> bool:
+        return any(p.name == name and p.reference for p in self.parameters)
+
+
+@dataclass
+class AnalysisRun:
+    """One run of an analysis: what it ran on, with which parameters, its result and its layers."""
+
+    analysis: Analysis
+    kind: str
+    params: dict[str, Any]
+    data: Any
+    result: Any
+    extras: dict[str, Any] = field(default_factory=dict)
+    seconds: float = 0.0
+
+    def to_gdfs(self) -> dict[str, Any]:
+        """The layers to write, named as :meth:`Analysis.layer_names` says."""
+        if self.analysis.gdfs is not None:
+            return self.analysis.gdfs(self)
+        return self.result.to_gdfs()
+
+    def summary(self) -> list[str]:
+        """The summary lines, as the CLI prints them and the report shows them."""
+        lines = _function(self.analysis.summary)(self)
+        if "dwellings_estimated" in self.extras:
+            by = ", ".join(f"{n:,} by {how}" for how, n in self.extras["dwellings_estimated_by"].items())
+            lines.append(f"dwellings:   estimated for {self.extras['dwellings_estimated']:,} of {len(self.data):,} "
+                         f"buildings ({by}): no dwelling count in the data; the rule is in docs/dwellings.md")
+        return lines
+
+    def quality(self) -> dict[str, Any]:
+        """A simplification's quality measures (measured once), or why they were not measured."""
+        from urbangng._errors import UrbanGNGError
+
+        if "quality" not in self.extras:
+            try:
+                self.extras["quality"] = self.result.evaluate()
+            except UrbanGNGError as exc:
+                self.extras["quality"] = {"not_measured": str(exc)}
+        return self.extras["quality"]
+
+    @property
+    def metrics(self) -> dict[str, Any]:
+        """The result's metrics (a simplification's quality measures), and the run's own figures."""
+        metrics = getattr(self.result, "metrics", None)
+        if metrics is None and self.params.get("evaluate", True) and hasattr(self.result, "evaluate"):
+            metrics = self.quality()
+        scalars = {k: v for k, v in self.extras.items() if isinstance(v, (bool, int, float, str))}
+        return {**(metrics or {}), **scalars}
+
+    def plot(self, ax: Any) -> Any:
+        """The result's map on ``ax``."""
+        if hasattr(self.result, "plot"):
+            return self.result.plot(ax=ax)
+        from urbangng.plot import plot_mesh
+
+        return plot_mesh(self.result, ax=ax)
+
+
+def load_input(
+    kind: str,
+    source: Any,
+    *,
+    layer: str | None = None,
+    assume_crs: str | None = None,
+    check_crs: bool = True,
+    network_type: Literal["all", "drive", "bike", "walk"] | None = None,
+) -> Any:
+    """Read an input as the kind says, projected to a metric CRS.
+
+    Parameters
+    ----------
+    kind : {"geometries", "features", "buildings", "parcels", "roads"}
+        How to read it (:data:`KINDS`); ``"points"`` is an old name of ``"features"``.
+    source : path or GeoDataFrame
+        A file GDAL reads, an OSM extract (``.osm``, ``.osm.pbf``, ``.osm.bz2``), or a GeoDataFrame.
+    layer : str, optional
+        Layer of a multi-layer file; an OSM extract needs none for buildings or roads.
+    assume_crs : str, optional
+        CRS of a source that has none (or of a GeoJSON read as WGS84 by default), e.g. ``EPSG:25830``.
+    check_crs : bool, default True
+        Check that the coordinates lie in the CRS's area of use.
+    network_type : {"all", "drive", "bike", "walk"}, optional
+        Roads only: which ways are streets, as osmnx filters them (default all).
+
+    Returns
+    -------
+    GeoDataFrame or RoadNetwork
+    """
+    from urbangng import loaders
+    from urbangng.projection import to_metric
+
+    kind = KIND_ALIASES.get(kind, kind)
+    if kind not in KINDS:
+        raise ParameterError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    if network_type is not None and kind != "roads":
+        raise ParameterError(f"network_type applies to roads only, got network_type={network_type!r} for {kind}")
+    crs = {"layer": layer, "assume_crs": assume_crs, "check_crs": check_crs}
+    if kind == "roads":
+        return loaders.load_roads(source, network_type=network_type or "all", **crs)
+    if kind == "buildings":
+        return loaders.load_buildings(source, **crs)
+    if kind == "parcels":
+        return loaders.load_parcels(source, **crs)
+    layer_gdf = source if not isinstance(source, (str, Path)) else loaders.read_layer(source, layer=layer)
+    return to_metric(layer_gdf, assume_crs=assume_crs, check_crs=check_crs)
+
+
+def run_analysis(
+    name: str,
+    data: Any,
+    *,
+    kind: str,
+    random_state: Any = None,
+    progress: bool = False,
+    **params: Any,
+) -> AnalysisRun:
+    """Run one planning use on loaded data with its parameters (by name; reference parameters loaded).
+
+    Parameters
+    ----------
+    name : str
+        An entry of :data:`ANALYSES`.
+    data : GeoDataFrame or RoadNetwork
+        The input, from :func:`load_input` with ``kind``.
+    kind : str
+        The input's kind: it chooses the defaults (parcels weigh by ``area_m2``).
+    random_state : int, Generator or None
+        Seed of every random step.
+    progress : bool
+        Show progress bars.
+    **params
+        The analysis's parameters (:attr:`Analysis.parameters`), by name or alias.
+
+    Returns
+    -------
+    AnalysisRun
+    """
+    from urbangng._validation import info_as_debug
+
+    analysis = ANALYSES[name]
+    named = {analysis.parameter(k).name: v for k, v in params.items()}
+    values = analysis.check_parameters(named, kind=kind, random_state=random_state, progress=progress)
+    start = time.perf_counter()
+    run = AnalysisRun(analysis, kind, values, data, None)
+    call = {k: v for k, v in values.items() if not any(p.name == k and p.group == "run" for p in analysis.extra)}
+    gng = {p.name for p in analysis.parameters if p.group == "gng"}
+    call = {k: v for k, v in call.items() if k not in gng or v is not None}  # unset: the use's own defaults
+    # A planning use repeats the pipeline (Wi-Fi tries one count after another): its stages' INFO lines would
+    # bury the log, so they count as DEBUG, and one line says what ran. For mesh and simplify the stages are
+    # the news.
+    with contextlib.nullcontext() if analysis.stages_at_info else info_as_debug():
+        if analysis.runner is not None:
+            run.result = analysis.runner(run, data, call, random_state=random_state, progress=progress)
+        else:
+            count = (call.pop(analysis.count),) if analysis.count else ()
+            run.result = _function(analysis.functions[0])(data, *count, random_state=random_state,
+                                                           progress=progress, **call)
+    run.seconds = time.perf_counter() - start
+    run.extras.update(_estimated_dwellings(data, values))
+    if not analysis.stages_at_info:
+        log.info("%s on %s: %s (%.1f s)", name, kind, ", ".join(analysis.layer_names(values)), run.seconds)
+    return run
+
+
+#: Where a building's dwellings came from when they were not in the data (``dwellings_source``, docs/dwellings.md).
+_KNOWN_DWELLINGS = ("data", "building:flats")
+
+
+def _estimated_dwellings(data: Any, values: Mapping[str, Any]) -> dict[str, Any]:
+    """How many of the dwellings a run weighs by were estimated (OSM rarely tags them), for its summary and report."""
+    columns = getattr(data, "columns", ())
+    if "dwellings" not in (values.get("weight"), values.get("value")) or "dwellings_source" not in columns:
+        return {}
+    sources = data["dwellings_source"].value_counts()
+    estimated = sources.drop(list(_KNOWN_DWELLINGS), errors="ignore")
+    if not len(estimated):
+        return {}
+    return {"dwellings_estimated": int(estimated.sum()),
+            "dwellings_estimated_share": float(estimated.sum() / len(data)),
+            "dwellings_estimated_by": {str(k): int(v) for k, v in estimated.items()}}
+
+
+# ----------------------------------------------------------------- the entries
+def _split(call: dict[str, Any], function: Callable) -> dict[str, Any]:
+    """Take out of ``call`` the parameters ``function`` names."""
+    names = inspect.signature(function).parameters
+    return {k: call.pop(k) for k in list(call) if k in names}
+
+
+def _run_mesh(run: AnalysisRun, data: Any, call: dict[str, Any], **_: Any) -> Any:
+    from urbangng.layers import mesh_from
+
+    return mesh_from(data, **call)
+
+
+def _run_simplify(run: AnalysisRun, data: Any, call: dict[str, Any], *, random_state: Any, progress: bool) -> Any:
+    from urbangng.layers import mesh_from
+    from urbangng.simplification import simplify
+
+    mesh = mesh_from(data, **_split(call, mesh_from))
+    return simplify(mesh, call.pop("n_nodes"), random_state=random_state, progress=progress, **call)
+
+
+def _simplify_gdfs(run: AnalysisRun) -> dict[str, Any]:
+    layers = dict(run.result.to_gdfs())
+    if run.params.get("with_mesh"):
+        original = run.result.original.to_gdfs()
+        layers["mesh_vertices"], layers["mesh_triangles"] = original["vertices"], original["triangles"]
+    return layers
+
+
+def _gi_star_cells(params: Mapping[str, Any]) -> list[str]:
+    """The Gi* layer, when the check runs: asked for, or left to the default and esda installed."""
+    gi_star = params.get("gi_star")
+    return ["gi_star_cells"] if gi_star or (gi_star is None and find_spec("esda") is not None) else []
+
+
+def _run_hotspots(run: AnalysisRun, data: Any, call: dict[str, Any], *, random_state: Any, progress: bool) -> Any:
+    from urbangng.domains import hotspot_stability, hotspots
+
+    runs = run.params.get("stability")
+    result = hotspots(data, call.pop("n_points"), random_state=random_state, progress=progress, **call)
+    if runs:
+        top_k = min(3, result.metrics["n_points"])
+        keep = {k: v for k, v in call.items() if k in inspect.signature(hotspot_stability).parameters
+                or k in {p.name for p in run.analysis.parameters if p.group == "gng"}}
+        for drop in (0.0, 0.05):
+            run.extras[f"stability_drop_{drop:g}"] = hotspot_stability(
+                data, result.metrics["n_points"], top_k=top_k, runs=runs, drop=drop,
+                random_state=random_state or 0, **keep)
+    return result
+
+
+def _check_stability(n_points: int, *, stability: int | None = None, value: Any = None,
+                     random_state: Any = None, **gng_params: Any) -> None:
+    """The stability study's parameters (``hotspots --stability RUNS``), checked like the study checks them."""
+    from urbangng.domains import check_stability_parameters
+
+    if stability is not None:
+        check_stability_parameters(n_points, top_k=min(3, n_points), runs=stability, drop=0.05, value=value,
+                                   random_state=random_state or 0, **gng_params)
+
+
+_LINKS = ("mesh", "mst", "greedy_triangulation")
+_BASELINES = Parameter("baselines", bool, False, "also write the links of the other two rules", group="run")
+_WITH_MESH = Parameter("with_mesh", bool, False, "also write the input mesh (layers mesh_vertices, mesh_triangles), "
+                       "so that `urbangng evaluate OUTPUT` can compare the two later", group="run")
+_EVALUATE = Parameter("evaluate", bool, True, "measure the quality in the summary (a few seconds per 100,000 "
+                      "vertices)", group="run")
+_STABILITY = Parameter("stability", int, None, "also rerun this many times with other seeds (and with 5% of the "
+                       "features dropped) and report how much the top 3 move", nullable=True, group="run",
+                       metavar="RUNS", low=2)
+_MESH_KINDS = ("geometries", "features", "buildings", "parcels", "roads")
+#: Every vertex of every feature, unclipped: the mesh of the layer as it is.
+_AS_IS = {"geometries": {"points": "vertices", "clip": None}}
+_MESH_OVERRIDES = {
+    "points": {"choices": ("centroid", "vertices", "nodes")},
+    "clip": {"type": str, "choices": ("auto",), "nullable": True,
+             "help": "auto: drop triangles spanning gaps wider than the local spacing; none: keep the convex hull"},
+    "max_edge": {"metavar": "METRES", "low": 0.0},
+    "densify": {"metavar": "METRES", "low": 0.1},
+    "weight": {"metavar": "COLUMN"},
+}
+_STUDY_AREA = {"type": str, "reference": "features", "metavar": "FILE",
+               "help": "polygon layer to tile (default: where the features are); features outside are left out"}
+_SUMMARIES = "urbangng.summaries"
+
+#: Every planning use, by name.
+ANALYSES: dict[str, Analysis] = {a.name: a for a in (
+    Analysis(
+        "mesh", "write the triangle mesh of a layer (vertices, edges, triangles)",
+        functions=("urbangng.layers:mesh_from",), kinds=_MESH_KINDS, count=None,
+        layers=lambda p: ["vertices", "edges", "triangles"], summary=f"{_SUMMARIES}:mesh_lines",
+        check=("urbangng.layers:check_mesh_parameters",), kind_defaults=_AS_IS, overrides=_MESH_OVERRIDES,
+        gng=False, runner=_run_mesh, stages_at_info=True),
+    Analysis(
+        "simplify", "simplify the mesh of a layer with GNG2D",
+        functions=("urbangng.layers:mesh_from", "urbangng.simplification:simplify"), kinds=_MESH_KINDS,
+        count="n_nodes", extra=(_WITH_MESH, _EVALUATE),
+        layers=lambda p: ["nodes", "edges", "triangles"] + (["mesh_vertices", "mesh_triangles"] if p.get("with_mesh")
+                                                            else []),
+        summary=f"{_SUMMARIES}:simplify_lines",
+        check=("urbangng.layers:check_mesh_parameters", "urbangng.simplification:check_simplify_parameters"),
+        kind_defaults=_AS_IS, overrides={**_MESH_OVERRIDES, "n_nodes": {"aliases": ("nodes",)},
+                                         "reconstruction": {"choices": ("paper", "planar")}},
+        runner=_run_simplify, stages_at_info=True, gdfs=_simplify_gdfs),
+    Analysis(
+        "density", "nodes where a built-up area's density should concentrate, with their catchments",
+        functions=("urbangng.domains:concentration_nodes",), kinds=("buildings", "parcels"), count="n_nodes",
+        layers=lambda p: ["density_nodes", "density_catchments"], summary=f"{_SUMMARIES}:density_lines",
+        check=("urbangng.domains:check_concentration_parameters",),
+        kind_defaults={"parcels": {"weight": "area_m2"}},
+        overrides={"n_nodes": {"aliases": ("nodes",)}, "study_area": _STUDY_AREA,
+                   "weight": {"metavar": "COLUMN", "help": "numeric, non-negative column the nodes follow, or none "
+                              "(each building alike; default floor_area_m2)"}}),
+    Analysis(
+        "hotspots", "the few hot points where projects should act (urban acupuncture), checked with Gi*",
+        functions=("urbangng.domains:hotspots",), kinds=("features", "buildings", "parcels"), count="n_points",
+        extra=(_STABILITY,),
+        layers=lambda p: ["hotspots", "hotspot_areas", *_gi_star_cells(p)],
+        summary=f"{_SUMMARIES}:hotspot_lines",
+        check=("urbangng.domains:check_hotspot_parameters", "urbangng.analyses:_check_stability"),
+        overrides={"n_points": {"aliases": ("points",)}, "study_area": _STUDY_AREA,
+                   "gi_star": {"aliases": ("gi",)},
+                   "gi_cell_m": {"aliases": ("gi_cell",), "metavar": "METRES", "low": 0.0},
+                   "gi_permutations": {"metavar": "N", "low": 0}, "value": {"metavar": "COLUMN"},
+                   "n_iter": {"help": "It, total signals (default here: 30000 * n_points)"},
+                   "schedule": {"help": "step schedule (default here: exponential)"}},
+        runner=_run_hotspots),
+    Analysis(
+        "bikepaths", "a bike network: GNG2D key nodes over the weighted streets, links routed along them",
+        functions=("urbangng.domains:design_network",), kinds=("roads",), count="n_nodes", extra=(_BASELINES,),
+        layers=lambda p: ["bike_nodes", "bike_links", "bike_network"] + (
+            [f"bike_links_{o}" for o in _LINKS if o != p.get("link", "mesh")] if p.get("baselines") else []),
+        summary=f"{_SUMMARIES}:bike_lines", check=("urbangng.domains:check_network_parameters",),
+        gdfs=lambda run: run.result.to_gdfs(baselines=run.params["baselines"]),
+        overrides={"n_nodes": {"aliases": ("nodes",)}, "link": {"value_aliases": {"greedy": "greedy_triangulation"}},
+                   "max_link_m": {"aliases": ("max_link",), "metavar": "METRES", "low": 0.0},
+                   "buildings": {"type": str, "reference": "buildings", "metavar": "FILE",
+                                 "help": "buildings, for the share within 300 m of the network"},
+                   "weight": {"metavar": "COLUMN"}}),
+    Analysis(
+        "wifi", "Wi-Fi access points over the inhabited buildings, denser where housing is denser",
+        functions=("urbangng.domains:site_access_points",), kinds=("buildings",), count=None,
+        layers=lambda p: ["wifi_aps", "wifi_coverage"], summary=f"{_SUMMARIES}:wifi_lines",
+        check=("urbangng.domains:check_access_point_parameters",),
+        overrides={"radius_m": {"aliases": ("radius",), "metavar": "METRES", "low": 0.0},
+                   "n_aps": {"aliases": ("aps",), "metavar": "M", "low": 3},
+                   "target_coverage": {"aliases": ("coverage",), "metavar": "SHARE", "low": 0.0, "high": 1.0},
+                   "capacity": {"metavar": "LOAD", "low": 0.0}, "study_area": _STUDY_AREA,
+                   "weight": {"metavar": "COLUMN"}}),
+)}

@@ -1,0 +1,191 @@
+"""The case-file format: one TOML file describes a study (read and checked here; run by :mod:`urbangng.casestudy`).
+
+A case file has a ``[study]`` table (name, output GeoPackage, seed,
+description), one ``[inputs.NAME]`` table per input (``path`` or a bundled
+``dataset``, an optional ``kind`` and :func:`urbangng.analyses.load_input`'s
+keywords) and one ``[[analyses]]`` table per analysis: its ``type`` (an entry
+of :data:`urbangng.analyses.ANALYSES`), its ``input`` and its parameters,
+named as the registry names them (the CLI's flags without dashes; old names are
+aliases). A parameter that names a layer (``buildings``, ``study_area``) names
+an input. Everything is checked here, before anything runs: unknown keys and
+analyses, wrong types and missing files each give a one-line error naming the
+key or path. docs/case_studies.md has the whole format.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+from urbangng import geopackage
+from urbangng._errors import InputFileError, ParameterError, UrbanGNGError
+from urbangng.analyses import ANALYSES, Parameter, parse_input
+
+__all__ = ["CaseStudy", "example", "given_parameters", "layer_names", "load_case", "prefixes"]
+
+_STUDY = {p.name: p for p in (Parameter("name", str), Parameter("output", str), Parameter("seed", int),
+                               Parameter("description", str))}
+
+
+def example(name: str) -> Path:
+    """Path of a bundled example case study (``helsinki``, ``tenerife``, ``bubenec``)."""
+    here = Path(__file__).resolve().parent
+    # Installed wheel: urbangng/case_studies/; source checkout: ../case_studies/.
+    for folder in (here / "case_studies", here.parent / "case_studies"):
+        if (folder / f"{name}.toml").is_file():
+            return folder / f"{name}.toml"
+    raise ParameterError(f"no example case study {name!r}")
+
+
+@dataclass(frozen=True)
+class CaseStudy:
+    """A checked case file: the study, its inputs (resolved paths) and its analyses (canonical keys), in order."""
+
+    source: Path
+    name: str
+    output: Path
+    seed: int | None
+    inputs: dict[str, dict[str, Any]]
+    analyses: list[dict[str, Any]] = field(default_factory=list)
+    description: str = ""
+
+
+def _table(table: Any, where: str) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        raise ParameterError(f"{where} must be a table, got {type(table).__name__}")
+    return dict(table)
+
+
+def _study(raw: dict[str, Any], path: Path) -> dict[str, Any]:
+    study = _table(raw.get("study", {}), "study")
+    for key, value in study.items():
+        if key not in _STUDY:
+            raise ParameterError(f"unknown key study.{key}; the keys are: {', '.join(sorted(_STUDY))}")
+        _STUDY[key].value(value, "study")
+    if "output" not in study:
+        raise ParameterError(f"study.output is missing in {path.name}: the GeoPackage to write")
+    return study
+
+
+def _inputs(raw: Any, path: Path) -> dict[str, dict[str, Any]]:
+    from urbangng import datasets
+    from urbangng.safefiles import check_input_path
+
+    if not isinstance(raw, dict) or not raw:
+        raise ParameterError(f"{path.name} has no [inputs.NAME] table: name at least one input")
+    inputs = {}
+    for name, spec in raw.items():
+        where, spec = f"inputs.{name}", _table(spec, f"inputs.{name}")
+        source = {k: spec.pop(k) for k in ("path", "dataset") if k in spec}
+        if len(source) != 1 or not isinstance(next(iter(source.values())), str):
+            raise ParameterError(f"{where} needs exactly one of path and dataset, a string")
+        if "dataset" in source:
+            if source["dataset"] not in datasets.names():
+                raise ParameterError(f"{where}.dataset {source['dataset']!r} is not a bundled sample; they are: "
+                                     f"{', '.join(datasets.names())}")
+            source["path"] = str(datasets.get_path(source["dataset"]))
+        else:
+            source["path"] = str((path.parent / source["path"]).resolve())
+            check_input_path(source["path"], what=f"{where}.path:")
+        inputs[name] = {**source, **parse_input(spec, where)}
+    return inputs
+
+
+def given_parameters(spec: dict[str, Any]) -> dict[str, Any]:
+    """An ``[[analyses]]`` table's parameters, as given (without its type and input)."""
+    return {k: v for k, v in spec.items() if k not in ("type", "input")}
+
+
+def _check_reference(where: str, name: Any, kind: str, inputs: dict[str, dict[str, Any]]) -> None:
+    """A parameter that names an input (``buildings``, ``study_area``): an input that can be read as ``kind``."""
+    from urbangng.loaders.osm import is_osm_file
+
+    if name not in inputs:
+        raise ParameterError(f"{where} {name!r} is not one of the inputs: {', '.join(inputs)}")
+    given = inputs[name].get("kind")
+    if kind == "buildings" and given not in ("buildings", "parcels", None):
+        raise ParameterError(f"{where}: input {name!r} is {given}, not buildings or parcels")
+    if kind == "features" and given == "roads":
+        raise ParameterError(f"{where}: input {name!r} is a street network, not a polygon layer")
+    if kind == "features" and given is None and "layer" not in inputs[name] and is_osm_file(inputs[name]["path"]):
+        raise ParameterError(f"{where}: input {name!r} is an OpenStreetMap extract: give it a layer (e.g. layer = "
+                             '"multipolygons") to read its polygons as the area')
+
+
+def _analysis(i: int, spec: Any, inputs: dict[str, dict[str, Any]], seed: int | None) -> dict[str, Any]:
+    """One ``[[analyses]]`` table checked against its registry entry; its parameters under their names."""
+    where = f"analyses[{i}]"
+    if not isinstance(spec, dict) or not isinstance(spec.get("type"), str) or not isinstance(spec.get("input"), str):
+        raise ParameterError(f"{where} needs a type and an input, both strings")
+    if spec["type"] not in ANALYSES:
+        raise ParameterError(f"{where}.type {spec['type']!r} is not an analysis; they are: {', '.join(ANALYSES)}")
+    analysis, name = ANALYSES[spec["type"]], spec["input"]
+    if name not in inputs:
+        raise ParameterError(f"{where}.input {name!r} is not one of the inputs: {', '.join(inputs)}")
+    given = given_parameters(spec)
+    params = analysis.parse(given, f"{where} ({analysis.name})")
+    for p in analysis.parameters:
+        if p.reference and params.get(p.name) is not None:
+            _check_reference(f"{where}.{p.name}", params[p.name], p.reference, inputs)
+    try:
+        kind = analysis.resolve_kind(inputs[name].get("kind"), inputs[name]["path"])
+        if kind != "roads" and inputs[name].get("network_type") is not None:
+            raise ParameterError(f"input {name!r} has a network_type, which applies to roads only, and is read "
+                                 f"as {kind}: drop network_type, or give this analysis a roads input")
+        analysis.check_parameters(params, kind=kind, random_state=seed)
+    except UrbanGNGError as exc:
+        raise type(exc)(f"{where} ({analysis.name}): {exc}") from None
+    return {"type": analysis.name, "input": name, **{analysis.parameter(k).name: v for k, v in given.items()}}
+
+
+def load_case(path: str | PathLike[str]) -> CaseStudy:
+    """Read and check a case file; every path in it is resolved against the file's folder."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputFileError(f"case file {str(path)!r} does not exist")
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{str(path)!r} is not valid TOML: {exc}") from None
+    unknown = set(raw) - {"study", "inputs", "analyses"}
+    if unknown:
+        raise ParameterError(f"unknown table {sorted(unknown)[0]!r} in {path.name}; the tables are: study, inputs, "
+                             "analyses")
+    study = _study(raw, path)
+    output = (path.parent / study["output"]).resolve()
+    if output.suffix.lower() != ".gpkg":
+        raise ParameterError(f"study.output must be a .gpkg file, got {study['output']!r}")
+    if not output.parent.is_dir():
+        raise ParameterError(f"study.output: the folder {str(output.parent)!r} does not exist")
+    inputs = _inputs(raw.get("inputs", {}), path)
+    raw_analyses = raw.get("analyses", [])
+    if not isinstance(raw_analyses, list) or not raw_analyses:
+        raise ParameterError(f"{path.name} has no [[analyses]]: add at least one")
+    analyses = [_analysis(i, spec, inputs, study.get("seed")) for i, spec in enumerate(raw_analyses, start=1)]
+    case = CaseStudy(path.resolve(), study.get("name", path.stem), output, study.get("seed"), inputs, analyses,
+                     study.get("description", ""))
+    names = [geopackage.fold(n) for n in layer_names(case)]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:  # mesh and simplify both write edges and triangles
+        raise ParameterError(f"two analyses of {path.name} would write the layer {twice[0]!r}: a case holds one "
+                             "of them; run the other on its own (urbangng mesh / simplify)")
+    return case
+
+
+def prefixes(case: CaseStudy) -> list[str]:
+    """Each analysis's name in the run: its type, numbered from the second of a type on (``density_2``)."""
+    types = [spec["type"] for spec in case.analyses]
+    return [t if types[:i].count(t) == 0 else f"{t}_{types[:i].count(t) + 1}" for i, t in enumerate(types)]
+
+
+def layer_names(case: CaseStudy) -> list[str]:
+    """The layers a run of the case writes, in order (``density_nodes``, then ``density_nodes_2``)."""
+    names = []
+    for spec, prefix in zip(case.analyses, prefixes(case), strict=True):
+        analysis = ANALYSES[spec["type"]]
+        params = analysis.parse(given_parameters(spec), analysis.name)
+        names += [name + prefix[len(analysis.name):] for name in analysis.layer_names(params)]
+    return names

@@ -1,0 +1,125 @@
+"""The report of a case-study run: one self-contained HTML page, and the case exactly as it ran (TOML)."""
+
+from __future__ import annotations
+
+from html import escape
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from urbangng.casestudy import CaseRun
+
+__all__ = ["report_html", "resolved_toml"]
+
+def _scalar_rows(metrics: dict[str, Any]) -> list[tuple[str, str]]:
+    rows = []
+    for key, value in metrics.items():
+        if key.startswith("_") or isinstance(value, (dict, list, tuple)):
+            continue
+        text = f"{value:.4g}" if isinstance(value, float) else str(value)
+        rows.append((key, text))
+    return rows
+
+
+def _table(rows: list[tuple[str, str]]) -> str:
+    body = "".join(f"<tr><th>{escape(k)}</th><td>{escape(v)}</td></tr>" for k, v in rows)
+    return f"<table>{body}</table>"
+
+
+def _figure(run: Any) -> str:
+    """The result's own map, as an inline PNG (the report stays one file)."""
+    import base64
+    import io
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    # A figure of its own, not pyplot's: the caller's backend (a notebook's) stays as it is.
+    fig = Figure(figsize=(7.5, 7.5))
+    FigureCanvasAgg(fig)
+    run.plot(fig.add_subplot())
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    return f'<img alt="map" src="data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}"/>'
+
+
+def _versions() -> list[tuple[str, str]]:
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    import pyogrio
+
+    rows = [("python", platform.python_version()), ("GDAL", pyogrio.__gdal_version_string__)]
+    for package in ("urbangng", "numpy", "scipy", "shapely", "geopandas", "pyogrio", "pyproj", "osmnx", "networkx",
+                    "numba", "esda"):
+        try:
+            rows.append((package, version(package)))
+        except PackageNotFoundError:
+            rows.append((package, "not installed"))
+    return rows
+
+
+def report_html(run: CaseRun) -> str:
+    """A single self-contained HTML page.
+
+    It holds the inputs and their licences, then each analysis's summary,
+    parameters, metrics and map.
+    """
+    from urbangng import datasets
+
+    case = run.case
+    inputs = []
+    for name, spec in case.inputs.items():
+        source = spec.get("dataset")
+        origin = datasets.describe(source) if source else spec["path"]
+        inputs.append((name, f"{spec.get('kind', 'read as each analysis takes it')}: {origin}"))
+    parts = [f"<h1>{escape(case.name)}</h1>", f"<p>{escape(case.description)}</p>" if case.description else "",
+             f"<p>Outputs: <code>{escape(', '.join(run.paths))}</code>; "
+             f"{'seed ' + str(case.seed) if case.seed is not None else 'no seed (not reproducible)'}.</p>",
+             "<h2>Inputs and their sources</h2>", _table(inputs)]
+    for (prefix, analysis), spec in zip(run.results, case.analyses, strict=True):
+        params = [("input", f"{spec['input']} ({analysis.kind})")] + [(k, str(v)) for k, v in analysis.params.items()
+                                                    if v is not None and not hasattr(v, "geometry")]
+        summary = "".join(f"{escape(line)}\n" for line in analysis.summary())
+        parts += [f"<h2>{escape(prefix)}</h2>", f"<pre>{summary}</pre>", "<h3>Parameters</h3>", _table(params),
+                  "<h3>Metrics</h3>", _table(_scalar_rows(analysis.metrics)), _figure(analysis)]
+    parts += ["<h2>Software</h2>", _table(_versions())]
+    style = ("body{font-family:sans-serif;max-width:60em;margin:2em auto;color:#222}"
+             "table{border-collapse:collapse;margin:0.5em 0}th,td{border:1px solid #ccc;padding:2px 8px;"
+             "text-align:left;font-size:0.9em}th{background:#f3f3f3}img{max-width:100%}")
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{escape(case.name)}</title>"
+            f"<style>{style}</style></head><body>{''.join(parts)}</body></html>\n")
+
+
+def resolved_toml(run: CaseRun) -> str:
+    """The case as it ran: every path absolute, the defaults the run used written out."""
+    import json
+    import re
+
+    def value(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        return json.dumps(str(v), ensure_ascii=False)  # JSON's string escapes are valid TOML
+
+    def key(k: str) -> str:
+        return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k, ensure_ascii=False)
+
+    case = run.case
+    lines = ["# Resolved by urbangng run: the case exactly as it ran.", "[study]",
+             f"name = {value(case.name)}", f"output = {value(str(case.output))}"]
+    if case.seed is not None:
+        lines.append(f"seed = {case.seed}")
+    if case.description:
+        lines.append(f"description = {value(case.description)}")
+    for name, spec in case.inputs.items():
+        lines += ["", f"[inputs.{key(name)}]"] + [f"{k} = {value(v)}" for k, v in spec.items() if k != "dataset"]
+        if "dataset" in spec:
+            lines.append(f"# bundled sample {spec['dataset']!r}")
+    for spec, (_, analysis) in zip(case.analyses, run.results, strict=True):
+        # As given (a weight of "none" stays "none"), then each default the run used.
+        used = {k: v for k, v in analysis.params.items() if k not in spec and v is not None
+                and isinstance(v, (bool, int, float, str))}
+        lines += ["", "[[analyses]]"] + [f"{k} = {value(v)}" for k, v in {**spec, **used}.items()]
+    return "\n".join(lines) + "\n"
