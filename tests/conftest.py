@@ -43,6 +43,16 @@ def square_footprints(centres, size: float = 10.0, crs=UTM33N, **columns):
     return gdf
 
 
+@pytest.fixture(scope="module")
+def town():
+    """A dense block of flats (8 dwellings each) beside sparse houses (1 each), 1 km apart."""
+    rng = np.random.default_rng(4)
+    flats = rng.random((400, 2)) * 300
+    houses = rng.random((150, 2)) * 900 + [1300, 0]
+    return square_footprints(np.concatenate([flats, houses]), size=8,
+                             dwellings=np.r_[np.full(400, 8.0), np.ones(150)])
+
+
 def grid_centres(side: float = 600.0, step: float = 20.0):
     """Centres of a regular grid over a ``side`` x ``side`` square from the origin."""
     xs, ys = np.meshgrid(np.arange(0, side, step), np.arange(0, side, step))

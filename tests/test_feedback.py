@@ -19,16 +19,6 @@ QUICK = dict(n_iter=20_000)
 
 
 @pytest.fixture(scope="module")
-def town():
-    """A dense block of flats (8 dwellings each) beside sparse houses (1 each), 1 km apart."""
-    rng = np.random.default_rng(4)
-    flats = rng.random((400, 2)) * 300
-    houses = rng.random((150, 2)) * 900 + [1300, 0]
-    return square_footprints(np.concatenate([flats, houses]), size=8,
-                             dwellings=np.r_[np.full(400, 8.0), np.ones(150)])
-
-
-@pytest.fixture(scope="module")
 def blocks():
     """900 buildings on a regular grid, one to five floors."""
     return square_footprints(grid_centres(), levels=np.random.default_rng(0).integers(1, 6, 900).astype(float))

@@ -20,7 +20,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "urbangng"
 #: A module is in the layer of the longest name listed that is it or a package holding it.
 LAYERS: list[tuple[str, ...]] = [
     # The package's shared vocabulary: one exception family, one validation vocabulary.
-    ("urbangng._errors",),
+    ("urbangng._errors", "urbangng._lazy"),
     ("urbangng._validation",),
     # Foundations every stage uses: resource limits, safe file operations, CRSs, colours, the bundled data.
     ("urbangng.resources", "urbangng.safefiles", "urbangng.projection", "urbangng.palette", "urbangng.datasets"),

@@ -13,16 +13,6 @@ from urbangng.domains import site_access_points
 
 
 @pytest.fixture(scope="module")
-def town():
-    """A dense block of flats (8 dwellings each) beside sparse houses (1 each), 1 km apart."""
-    rng = np.random.default_rng(4)
-    flats = rng.random((400, 2)) * 300
-    houses = rng.random((150, 2)) * 900 + [1300, 0]
-    return square_footprints(np.concatenate([flats, houses]), size=8,
-                             dwellings=np.r_[np.full(400, 8.0), np.ones(150)])
-
-
-@pytest.fixture(scope="module")
 def catastro():
     return load_buildings(datasets.get_path("catastro-tenerife"))
 

@@ -279,6 +279,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("urbangng: %(message)s"))
     logger = logging.getLogger("urbangng")
+    level = logger.level
     arrived: list[int] = []
     unraisable = sys.unraisablehook
 
@@ -327,7 +328,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr.write(f"urbangng: {_signal_text(arrived[-1])}; no output was left half-written\n")
         return 128 + arrived[-1]
     finally:
-        logger.removeHandler(handler)  # main() may run again in one process
+        logger.removeHandler(handler)  # main() may run again in one process, or inside a caller's
+        logger.setLevel(level)
         sys.unraisablehook = unraisable
 
 
