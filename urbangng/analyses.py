@@ -318,6 +318,11 @@ class Analysis:
             params += gng_parameters(self.overrides)
         return tuple(params)
 
+    @cached_property
+    def gng_names(self) -> frozenset[str]:
+        """The names of GNG2D's parameters among this use's (passed on only when set)."""
+        return frozenset(p.name for p in self.parameters if p.group == "gng")
+
     def parameter(self, name: str) -> Parameter:
         """A parameter by its name or an alias."""
         for p in self.parameters:
@@ -384,9 +389,8 @@ class Analysis:
             check = _function(path)
             accepted = inspect.signature(check).parameters
             takes_any = any(p.kind == p.VAR_KEYWORD for p in accepted.values())
-            gng = {p.name for p in self.parameters if p.group == "gng"}
             kwargs = {k: v for k, v in values.items() if k != self.count and not self._is_reference(k)
-                      and (k in accepted or (takes_any and k in gng and v is not None))}
+                      and (k in accepted or (takes_any and k in self.gng_names and v is not None))}
             if "random_state" in accepted:
                 kwargs["random_state"] = random_state
             if "progress" in accepted:
@@ -545,9 +549,9 @@ def run_analysis(
     values = analysis.check_parameters(named, kind=kind, random_state=random_state, progress=progress)
     start = time.perf_counter()
     run = AnalysisRun(analysis, kind, values, data, None)
-    call = {k: v for k, v in values.items() if not any(p.name == k and p.group == "run" for p in analysis.extra)}
-    gng = {p.name for p in analysis.parameters if p.group == "gng"}
-    call = {k: v for k, v in call.items() if k not in gng or v is not None}  # unset: the use's own defaults
+    # The function gets its own parameters (not the run's extras), and GNG2D's only where set (else its defaults).
+    extras = {p.name for p in analysis.extra if p.group == "run"}
+    call = {k: v for k, v in values.items() if k not in extras and (k not in analysis.gng_names or v is not None)}
     # A planning use repeats the pipeline (Wi-Fi tries one count after another): its stages' INFO lines would
     # bury the log, so they count as DEBUG, and one line says what ran. For mesh and simplify the stages are
     # the news.
@@ -626,7 +630,7 @@ def _run_hotspots(run: AnalysisRun, data: Any, call: dict[str, Any], *, random_s
     if runs:
         top_k = min(3, result.metrics["n_points"])
         keep = {k: v for k, v in call.items() if k in inspect.signature(hotspot_stability).parameters
-                or k in {p.name for p in run.analysis.parameters if p.group == "gng"}}
+                or k in run.analysis.gng_names}
         for drop in (0.0, 0.05):
             run.extras[f"stability_drop_{drop:g}"] = hotspot_stability(
                 data, result.metrics["n_points"], top_k=top_k, runs=runs, drop=drop,
