@@ -5,9 +5,16 @@ Measures, it asserts nothing. Run from the repository root::
     python benchmarks/bench_gng.py            # full: N = 1,000,000
     python benchmarks/bench_gng.py --quick    # N = 100,000, for a smoke run
 
-1. Training throughput (signals/s) for M in {100, 1,000, 10,000} on N synthetic
-   clustered points (and, for reference, uniform points), median of --repeat runs.
-2. End to end, N -> M = 10,000 with GNG2D's default budget: Delaunay mesh,
+1. Training throughput (signals/s) for M in {100, 1,000, 10,000, 100,000} on N
+   synthetic clustered points (and, for reference, uniform points), serial,
+   median of --repeat runs.
+2. The two-core batch-synchronous mode (n_jobs=2) against serial training at
+   the default budget and start: signals/s and the final quantization error.
+3. The start: a fit's fixed costs (checks, spread start, search grid) against
+   a default fit at M = 1,000.
+4. Compilation: the first fit in a fresh process with an empty numba cache
+   (cold) against the same with the cache written (warm).
+5. End to end, N -> M = 10,000 with GNG2D's default budget: Delaunay mesh,
    training, reconstruction, GeoPackage write; each run in a fresh process so
    its peak resident memory is its own. Median wall time and peak RSS.
 
@@ -61,6 +68,66 @@ def throughput(points: np.ndarray, m: int, signals: int, repeat: int) -> list[fl
         GNG2D(m, n_iter=signals, init="sample", random_state=r).fit(points)
         rates.append(signals / (time.perf_counter() - start))
     return rates
+
+
+def parallel_against_serial(points: np.ndarray, m: int, repeat: int) -> dict:
+    """Default budget and start, seeds 0..repeat-1: wall signals/s and final QE, n_jobs=1 and 2."""
+    from urbangng import GNG2D
+
+    out = {}
+    for n_jobs in (1, 2):
+        GNG2D(10, n_iter=10_000, random_state=0, n_jobs=n_jobs).fit(points[:1000])  # compile / load the cache
+        rates, errors = [], []
+        for r in range(repeat):
+            start = time.perf_counter()
+            gng = GNG2D(m, random_state=r, n_jobs=n_jobs).fit(points)
+            rates.append(gng.n_iter_ / (time.perf_counter() - start))
+            errors.append(gng.quantization_error(points))
+        out[f"n_jobs={n_jobs}"] = {"median_signals_per_s": statistics.median(rates), "runs": rates,
+                                   "quantization_error": errors}
+    serial, batched = out["n_jobs=1"]["quantization_error"], out["n_jobs=2"]["quantization_error"]
+    out["qe_change_percent"] = [100 * (b / s - 1) for s, b in zip(serial, batched, strict=True)]
+    return out
+
+
+def start_cost(points: np.ndarray, m: int, repeat: int) -> dict:
+    """A fit's fixed costs (n_iter=1) with each start, against a default fit."""
+    from urbangng import GNG2D
+
+    GNG2D(10, n_iter=10_000, random_state=0).fit(points[:1000])
+    out = {}
+    for init in ("spread", "sample"):
+        times = []
+        for r in range(repeat):
+            start = time.perf_counter()
+            GNG2D(m, n_iter=1, init=init, random_state=r).fit(points)
+            times.append(time.perf_counter() - start)
+        out[f"start_{init}_s"] = statistics.median(times)
+    times = []
+    for r in range(repeat):
+        start = time.perf_counter()
+        GNG2D(m, random_state=r).fit(points)
+        times.append(time.perf_counter() - start)
+    out["default_fit_s"] = statistics.median(times)
+    out["start_share_of_fit"] = out["start_spread_s"] / out["default_fit_s"]
+    return out
+
+
+def compile_cost(repeat: int) -> dict:
+    """First fit (serial, weighted, spread) in a fresh process: empty numba cache, then warm."""
+    child = ("import time, numpy as np; t = time.perf_counter(); from urbangng import GNG2D; "
+             "p = np.random.default_rng(0).random((5000, 2)); "
+             "GNG2D(50, n_iter=50_000, random_state=0).fit(p, sample_weight=np.ones(5000)); "
+             "print(time.perf_counter() - t)")
+    runs: dict[str, list[float]] = {"cold_s": [], "warm_s": []}
+    for _ in range(repeat):
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+            for key in ("cold_s", "warm_s"):
+                out = subprocess.run([sys.executable, "-c", child], env=env, capture_output=True, text=True,
+                                     check=True)
+                runs[key].append(float(out.stdout.strip().splitlines()[-1]))
+    return {key: statistics.median(values) for key, values in runs.items()} | {"runs": runs}
 
 
 def end_to_end_once(n: int, m: int) -> dict:
@@ -119,20 +186,40 @@ def main() -> None:
             "numpy": np.__version__,
         },
         "n_points": n, "signals_per_run": signals, "repeat": args.repeat,
-        "throughput": {}, "end_to_end": {},
+        "throughput": {}, "parallel": {}, "start": {}, "compile": {}, "end_to_end": {},
     }
     name = "bench_gng_quick.json" if args.quick else "bench_gng.json"
     if args.end_to_end_only:
-        report["throughput"] = json.loads((RESULTS / name).read_text())["throughput"]
+        earlier = json.loads((RESULTS / name).read_text())
+        for key in ("throughput", "parallel", "start", "compile"):
+            report[key] = earlier.get(key, {})
     layouts = () if args.end_to_end_only else (("clustered", clustered_points), ("uniform", uniform_points))
+    sizes = (100, 1_000, 10_000) if args.quick else (100, 1_000, 10_000, 100_000)
     for layout, make in layouts:
         points = make(n)
-        for m in (100, 1_000, 10_000):
+        for m in sizes:
             rates = throughput(points, m, signals, args.repeat)
             report["throughput"][f"{layout}/M={m}"] = {"median_signals_per_s": statistics.median(rates),
                                                        "runs": rates}
             print(f"training {layout:9s} N={n:,} M={m:>6,}: {statistics.median(rates) / 1e6:5.2f} M signals/s "
                   f"(runs: {', '.join(f'{r / 1e6:.2f}' for r in rates)})", flush=True)
+    if not args.end_to_end_only:
+        points = clustered_points(n)
+        for m in (1_000, 10_000):
+            par = parallel_against_serial(points, m, args.repeat)
+            report["parallel"][f"clustered/M={m}"] = par
+            print(f"n_jobs=2 against serial, M={m:,}, default budget: "
+                  f"{par['n_jobs=1']['median_signals_per_s'] / 1e6:.2f} -> "
+                  f"{par['n_jobs=2']['median_signals_per_s'] / 1e6:.2f} M signals/s; QE change "
+                  f"{', '.join(f'{q:+.2f}%' for q in par['qe_change_percent'])}", flush=True)
+        report["start"] = start_cost(points, 1_000, args.repeat)
+        st = report["start"]
+        print(f"start at M=1,000: spread {st['start_spread_s']:.3f} s, sample {st['start_sample_s']:.3f} s; "
+              f"default fit {st['default_fit_s']:.2f} s (spread start = {100 * st['start_share_of_fit']:.0f}%)",
+              flush=True)
+        report["compile"] = compile_cost(args.repeat)
+        print(f"first fit in a fresh process: cold cache {report['compile']['cold_s']:.1f} s, "
+              f"warm {report['compile']['warm_s']:.1f} s", flush=True)
     runs = end_to_end(n, 10_000, args.repeat)
     summary = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
     report["end_to_end"] = {"median": summary, "runs": runs}

@@ -13,6 +13,14 @@ def bubenec_path():
     return datasets.get_path("bubenec")
 
 
+@pytest.fixture(scope="session")
+def helsinki_roads():
+    """The street network of the bundled Helsinki extract, loaded once: tests only read it."""
+    from urbangng import load_roads
+
+    return load_roads(datasets.get_path("helsinki"))
+
+
 @pytest.fixture
 def uniform_mesh():
     """2,000 uniform points in a 1 km square, Delaunay-triangulated."""

@@ -65,11 +65,18 @@ def reference_fit(points, weights, *, n_nodes, eps_winner, eps_neighbor, epoch_l
         p = None if weights is None else w / w.sum()
         nodes = pts[rng.choice(n, size=m, replace=False, p=p)].copy()
     elif init == "spread":
-        # Distance to the 8th nearest other point, times sqrt(weight).
-        r = cKDTree(pts).query(pts, k=9)[0][:, -1]
+        # Distance to the 8th nearest other point, times sqrt(weight), measured
+        # in a uniform subsample of 32 points per node (of those with positive
+        # weight) when there are more points than that.
+        sample = np.arange(n)
+        pool = sample if weights is None else np.flatnonzero(w > 0)
+        if len(pool) > 32 * m:
+            sample = np.sort(rng.choice(pool, size=32 * m, replace=False))
+        sub = pts[sample]
+        r = cKDTree(sub).query(sub, k=9)[0][:, -1]
         r = np.where(r > 0, r, r[r > 0].min())
-        score = r if weights is None else r * np.sqrt(w / w.max())
-        nodes = pts[rng.choice(n, size=m, replace=False, p=score / score.sum())].copy()
+        score = r if weights is None else r * np.sqrt(w[sample] / w.max())
+        nodes = pts[sample[rng.choice(len(sample), size=m, replace=False, p=score / score.sum())]].copy()
     else:
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         nodes = lo + rng.random((m, 2)) * (hi - lo)
@@ -80,7 +87,6 @@ def reference_fit(points, weights, *, n_nodes, eps_winner, eps_neighbor, epoch_l
     n_epochs = -(-n_iter // epoch_length)
     qe_sum = np.zeros(n_epochs)
     relocated = []
-    ids = np.arange(m)
     for t in range(n_iter):
         factor = 1.0
         if final_step_ratio != 1.0:
@@ -90,7 +96,10 @@ def reference_fit(points, weights, *, n_nodes, eps_winner, eps_neighbor, epoch_l
         dx = nodes[:, 0] - qx
         dy = nodes[:, 1] - qy
         d = dx * dx + dy * dy
-        s1, s2, s3 = np.lexsort((ids, d))[:3]  # by distance, ties to the smaller id
+        # By distance, ties to the smaller id: every node within the third
+        # smallest distance is a candidate, and the candidates are sorted.
+        near = np.flatnonzero(d <= np.partition(d, 2)[2])
+        s1, s2, s3 = near[np.lexsort((near, d[near]))][:3]
         qe_sum[t // epoch_length] += d[s1]
         counter[s1] += 1
         for k, eps in ((s1, ew), (s2, en), (s3, en)):

@@ -103,6 +103,7 @@ def test_top_three_are_stable_over_ten_seeds_and_a_perturbed_input(districts):
         hotspot_stability(districts, 10, runs=3, random_state=4).summary()
 
 
+@pytest.mark.slow
 def test_gi_permutations_give_pseudo_p_values(districts):
     result = hotspots(districts, 10, gi_permutations=99, random_state=0)
     p = result.gi_cells["gi_p"]

@@ -138,6 +138,7 @@ def _case(tmp_path, body, inputs=None):
     return path
 
 
+@pytest.mark.slow
 def test_osm_extracts_need_no_kind_in_either_face(tmp_path, capsys):
     """Wi-Fi and hot points on an OSM extract, with the defaults (OSM has no dwelling tags: they are estimated)."""
     assert main(["wifi", HELSINKI, "--radius", "100", "-o", str(tmp_path / "w.gpkg"), "--seed", "0", "-q"]) == 0
@@ -166,6 +167,7 @@ def test_density_on_parcels_weighs_by_area_from_both_faces(tmp_path):
     assert cli.geometry.geom_equals_exact(toml.geometry, 0).all()  # same seed, same defaults: the same nodes
 
 
+@pytest.mark.slow
 def test_gi_star_baselines_and_final_step_ratio_are_case_keys(tmp_path):
     run = run_case(_case(tmp_path, '[[analyses]]\ntype = "hotspots"\ninput = "town"\nn_points = 6\ngi_star = false\n'
                                    'schedule = "exponential"\nfinal_step_ratio = 0.05\n'
@@ -193,6 +195,7 @@ def test_help_answers_without_importing_the_science_stack():
     assert "HEAVY []" in out
 
 
+@pytest.mark.slow
 def test_progress_bars_stay_off_a_redirected_stderr(tmp_path):
     err = tmp_path / "err.txt"
     with err.open("w") as stream:

@@ -32,11 +32,6 @@ def grid():
     return street_grid()
 
 
-@pytest.fixture(scope="module")
-def helsinki():
-    return load_roads(datasets.get_path("helsinki"))
-
-
 def on_streets(links: gpd.GeoDataFrame, roads) -> float:
     """The largest distance (m) from a link vertex to the streets."""
     streets = shapely.union_all(roads.edges.geometry.values)
@@ -104,17 +99,20 @@ def test_greedy_triangulation_and_tree_on_known_points():
     assert greedy_triangulation_links(line).tolist() == [[0, 1], [0, 3], [1, 2], [1, 3], [2, 3]]
 
 
-def test_helsinki_with_buildings(helsinki, tmp_path):
+@pytest.mark.slow
+def test_helsinki_with_buildings(helsinki_roads, tmp_path):
     buildings = load_buildings(datasets.get_path("helsinki"))
-    net = design_network(helsinki, 25, buildings=buildings, random_state=0)
-    assert on_streets(net.links, helsinki) < 1.0
+    net = design_network(helsinki_roads, 25, buildings=buildings, random_state=0)
+    assert on_streets(net.links, helsinki_roads) < 1.0
     # Each link's geometry is its route: as long as the streets it follows, in order.
     np.testing.assert_allclose(net.links.length, net.links.length_m, rtol=0.01)
-    assert net.metrics["n_components"] == 1  # the street graph is connected where the key nodes are
+    # Connected within each street part its key nodes fall on (with this seed a
+    # few land on street islands of the extract's border).
+    assert (net.comparison["n_components"] == net.comparison["n_street_parts"]).all()
     assert 0 < net.metrics["efficiency"] <= 1 and 0 < net.metrics["directness"] <= 1
     assert 0.5 < net.metrics["buildings_within_300m"] <= 1
     # With more key nodes one lands on a street island: every design is connected within each part.
-    many = design_network(helsinki, 60, random_state=0)
+    many = design_network(helsinki_roads, 60, random_state=0)
     assert (many.comparison["n_components"] == many.comparison["n_street_parts"]).all()
     assert (many.comparison["n_unrouted"] == 0).all()
     out = tmp_path / "bike.gpkg"

@@ -70,6 +70,7 @@ def test_a_case_writes_every_layer_a_report_and_the_resolved_case(tmp_path):
     assert tomllib.loads(resolved.read_text(encoding="utf-8"))["study"]["seed"] == 0
 
 
+@pytest.mark.slow
 def test_the_same_seed_gives_the_same_layers(tmp_path):
     first, second = tmp_path / "a", tmp_path / "b"
     first.mkdir(), second.mkdir()
@@ -95,6 +96,7 @@ def test_a_run_failing_halfway_leaves_no_geopackage(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["case.toml"]  # nothing written, no temporary file
 
 
+@pytest.mark.slow
 def test_overwrite_makes_the_geopackage_afresh(tmp_path):
     run_case(case(tmp_path))
     one = SMALL.replace("[[analyses]]\ntype = \"density\"\ninput = \"homes\"\nn_nodes = 9\n", "")
@@ -144,6 +146,7 @@ def test_cli_run_and_its_one_line_errors(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("example", EXAMPLES, ids=[p.stem for p in EXAMPLES])
 def test_every_example_case_study_runs(tmp_path, example):
     copy = tmp_path / example.name  # the examples use the bundled samples only: they run from anywhere

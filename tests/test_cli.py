@@ -59,6 +59,7 @@ def test_simplify_to_geojson(bubenec_path, tmp_path):
                                                           "b_nodes.qml", "b_triangles.geojson", "b_triangles.qml"]
 
 
+@pytest.mark.slow
 def test_demo_runs_the_helsinki_case_study(tmp_path):
     proc = run("demo", "--out", str(tmp_path / "demo"), "-q")
     assert proc.returncode == 0, proc.stderr
@@ -130,6 +131,7 @@ def test_no_crs_can_be_assumed(bad_inputs, tmp_path):
     assert gpd.read_file(out, layer="nodes").crs.to_epsg() == 25830
 
 
+@pytest.mark.slow
 def test_degrees_declared_as_metres_are_refused_unless_the_check_is_skipped(tmp_path):
     lonlat = tmp_path / "lonlat.shp"
     pts = shapely.points(np.random.default_rng(0).random((50, 2)) * 0.05 + (14.4, 50.1))  # Prague, in degrees
@@ -153,6 +155,7 @@ def test_an_assumed_crs_that_contradicts_the_file_is_refused(bubenec_path, tmp_p
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_existing_output_is_never_overwritten_without_flag(bubenec_path, tmp_path):
     out = tmp_path / "out.gpkg"
     args = ["simplify", str(bubenec_path), "--layer", "buildings", "-n", "20", "-o", str(out), "-q"]
@@ -215,6 +218,7 @@ def test_mesh_command_bad_input(args, message, tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_bike_network_nodes_from_an_osm_extract(tmp_path):
     out = tmp_path / "bike.gpkg"
     proc = run("simplify", str(datasets.get_path("helsinki")), "--kind", "roads", "--network-type", "bike",
@@ -275,6 +279,7 @@ def test_evaluate_geojson_outputs_and_skip_the_measures(bubenec_path, tmp_path, 
     assert "area IoU" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_evaluate_bad_input_is_one_line(bubenec_path, tmp_path):
     result = tmp_path / "r.gpkg"
     assert main(["simplify", str(bubenec_path), "--layer", "buildings", "-n", "30", "-o", str(result), "-q"]) == 0

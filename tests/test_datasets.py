@@ -55,7 +55,9 @@ def test_synthetic_city_has_an_empty_river_that_a_mesh_keeps_open():
     centre_density = (np.hypot(*xy.T) < 1000).sum() / np.pi
     corner_density = ((xy[:, 0] > 4000) & (xy[:, 1] > 4000)).sum() / 4.0
     assert centre_density > 10 * corner_density
-    mesh = TriangleMesh.from_geometries(city, max_edge=100.0)
+    # Every third point (20,000) is still tens of metres apart along the banks, far closer than the
+    # 120 m across the river, and meshes at a third of the cost of all 60,000.
+    mesh = TriangleMesh.from_geometries(city.iloc[::3], max_edge=100.0)
     river_point = shapely.Point(*(datasets._CENTRE + [0.0, datasets._river_y(np.array([0.0]))[0]]))
     assert not mesh.region().contains(river_point)
 

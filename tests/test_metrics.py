@@ -8,8 +8,18 @@ import shapely
 from conftest import UTM33N
 from scipy.spatial import Delaunay
 
-from urbangng import CRSError, DataError, ParameterError, TriangleMesh, datasets, mesh_from, reconstruct, simplify
-from urbangng.mesh import boundary_edges
+from urbangng import (
+    CRSError,
+    DataError,
+    ParameterError,
+    TriangleMesh,
+    datasets,
+    mesh_from,
+    metrics,
+    reconstruct,
+    simplify,
+)
+from urbangng.mesh import boundary_edges, unique_edges
 from urbangng.metrics import (
     area_iou,
     covered_region,
@@ -42,6 +52,87 @@ def city():
     return mesh_from(datasets.synthetic_city(20_000, seed=0))
 
 
+# The plain computations the fast paths of urbangng.metrics must agree with, figure for figure.
+def plain_hausdorff(a, b):
+    """Every vertex, edge midpoint and centroid of each mesh, tested against the other region by GEOS."""
+    def samples(mesh):
+        e = unique_edges(mesh.triangles)
+        return np.concatenate([mesh.points[np.unique(mesh.triangles)],
+                               0.5 * (mesh.points[e[:, 0]] + mesh.points[e[:, 1]]),
+                               mesh.points[mesh.triangles].mean(axis=1)])
+
+    def directed(xy, region):
+        outside = ~shapely.contains_xy(region, xy[:, 0], xy[:, 1])
+        return float(shapely.distance(shapely.points(xy[outside]), region).max()) if outside.any() else 0.0
+
+    return max(directed(samples(a), b.region()), directed(samples(b), a.region()))
+
+
+def plain_density(original, nodes, nodes_per_cell=metrics.NODES_PER_CELL):
+    """Density fidelity with the occupied cells found by np.unique."""
+    from scipy.stats import spearmanr
+
+    side = np.sqrt(original.region().area * nodes_per_cell / len(nodes))
+    origin = np.minimum(original.points.min(axis=0), nodes.min(axis=0))
+    n_rows = int(np.floor((np.maximum(original.points.max(axis=0), nodes.max(axis=0))[1] - origin[1]) / side)) + 1
+
+    def keys(xy):
+        ij = np.floor((xy - origin) / side).astype(np.int64)
+        return ij[:, 0] * n_rows + ij[:, 1]
+
+    w = original.weights if original.weights is not None else np.ones(original.n_vertices)
+    v_cell, n_cell = keys(original.points), keys(nodes)
+    cells, inverse = np.unique(np.concatenate([v_cell, n_cell]), return_inverse=True)
+    weight = np.bincount(inverse[: len(v_cell)], weights=w, minlength=len(cells))
+    count = np.bincount(inverse[len(v_cell):], minlength=len(cells)).astype(float)
+    both = (weight > 0) & (count > 0)
+    return {"density_spearman": float(spearmanr(weight, count).statistic),
+            "density_exponent": float(np.polyfit(np.log(weight[both]), np.log(count[both]), 1)[0]),
+            "density_cells": len(cells)}
+
+
+def plain_evaluate(original, simplified, inverted):
+    """evaluate_meshes the plain way: one measure after another, every sample through GEOS."""
+    from scipy.spatial import cKDTree
+
+    d2 = cKDTree(simplified.points).query(original.points)[0] ** 2
+    region_o, region_s = original.region(), simplified.region()
+    return {
+        "n_vertices": original.n_vertices, "n_nodes": simplified.n_vertices, "n_triangles": simplified.n_triangles,
+        "quantization_mse_m2": float(d2.mean()), "quantization_rms_m": float(np.sqrt(d2.mean())),
+        "quantization_rms_weighted_m": float(np.sqrt(np.average(d2, weights=original.weights))),
+        "area_original_m2": region_o.area, "area_simplified_m2": region_s.area,
+        "area_iou": shapely.intersection(region_o, region_s).area / shapely.union(region_o, region_s).area,
+        "hausdorff_m": plain_hausdorff(original, simplified),
+        "components_original": topology(region_o)[0], "holes_original": topology(region_o)[1],
+        "components_simplified": topology(region_s)[0], "holes_simplified": topology(region_s)[1],
+        **plain_density(original, simplified.points),
+        "n_degenerate": 0, "overlap_fraction": overlap_fraction(simplified), "n_inverted": int(inverted.sum()),
+    }
+
+
+def districts(seed=3, max_edge=15.0, offset=(500_000.0, 4_000_000.0)):
+    """Two clustered districts at UTM-sized coordinates, cut by max_edge into several parts with holes."""
+    rng = np.random.default_rng(seed)
+    pts = np.concatenate([rng.normal(size=(400, 2)) * 30, rng.normal(size=(300, 2)) * 20 + [300, 0]]) + offset
+    return TriangleMesh.from_points(pts, crs=UTM33N, weights=rng.random(len(pts)), max_edge=max_edge)
+
+
+@pytest.fixture(scope="module")
+def district_cases():
+    """Pairs of meshes with holes, several parts, folds, shared outlines and off-grid samples."""
+    mesh = districts()
+    paper = simplify(mesh, 60, random_state=0)  # folds, and parts the original does not have
+    planar = simplify(mesh, 60, random_state=0, reconstruction="planar")
+    shifted = TriangleMesh(mesh.points + [0.3, -0.2], mesh.triangles, UTM33N)
+    # A degenerate triangle and a vertex in no triangle count among the samples as before.
+    odd = TriangleMesh(np.concatenate([mesh.points, [[500_050.0, 4_000_050.0], [500_000.0, 4_000_000.0]]]),
+                       np.concatenate([mesh.triangles, [[0, 1, 0]]]), UTM33N)
+    return {"paper": (mesh, paper.simplified), "planar": (mesh, planar.simplified), "itself": (mesh, mesh),
+            "shifted": (mesh, shifted), "odd": (odd, planar.simplified),
+            "annulus": (grid_mesh(0, 0, 30, 30, hole=(10, 10, 20, 20)), grid_mesh(0, 0, 30, 30))}
+
+
 def test_quantization_error_is_the_mean_squared_nearest_distance():
     rng = np.random.default_rng(0)
     pts, nodes, w = rng.random((500, 2)) * 100, rng.random((20, 2)) * 100, rng.random(500)
@@ -65,6 +156,38 @@ def test_hausdorff_of_a_longer_rectangle_and_of_a_filled_hole():
     # nothing, since the annulus lies inside the filled square.
     assert hausdorff_distance(annulus, filled) == pytest.approx(5.0)
     assert hausdorff_distance(filled, annulus) == pytest.approx(5.0)
+
+
+@pytest.mark.parametrize("case", ["paper", "planar", "itself", "shifted", "odd", "annulus"])
+@pytest.mark.parametrize("fine", [False, True])
+def test_hausdorff_is_the_plain_computations_to_the_bit(district_cases, case, fine, monkeypatch):
+    if fine:
+        # A grid finer than the triangles, so most of them cross cells, and the KD-tree bound on
+        # the distances even for a handful of samples outside.
+        monkeypatch.setattr(metrics, "TRIANGLES_PER_CELL", 0.5)
+        monkeypatch.setattr(metrics, "EXACT_DISTANCES", 0)
+    a, b = district_cases[case]
+    assert hausdorff_distance(a, b) == plain_hausdorff(a, b)
+
+
+def test_evaluate_meshes_gives_the_plain_computations_figures(district_cases):
+    original, simplified = district_cases["paper"]
+    inverted = np.zeros(simplified.n_triangles, bool)
+    inverted[::7] = True
+    assert evaluate_meshes(original, simplified, inverted=inverted) == plain_evaluate(original, simplified, inverted)
+    # Fresh meshes, whose regions are computed inside (in threads), give the same figures.
+    again = [TriangleMesh(m.points, m.triangles, UTM33N, m.weights) for m in (original, simplified)]
+    assert evaluate_meshes(*again, inverted=inverted) == plain_evaluate(original, simplified, inverted)
+
+
+def test_the_hausdorff_grid_leaves_geos_only_the_samples_near_the_outline():
+    mesh = grid_mesh(0, 0, 100, 100)
+    inner = grid_mesh(2, 2, 98, 98)
+    samples = metrics._unsure_samples(mesh, inner.region())
+    # 7 samples per triangle; those within a cell of the outline or outside it remain.
+    assert 0 < len(samples) < 0.3 * 7 * mesh.n_triangles
+    inside = shapely.contains_xy(inner.region(), *mesh.points.T)
+    assert hausdorff_distance(mesh, inner) == pytest.approx(2 * np.sqrt(2)) and not inside.all()
 
 
 def test_topology_counts_parts_and_holes():
@@ -119,6 +242,19 @@ def test_density_fidelity_sees_density_following_nodes():
     assert abs(ignores["density_exponent"]) < 0.25
     with pytest.raises(ParameterError, match="nodes_per_cell"):
         density_fidelity(mesh, following, nodes_per_cell=0)
+
+
+def test_density_fidelity_is_the_plain_computations_to_the_bit(district_cases, city):
+    mesh, simplified = district_cases["paper"]
+    assert density_fidelity(mesh, simplified.points) == plain_density(mesh, simplified.points)
+    nodes = city.points[::40]
+    assert density_fidelity(city, nodes) == plain_density(city, nodes)
+    # A thin diagonal strip: its bounding box holds far more cells than points, so the occupied
+    # cells are sorted out rather than counted over the whole grid; the figures are the same.
+    t = np.random.default_rng(2).random(3000)
+    strip = TriangleMesh.from_points(np.column_stack([t * 1000, t * 1000 + (t * 7919 % 1)]), crs=UTM33N)
+    nodes = strip.points[::5]
+    assert density_fidelity(strip, nodes) == plain_density(strip, nodes)
 
 
 def test_a_fold_of_the_paper_reconstruction_is_flagged():

@@ -18,6 +18,7 @@ def test_there_is_a_quickstart_and_one_notebook_per_planning_use():
     assert names == ["01_quickstart", "02_density", "03_acupuncture", "04_bike_paths", "05_wifi"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs_and_draws(path, tmp_path):
     copy = tmp_path / path.name  # run where its outputs may be written

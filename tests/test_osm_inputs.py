@@ -183,11 +183,6 @@ def test_a_corrupt_geoparquet_file_is_an_input_error(tmp_path):
 
 
 # ------------------------------------------------------- osmnx exports of streets
-@pytest.fixture(scope="module")
-def helsinki_roads():
-    return load_roads(datasets.get_path("helsinki"))
-
-
 def test_an_osmnx_export_of_streets_counts_each_street_once(helsinki_roads, tmp_path):
     import osmnx as ox
 

@@ -65,6 +65,7 @@ def _cli(*args: str, timeout: float = 300, **kwargs) -> subprocess.CompletedProc
 # 1-3: concurrent writers, other programs' edits and connections ------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("journal_mode, writers, rounds", [("wal", 8, 10), ("delete", 3, 4)])
 def test_concurrent_writers_signals_and_a_third_party_editor_lose_nothing(tmp_path, journal_mode, writers, rounds):
     result = soak.soak(tmp_path, writers=writers, rounds=rounds, killed=2, journal_mode=journal_mode)
@@ -530,6 +531,7 @@ def test_a_fifo_as_input_is_refused_instead_of_read(tmp_path):
 # 9: signals -------------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
 def test_a_signal_during_a_run_leaves_nothing_half_written(tmp_path, signum):
     out = tmp_path / "out.gpkg"
@@ -562,6 +564,7 @@ def _hold_exclusive_lock(path: Path) -> sqlite3.Connection:
     return holder
 
 
+@pytest.mark.slow
 def test_ctrl_c_and_sigterm_are_acted_on_at_once_while_waiting_for_a_lock(tmp_path):
     out = tmp_path / "project.gpkg"
     write_layers({"parks": _points()}, out)
@@ -657,6 +660,7 @@ def test_a_geojson_name_with_the_geopackage_format_is_one_line(tmp_path):
 # 16: same seed, same bytes ----------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_geojson_outputs_of_the_same_seed_are_byte_identical(tmp_path):
     runs = []
     for name in ("one", "two"):

@@ -13,11 +13,6 @@ import shapely
 from urbangng import DataError, InputFileError, ParameterError, RoadNetwork, datasets, load_roads, mesh_from
 
 
-@pytest.fixture(scope="module")
-def helsinki():
-    return load_roads(datasets.get_path("helsinki"))
-
-
 @pytest.mark.parametrize(("name", "epsg"), [("helsinki", 32635), ("leeds", 32630), ("west-oakland", 32610)])
 def test_extracts_load_projected_to_their_utm_zone(name, epsg):
     roads = load_roads(datasets.get_path(name))
@@ -28,24 +23,24 @@ def test_extracts_load_projected_to_their_utm_zone(name, epsg):
     np.testing.assert_allclose(edges.geometry.length, edges["length"], rtol=0.01)
 
 
-def test_clipped_extract_is_trimmed_not_fatal(helsinki):
-    assert helsinki.graph.number_of_nodes() > 2000
-    nodes = helsinki.nodes
+def test_clipped_extract_is_trimmed_not_fatal(helsinki_roads):
+    assert helsinki_roads.graph.number_of_nodes() > 2000
+    nodes = helsinki_roads.nodes
     assert nodes.crs.to_epsg() == 32635 and "street_count" in nodes.columns
 
 
-def test_network_types_filter_like_osmnx(helsinki):
+def test_network_types_filter_like_osmnx(helsinki_roads):
     drive = load_roads(datasets.get_path("helsinki"), network_type="drive")
     walk = load_roads(datasets.get_path("helsinki"), network_type="walk")
-    assert drive.graph.number_of_edges() < walk.graph.number_of_edges() <= helsinki.graph.number_of_edges()
+    assert drive.graph.number_of_edges() < walk.graph.number_of_edges() <= helsinki_roads.graph.number_of_edges()
     kinds = {h for v in drive.edges["highway"] for h in (v if isinstance(v, list) else [v])}
     assert not kinds & {"footway", "cycleway", "steps", "pedestrian", "service"}
 
 
-def test_graph_input_and_crs_choice(helsinki):
-    again = load_roads(helsinki.graph)
-    assert again.graph is helsinki.graph  # already metric and counted: used as it is
-    other = load_roads(helsinki.graph, crs="EPSG:3067")  # ETRS-TM35FIN
+def test_graph_input_and_crs_choice(helsinki_roads):
+    again = load_roads(helsinki_roads.graph)
+    assert again.graph is helsinki_roads.graph  # already metric and counted: used as it is
+    other = load_roads(helsinki_roads.graph, crs="EPSG:3067")  # ETRS-TM35FIN
     assert other.crs.to_epsg() == 3067
 
 
@@ -122,8 +117,8 @@ def test_streets_are_the_undirected_graph_one_row_per_street():
     np.testing.assert_allclose(ends[1], nodes.loc[streets["v"], ["x", "y"]].to_numpy(), atol=1e-6)
 
 
-def test_a_graph_without_edges_has_no_streets(helsinki):
-    bare = helsinki.graph.copy()
+def test_a_graph_without_edges_has_no_streets(helsinki_roads):
+    bare = helsinki_roads.graph.copy()
     bare.remove_edges_from(list(bare.edges))
     streets = RoadNetwork(bare).streets
-    assert len(streets) == 0 and "road_weight" in streets.columns and streets.crs == helsinki.crs
+    assert len(streets) == 0 and "road_weight" in streets.columns and streets.crs == helsinki_roads.crs

@@ -44,6 +44,7 @@ __all__ = [
     "check_number",
     "check_seed",
     "count_distinct",
+    "has_more_distinct",
     "info_as_debug",
     "merge_coincident",
     "read_weights",
@@ -596,3 +597,16 @@ def count_distinct(points: NDArray[np.float64]) -> int:
     if len(points) == 0:
         return 0
     return int(_first_of_each_distinct(points)[1].sum())
+
+
+def has_more_distinct(points: NDArray[np.float64], k: int) -> bool:
+    """Whether an (N, 2) float array has more than ``k`` distinct rows.
+
+    Answers from the first ``4 * k + 16`` rows when they already hold more than
+    ``k`` distinct ones (almost always, for a node count far below the number
+    of points), so the usual case costs O(k log k), not a sort of all N rows.
+    """
+    head = points[: 4 * k + 16]
+    if len(head) < len(points) and count_distinct(head) > k:
+        return True
+    return count_distinct(points) > k

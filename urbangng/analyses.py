@@ -652,7 +652,7 @@ _LINKS = ("mesh", "mst", "greedy_triangulation")
 _BASELINES = Parameter("baselines", bool, False, "also write the links of the other two rules", group="run")
 _WITH_MESH = Parameter("with_mesh", bool, False, "also write the input mesh (layers mesh_vertices, mesh_triangles), "
                        "so that `urbangng evaluate OUTPUT` can compare the two later", group="run")
-_EVALUATE = Parameter("evaluate", bool, True, "measure the quality in the summary (a few seconds per 100,000 "
+_EVALUATE = Parameter("evaluate", bool, True, "measure the quality in the summary (about a second per 100,000 "
                       "vertices)", group="run")
 _STABILITY = Parameter("stability", int, None, "also rerun this many times with other seeds (and with 5% of the "
                        "features dropped) and report how much the top 3 move", nullable=True, group="run",

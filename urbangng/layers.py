@@ -288,8 +288,13 @@ def _clip_mask(mesh: TriangleMesh, clip: Any) -> np.ndarray:
         return np.ones(len(tri), bool)
     if isinstance(clip, str):  # "auto": check_mesh_parameters refused every other value
         k = min(AUTO_CLIP_NEIGHBOUR, mesh.n_vertices - 1)
-        spacing, _ = cKDTree(mesh.points).query(mesh.points, k=k + 1)
-        local = spacing[:, k][tri].max(axis=1)
+        # The exact k-th neighbour, from a KD-tree: a best-first walk over the
+        # mesh's own edges finds it only on a whole Delaunay mesh (max_edge may
+        # have cut this one), and was slower (docs/mesh_backends.md).
+        # k=[k + 1] returns the k-th distance alone; workers=-1 queries on
+        # every core. The same distances as one core asking for all k + 1.
+        spacing, _ = cKDTree(mesh.points).query(mesh.points, k=[k + 1], workers=-1)
+        local = spacing[:, 0][tri].max(axis=1)
         p = mesh.points[tri]
         edges = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]], axis=1)
         longest = np.sqrt((edges * edges).sum(axis=2)).max(axis=1)

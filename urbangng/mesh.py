@@ -8,31 +8,36 @@ vertices of any vector layer (:meth:`TriangleMesh.from_geometries`).
 
 from __future__ import annotations
 
+import importlib
 import logging
 from dataclasses import dataclass, field
-from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 from pyproj import CRS
 from scipy.spatial import Delaunay, QhullError
 
 from urbangng._errors import CRSError, DataError, ParameterError
-from urbangng._validation import as_points, as_weights, merge_coincident
+from urbangng._validation import as_points, as_weights, check_choice, merge_coincident
 from urbangng.projection import check_coordinates, crs_checked, require_metric_crs
 
 if TYPE_CHECKING:
     import geopandas as gpd
 
 __all__ = [
+    "DELAUNAY_BACKENDS",
     "TriangleMesh",
+    "available_delaunay_backends",
     "boundary_edges",
+    "delaunay_backend",
     "delaunay_simplices",
     "doubled_signed_areas",
     "drop_degenerate",
     "edge_uses",
+    "morton_order",
     "non_degenerate",
     "unique_edges",
 ]
@@ -42,6 +47,18 @@ log = logging.getLogger(__name__)
 #: A triangle whose doubled area is below this fraction of the squared extent of
 #: the mesh is degenerate (collinear up to rounding) and is dropped.
 DEGENERATE_RELATIVE_AREA = 1e-12
+
+#: The Delaunay backends of :func:`delaunay_simplices`, "auto" first
+#: (docs/mesh_backends.md compares them).
+DELAUNAY_BACKENDS = ("auto", "qhull", "cdt", "triangle")
+
+#: The optional backends: the module each needs and the extra that installs it.
+_OPTIONAL_BACKENDS = {"cdt": ("pythoncdt", "fast"), "triangle": ("triangle", "triangle")}
+
+#: Bits per axis of :func:`morton_order`: 65,536 cells a side, 15 cm in a 10 km
+#: city, finer than any spacing that matters for memory locality, and the
+#: interleaved code fits a uint32 (a cheaper sort than uint64).
+_MORTON_BITS = 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,6 +123,7 @@ class TriangleMesh:
         crs: Any,
         weights: ArrayLike | None = None,
         max_edge: float | None = None,
+        backend: str = "auto",
     ) -> TriangleMesh:
         """Delaunay-triangulate a point set.
 
@@ -126,13 +144,22 @@ class TriangleMesh:
             Non-negative importance per point.
         max_edge : float, optional
             Longest edge kept, in metres.
+        backend : {"auto", "qhull", "cdt", "triangle"}, default "auto"
+            Which Delaunay code triangulates (:func:`delaunay_simplices`):
+            ``"auto"`` is the fastest licence-clean one installed, never
+            Triangle. Points in general position give the same mesh with
+            every backend, up to the order of the triangles.
 
         Raises
         ------
         DataError
             Fewer than three distinct points, non-finite coordinates, all points
             collinear, bad weights, or no triangle left after ``max_edge``.
+        ParameterError
+            A bad ``max_edge`` or ``backend``, or a backend asked for by name
+            that is not installed.
         """
+        backend = delaunay_backend(backend)  # a bad name fails before any work
         pts = as_points(points)
         w = as_weights(weights, len(pts))
         if max_edge is not None and not (np.isfinite(max_edge) and max_edge > 0):
@@ -147,7 +174,7 @@ class TriangleMesh:
         if len(unique) < len(pts):
             log.info("merged %d coincident points into %d vertices", len(pts), len(unique))
         try:
-            tri = delaunay_simplices(unique)
+            tri = delaunay_simplices(unique, backend=backend)
         except QhullError:
             raise DataError(
                 f"the {len(unique)} distinct points are collinear (or nearly so): "
@@ -172,6 +199,7 @@ class TriangleMesh:
         weight: str | None = None,
         max_edge: float | None = None,
         check_crs: bool = True,
+        backend: str = "auto",
     ) -> TriangleMesh:
         """Triangulate every vertex of every feature of a projected layer.
 
@@ -190,6 +218,8 @@ class TriangleMesh:
             (:func:`urbangng.projection.check_coordinates`: inside the CRS's
             area of use, and at least a metre across). ``False`` skips the
             check that coordinates lie in the CRS's area of use.
+        backend : {"auto", "qhull", "cdt", "triangle"}, default "auto"
+            Which Delaunay code triangulates, as in :meth:`from_points`.
 
         Raises
         ------
@@ -197,6 +227,7 @@ class TriangleMesh:
             The layer has no CRS or not a metric one, or its coordinates do not
             fit it (degrees declared as metres).
         """
+        backend = delaunay_backend(backend)
         geoms = layer.geometry if hasattr(layer, "geometry") else layer
         if layer.crs is None:
             raise CRSError("the layer has no CRS: say which CRS its coordinates are in, "
@@ -218,7 +249,7 @@ class TriangleMesh:
             except (TypeError, ValueError):
                 raise DataError(f"weight column {weight!r} is not numeric") from None
             weights = values[present][owner]
-        return cls.from_points(coords, crs=crs, weights=weights, max_edge=max_edge)
+        return cls.from_points(coords, crs=crs, weights=weights, max_edge=max_edge, backend=backend)
 
     # -------------------------------------------------------------- properties
     @property
@@ -278,10 +309,17 @@ class TriangleMesh:
         """
         return self._cover[1]
 
-    @cached_property
+    @property
     def _cover(self) -> tuple[shapely.Geometry, float]:
-        # cached_property writes the instance's __dict__ directly, so it works on a frozen dataclass.
-        return _covered_region(self.points, self.triangles)
+        # Kept in the instance's __dict__ by hand, not by functools.cached_property: on Python 3.11
+        # that holds one lock for every instance of the class, so two meshes' regions could not be
+        # computed at once (metrics.evaluate_meshes builds the original's and the simplified one's
+        # side by side). Two threads asking one mesh at once both compute it, to the same result.
+        cover = self.__dict__.get("_cover_cache")
+        if cover is None:
+            cover = _covered_region(self.points, self.triangles)
+            object.__setattr__(self, "_cover_cache", cover)  # a frozen dataclass refuses plain assignment
+        return cover
 
     def _triangle_polygons(self) -> NDArray[np.object_]:
         return shapely.polygons(self.points[self.triangles])
@@ -339,23 +377,204 @@ def unique_edges(triangles: NDArray[np.int64]) -> NDArray[np.int64]:
     return np.unique(e, axis=0)
 
 
-def delaunay_simplices(points: NDArray[np.float64]) -> NDArray[np.int64]:
-    """Delaunay triangles (vertex indices) of distinct points, by qhull.
+def delaunay_backend(backend: str = "auto") -> str:
+    """The backend that ``delaunay_simplices(points, backend=backend)`` runs.
+
+    ``"auto"`` is the fastest licence-clean backend installed: ``"cdt"`` when
+    pythoncdt is there (``pip install 'urbangng[fast]'``), else ``"qhull"``.
+    It never picks ``"triangle"``: Shewchuk's Triangle is free for
+    non-commercial use only, and a package installed for another reason
+    must not bring its terms into a user's results unasked. Triangle runs
+    only when asked for by name.
+
+    Parameters
+    ----------
+    backend : {"auto", "qhull", "cdt", "triangle"}, default "auto"
+        ``"qhull"``: scipy's qhull, always there (BSD-style licence).
+        ``"cdt"``: the CDT library through pythoncdt (MPL-2.0), 5.6 times
+        faster than qhull on a million clustered points. ``"triangle"``:
+        Shewchuk's Triangle through the ``triangle`` package, 10.6 times
+        faster, for non-commercial use only.
+
+    Returns
+    -------
+    str
+        ``"qhull"``, ``"cdt"`` or ``"triangle"``.
+
+    Raises
+    ------
+    ParameterError
+        ``backend`` is not one of the choices, or is an optional backend
+        that is not installed (the message names the extra to install).
+
+    Examples
+    --------
+    >>> from urbangng.mesh import delaunay_backend
+    >>> delaunay_backend("qhull")
+    'qhull'
+    >>> delaunay_backend("auto") in ("cdt", "qhull")
+    True
+    """
+    check_choice("backend", backend, DELAUNAY_BACKENDS)
+    if backend == "auto":
+        return "cdt" if _installed("cdt") else "qhull"
+    if backend in _OPTIONAL_BACKENDS and not _installed(backend):
+        module, extra = _OPTIONAL_BACKENDS[backend]
+        hint = " (Triangle is free for non-commercial use only)" if backend == "triangle" else ""
+        raise ParameterError(
+            f"backend={backend!r} needs {module}: pip install 'urbangng[{extra}]'{hint}, "
+            "or use backend='auto'"
+        )
+    return backend
+
+
+def available_delaunay_backends() -> tuple[str, ...]:
+    """The backends of :func:`delaunay_simplices` installed here, ``"qhull"`` first (never ``"auto"``)."""
+    return ("qhull",) + tuple(name for name in _OPTIONAL_BACKENDS if _installed(name))
+
+
+def _installed(backend: str) -> bool:
+    try:
+        importlib.import_module(_OPTIONAL_BACKENDS[backend][0])
+    except ImportError:
+        return False
+    return True
+
+
+def delaunay_simplices(points: NDArray[np.float64], *, backend: str = "auto") -> NDArray[np.int64]:
+    """Delaunay triangles (vertex indices) of distinct points.
 
     The points are centred on the origin first. qhull lifts each point to
     x² + y²; at projected coordinates (10^5..10^6 m) that squares away about
     eight of the sixteen digits, and near-degenerate spots then come out as
     overlapping slivers and points left out ("coplanar"). Measured on a
     synthetic city of a million points: 45 folded edges and 789 points left out
-    uncentred, none centred, and a third faster.
+    uncentred, none centred, and a third faster. The other backends take the
+    centred points too.
+
+    qhull gets the points in Morton (Z-curve) order and its triangles are
+    mapped back to the caller's indices: neighbours in the plane are then
+    neighbours in memory, which took 13% off qhull's CPU time on a million
+    clustered points and made no difference at 200,000
+    (benchmarks/bench_mesh.py, docs/mesh_backends.md).
+
+    What is guaranteed across input orders and backends: for points in
+    general position (no four on one circle, not all on one line) the
+    Delaunay triangulation is unique, so every order and every backend gives
+    the same set of triangles, in some order and orientation. Where four or
+    more points are cocircular (a regular grid) it is not unique: the same
+    vertices and the same covered region, with as many triangles, but a
+    cocircular group may be split along other diagonals. Pass the same
+    ``backend`` by name for results that are the same bit for bit on any
+    machine.
+
+    Parameters
+    ----------
+    points : ndarray of shape (N, 2)
+        Distinct, finite points (:meth:`TriangleMesh.from_points` merges
+        coincident ones first). A point given twice is used once.
+    backend : {"auto", "qhull", "cdt", "triangle"}, default "auto"
+        Which Delaunay code runs (:func:`delaunay_backend`). ``"auto"`` is
+        the fastest licence-clean one installed, never Triangle.
+
+    Returns
+    -------
+    ndarray of shape (L, 3)
+        Vertex indices of each triangle, in no particular order or
+        orientation.
 
     Raises
     ------
     scipy.spatial.QhullError
-        When the points span no area.
+        When the points span no area (fewer than three, or all on a line),
+        whatever the backend: where an optional backend finds no triangle or
+        refuses its input (pythoncdt refuses a point given twice), qhull
+        takes over and answers as it always did.
+    ParameterError
+        An unknown ``backend``, or an optional one that is not installed.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from urbangng.mesh import delaunay_simplices
+    >>> square = np.array([[0.0, 0], [10, 0], [10, 10], [0, 10], [5, 4]])
+    >>> len(delaunay_simplices(square, backend="qhull"))
+    4
     """
-    centre = (points.min(axis=0) + points.max(axis=0)) / 2
-    return Delaunay(points - centre).simplices.astype(np.int64)
+    backend = delaunay_backend(backend)
+    centred = np.ascontiguousarray(points - (points.min(axis=0) + points.max(axis=0)) / 2, dtype=np.float64)
+    if backend != "qhull" and len(centred) >= 3:
+        tri = _OPTIONAL_TRIANGULATORS[backend](centred)
+        if tri is not None and len(tri):
+            return tri
+        log.debug("backend %r found no triangle for %d points: qhull takes over", backend, len(centred))
+    order = morton_order(centred)
+    return order[Delaunay(centred[order]).simplices]
+
+
+def _cdt_simplices(centred: NDArray[np.float64]) -> NDArray[np.int64] | None:
+    """CDT's Delaunay triangles, or None where it refuses the points (a point given twice)."""
+    import pythoncdt
+
+    # AUTO orders the insertion along a KD-tree of the points: faster than
+    # Morton order given as is (measured), and deterministic.
+    cdt = pythoncdt.Triangulation(
+        pythoncdt.VertexInsertionOrder.AUTO, pythoncdt.IntersectingConstraintEdges.NOT_ALLOWED, 0.0
+    )
+    try:
+        cdt.insert_vertices(centred)
+    except RuntimeError as exc:  # "Duplicate vertex detected"; CDT wants distinct points
+        log.debug("pythoncdt refused the points (%s)", exc)
+        return None
+    # CDT starts from a "super triangle" around the points, but decides every
+    # flip at its corners by orientation alone, so the hull's thin triangles
+    # are kept, as qhull keeps them (tested).
+    cdt.erase_super_triangle()
+    return cdt.triangles_array(copy=False)["vertices"].astype(np.int64)
+
+
+def _triangle_simplices(centred: NDArray[np.float64]) -> NDArray[np.int64] | None:
+    """Triangle's Delaunay triangles (it leaves a repeated point out), or None when it finds none."""
+    import triangle
+
+    # "Q": quiet; no other switch, so no point is added and no triangle refined away.
+    tri = triangle.triangulate({"vertices": centred}, "Q").get("triangles")
+    return None if tri is None else tri.astype(np.int64)
+
+
+_OPTIONAL_TRIANGULATORS = {"cdt": _cdt_simplices, "triangle": _triangle_simplices}
+
+
+def morton_order(points: NDArray[np.float64]) -> NDArray[np.int64]:
+    """Indices that sort ``points`` along a Z-order (Morton) curve.
+
+    Each point's cell on a 65,536 x 65,536 grid over the points' bounding
+    square gets a code that interleaves the bits of its column (the low bit)
+    and row; sorting by the code visits the plane in nested Z-shaped blocks,
+    so points near each other are mostly near each other in the order.
+    Points in one cell keep their input order (a stable sort).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from urbangng.mesh import morton_order
+    >>> morton_order(np.array([[1.0, 1.0], [0.0, 1.0], [1.0, 0.0], [0.0, 0.0]]))
+    array([3, 2, 1, 0])
+    """
+    low = points.min(axis=0)
+    extent = float(np.ptp(points, axis=0).max()) if len(points) else 0.0
+    scale = ((1 << _MORTON_BITS) - 1) / extent if extent > 0 else 0.0
+    cells = ((points - low) * scale).astype(np.uint32)
+    code = _spread_bits(cells[:, 0]) | (_spread_bits(cells[:, 1]) << np.uint32(1))
+    return np.argsort(code, kind="stable").astype(np.int64, copy=False)
+
+
+def _spread_bits(v: NDArray[np.uint32]) -> NDArray[np.uint32]:
+    """The 16 low bits of each value moved to the even bit positions (bit i to bit 2i)."""
+    v = (v | (v << np.uint32(8))) & np.uint32(0x00FF00FF)
+    v = (v | (v << np.uint32(4))) & np.uint32(0x0F0F0F0F)
+    v = (v | (v << np.uint32(2))) & np.uint32(0x33333333)
+    return (v | (v << np.uint32(1))) & np.uint32(0x55555555)
 
 
 def edge_uses(
@@ -375,6 +594,12 @@ def edge_uses(
         empty = np.empty(0, np.int64)
         out = (np.empty((0, 2), np.int64), empty, empty)
         return out + (empty,) if return_inverse else out
+    if not return_inverse:
+        # One sort of an int64 per half-edge, its edge's key and its direction, and one pass over
+        # the runs: no argsort, no inverse, a sixth of the time at two million triangles.
+        code, n = _half_edge_codes(np.ascontiguousarray(triangles, dtype=np.int64))
+        code.sort()
+        return _edge_runs(code, n)
     half = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
     forward = half[:, 0] < half[:, 1]
     half.sort(axis=1)
@@ -389,6 +614,46 @@ def edge_uses(
     return out + (inverse,) if return_inverse else out
 
 
+@njit(cache=True, nogil=True)
+def _half_edge_codes(triangles: NDArray[np.int64]) -> tuple[NDArray[np.int64], int]:
+    """Per half-edge ``(u, v)``: ``2 * (min * n + max) + (u < v)``, and ``n``, one more than the largest vertex."""
+    n_tri = len(triangles)
+    n = 0
+    for t in range(n_tri):
+        for k in range(3):
+            n = max(n, triangles[t, k])
+    n += 1
+    code = np.empty(3 * n_tri, np.int64)
+    for k in range(3):
+        for t in range(n_tri):
+            u, v = triangles[t, k], triangles[t, (k + 1) % 3]
+            code[k * n_tri + t] = 2 * (u * n + v) + 1 if u < v else 2 * (v * n + u)
+    return code, n
+
+
+@njit(cache=True, nogil=True)
+def _edge_runs(code: NDArray[np.int64], n: int) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """The edges of sorted half-edge codes, and how many half-edges run each way along each."""
+    n_edges = 0
+    for i in range(len(code)):
+        if i == 0 or code[i] >> 1 != code[i - 1] >> 1:
+            n_edges += 1
+    edges = np.empty((n_edges, 2), np.int64)
+    n_forward = np.zeros(n_edges, np.int64)
+    n_backward = np.zeros(n_edges, np.int64)
+    e = -1
+    for i in range(len(code)):
+        key = code[i] >> 1
+        if i == 0 or key != code[i - 1] >> 1:
+            e += 1
+            edges[e, 0], edges[e, 1] = key // n, key % n
+        if code[i] & 1:
+            n_forward[e] += 1
+        else:
+            n_backward[e] += 1
+    return edges, n_forward, n_backward
+
+
 def boundary_edges(triangles: NDArray[np.int64]) -> NDArray[np.int64]:
     """Edges used by exactly one triangle: the outline of the mesh and of its holes."""
     edges, n_forward, n_backward = edge_uses(triangles)
@@ -401,10 +666,19 @@ def doubled_signed_areas(points: NDArray[np.float64], tri: NDArray[np.int64]) ->
     ``tri`` is an (L, 3) array of indices into ``points``; a fold of a
     simplified mesh shows as a change of sign.
     """
-    a = points[tri[:, 0]]
-    b = points[tri[:, 1]]
-    c = points[tri[:, 2]]
-    return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    # One pass, no temporary arrays: at two million triangles NumPy's eight gathers and
+    # differences took fifteen times longer. The same operations, so the same values.
+    return _doubled_areas(np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(tri, dtype=np.int64))
+
+
+@njit(cache=True, nogil=True)
+def _doubled_areas(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.float64]:
+    out = np.empty(len(tri))
+    for t in range(len(tri)):
+        a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
+        ax, ay = points[a, 0], points[a, 1]
+        out[t] = (points[b, 0] - ax) * (points[c, 1] - ay) - (points[b, 1] - ay) * (points[c, 0] - ax)
+    return out
 
 
 def _counter_clockwise(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -419,7 +693,8 @@ def _counter_clockwise(points: NDArray[np.float64], tri: NDArray[np.int64]) -> N
 
 def non_degenerate(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.bool_]:
     """Which triangles have an area: doubled area above DEGENERATE_RELATIVE_AREA x extent²."""
-    extent = float(np.ptp(points, axis=0).max())
+    # Column by column: ptp along axis 0 of an (N, 2) array is several times slower.
+    extent = float(max(np.ptp(points[:, 0]), np.ptp(points[:, 1])))
     return np.abs(doubled_signed_areas(points, tri)) > DEGENERATE_RELATIVE_AREA * extent * extent
 
 
@@ -441,12 +716,13 @@ def _covered_region(points: NDArray[np.float64], triangles: NDArray[np.int64]) -
     GEOS cannot polygonize, such as a vertex on another triangle's edge) the
     region is the union of every triangle.
     """
-    tri = triangles[non_degenerate(points, triangles)]
+    keep = non_degenerate(points, triangles)
+    tri = triangles if keep.all() else triangles[keep]
     if len(tri) == 0:
         return shapely.Polygon(), 0.0
     # Coordinates near the origin: with UTM coordinates (10^5..10^6 m) the
     # shoelace sums of a big region lose digits to cancellation.
-    origin = points.min(axis=0)
+    origin = np.array([points[:, 0].min(), points[:, 1].min()])
     pts = points - origin
     total = 0.5 * float(doubled_signed_areas(pts, tri).sum())
     edges, n_forward, n_backward = edge_uses(tri)

@@ -124,7 +124,7 @@ def reconstruct(mesh: TriangleMesh, nodes: ArrayLike, *, method: str = "paper") 
         return _planar(mesh, node_xy)
     m = len(node_xy)
     tree = cKDTree(node_xy)
-    _, assoc = tree.query(mesh.points)
+    _, assoc = tree.query(mesh.points, workers=-1)
     assoc = assoc.astype(np.int64)
 
     triples, inverted = _distinct_triples(assoc[mesh.triangles], node_xy)
@@ -151,7 +151,7 @@ def _node_weights(mesh: TriangleMesh, assoc: NDArray[np.int64], m: int) -> NDArr
 
 def _planar(mesh: TriangleMesh, node_xy: NDArray[np.float64]) -> Reconstruction:
     m = len(node_xy)
-    _, owner = cKDTree(node_xy).query(mesh.points)
+    _, owner = cKDTree(node_xy).query(mesh.points, workers=-1)
     # 1. Boundary nodes onto their nearest own boundary vertex.
     on_outline = np.unique(boundary_edges(mesh.triangles))
     own = owner[on_outline]
@@ -181,7 +181,7 @@ def _planar(mesh: TriangleMesh, node_xy: NDArray[np.float64]) -> Reconstruction:
             "mesh covers; use more nodes, or method='paper'", logger=log,
         )
     # 3. Association with the final positions.
-    _, assoc = cKDTree(positions).query(mesh.points)
+    _, assoc = cKDTree(positions).query(mesh.points, workers=-1)
     assoc = assoc.astype(np.int64)
     in_triangle = np.zeros(m, bool)
     in_triangle[tri.ravel()] = True

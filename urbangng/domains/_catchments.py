@@ -263,7 +263,7 @@ def check_study_area(study_area: Any) -> None:
 
 def nearest(xy: NDArray[np.float64], nodes: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """The nearest node of each point (KD-tree) and the distance to it."""
-    dist, idx = cKDTree(nodes).query(xy)
+    dist, idx = cKDTree(nodes).query(xy, workers=-1)
     return idx.astype(np.int64), dist
 
 
@@ -493,7 +493,7 @@ def even_points(
     samples = np.concatenate(batches)[:want]
     points = samples[:n].copy()
     for _ in range(n_iter):
-        owner = cKDTree(points).query(samples)[1]
+        owner = cKDTree(points).query(samples, workers=-1)[1]
         count = np.bincount(owner, minlength=n)
         used = count > 0  # a point no sample is nearest to stays put
         for axis in (0, 1):

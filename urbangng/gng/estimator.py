@@ -11,6 +11,7 @@ import logging
 import math
 from typing import Any, Literal
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
@@ -26,6 +27,7 @@ from urbangng._validation import (
     check_number,
     check_seed,
     count_distinct,
+    has_more_distinct,
 )
 from urbangng.gng import _kernels
 
@@ -35,10 +37,22 @@ log = logging.getLogger(__name__)
 
 #: Signals per training segment handed to the kernel between progress updates.
 _SEGMENT = 1 << 20
+#: Largest batch of the batch-synchronous mode (``n_jobs > 1``); a batch is
+#: ``min(n_nodes, this)`` signals, so a batch never holds more signals than
+#: there are nodes to share them.
+_BATCH_SIGNALS = 1024
 #: Grid sizes tried when the search grid is (re)built, in cells per node.
 _CELLS_PER_NODE = (0.5, 1.0, 2.0, 4.0, 8.0)
-#: How far (in cell sides) a node may drift outside its cell before the grid is refiled.
-_SKIN = 0.25
+#: Grids with more cells than this are tried only when no smaller one is: the
+#: cell starts and hints (8 bytes a cell) are read at random, and once they
+#: outgrow a core's L2 cache (2 MiB here) every row swept is a cache miss.
+#: The probe counts rows and slots, not misses: at 100,000 nodes it preferred 8
+#: cells per node, which trained at half the speed of 1 cell per node.
+_CACHE_CELLS = 1 << 17
+#: How far (in cell sides) a node may drift outside its cell before it is
+#: refiled. Refiling one node costs O(cells crossed), so a thin skin, which
+#: keeps the searched squares small, pays (benchmarks/README.md).
+_SKIN = 0.1
 #: Upper bound on grid cells (start, count and hint arrays: 96 MiB at this size).
 _MAX_CELLS = 1 << 22
 #: Most epochs one fit may have (per-epoch statistics are kept in memory).
@@ -69,6 +83,7 @@ def check_gng_parameters(
     final_step_ratio: float = 0.01,
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
+    n_jobs: int | None = 1,
     count_name: str = "n_nodes",
 ) -> None:
     """Check every :class:`GNG2D` parameter without the data; raise ParameterError on the first bad one.
@@ -83,7 +98,9 @@ def check_gng_parameters(
 
     Parameters
     ----------
-    n_nodes, eps_winner, eps_neighbor, epoch_length, n_iter, init, schedule, final_step_ratio, random_state, progress
+    n_nodes, eps_winner, eps_neighbor, epoch_length, n_iter, init, schedule, final_step_ratio, random_state
+        As for :class:`GNG2D` (types, defaults and ranges there).
+    progress, n_jobs
         As for :class:`GNG2D` (types, defaults and ranges there).
     count_name : str, default "n_nodes"
         What the caller calls the node count (``n_points`` for hot points), for
@@ -110,6 +127,9 @@ def check_gng_parameters(
     check_number("final_step_ratio", final_step_ratio, low=0.0, high=1.0, low_open=True)
     check_seed("random_state", random_state)
     check_flag("progress", progress)
+    if n_jobs != -1:
+        check_integer("n_jobs", n_jobs, low=1, none=True,
+                      what="a positive integer, -1 (every core) or None (1)")
     total = int(n_iter) if n_iter is not None else 3000 * m
     length = int(epoch_length) if epoch_length is not None else 100 * m
     n_epochs = -(-total // length)
@@ -209,6 +229,22 @@ class GNG2D:
     progress : bool, default False
         Whether to show a progress bar (tqdm) over the signals, True or False,
         default False.
+    n_jobs : int or None, default 1
+        Threads of the training, a positive integer, -1 for every core, or
+        None for 1, default 1. With 1, training is the paper's loop, one
+        signal after another, exactly (bit for bit the plain reference). With
+        more, it runs in the *batch-synchronous* mode: the signals (the same,
+        in the same order) are taken in batches of ``min(n_nodes, 1024)``;
+        the three nearest nodes of every signal of a batch are searched in
+        parallel against the nodes as they were at the batch's start, then the
+        moves are applied in order. The result is the same for every
+        ``n_jobs`` > 1, whatever the number of threads or cores, but it is not
+        the serial result: within a batch a signal does not see the moves of
+        the ones before it. Measured: the quantization error stays within
+        0.5% of serial training, but on a two-core virtual machine shared
+        with other work the mode ran slower than serial (every batch waits
+        for both threads); it pays only where cores are idle
+        (benchmarks/README.md).
 
     Attributes
     ----------
@@ -267,6 +303,7 @@ class GNG2D:
         final_step_ratio: float = 0.01,
         random_state: int | np.random.Generator | None = None,
         progress: bool = False,
+        n_jobs: int | None = 1,
     ) -> None:
         self.n_nodes = n_nodes
         self.eps_winner = eps_winner
@@ -278,6 +315,7 @@ class GNG2D:
         self.final_step_ratio = final_step_ratio
         self.random_state = random_state
         self.progress = progress
+        self.n_jobs = n_jobs
 
     def __repr__(self) -> str:
         # Every parameter, in the order of __init__: with plain values the repr
@@ -374,6 +412,7 @@ class GNG2D:
             self.n_nodes, eps_winner=self.eps_winner, eps_neighbor=self.eps_neighbor,
             epoch_length=self.epoch_length, n_iter=self.n_iter, init=self.init, schedule=self.schedule,
             final_step_ratio=self.final_step_ratio, random_state=self.random_state, progress=self.progress,
+            n_jobs=self.n_jobs,
         )
 
     # --------------------------------------------------------------------- fit
@@ -435,8 +474,9 @@ class GNG2D:
         pts = as_points(X)
         w = as_weights(sample_weight, len(pts))
         m = int(self.n_nodes)
-        n_distinct = count_distinct(pts if w is None else pts[w > 0])
-        if m >= n_distinct:
+        candidates = pts if w is None else pts[w > 0]
+        if not has_more_distinct(candidates, m):
+            n_distinct = count_distinct(candidates)
             what = "distinct points" if w is None else "distinct points with positive weight"
             raise ParameterError(
                 f"n_nodes must be smaller than the number of {what} ({n_distinct}), got {m}; "
@@ -453,11 +493,12 @@ class GNG2D:
         else:
             w = w / w.max()  # the sums below cannot overflow, whatever the weights' scale
             prob, alias = _kernels.build_alias_table(w)
+        table = _kernels.draw_table(prob, alias)
 
-        if self.init in ("sample", "spread"):
+        if self.init == "spread":
+            nodes = np.ascontiguousarray(pts[_spread_start(pts, w, m, rng)], dtype=np.float64)
+        elif self.init == "sample":
             p = None if w is None else w / w.sum()
-            if self.init == "spread":
-                p = _spread_probabilities(pts, w)
             start = rng.choice(len(pts), size=m, replace=False, p=p)
             nodes = np.ascontiguousarray(pts[start], dtype=np.float64)
         else:
@@ -475,24 +516,41 @@ class GNG2D:
         ratio = 1.0 if self.schedule == "constant" else float(self.final_step_ratio)
 
         grid = _SearchGrid(pts, prob, alias)
+        grid.rebuild(nodes)
         n_refills = np.zeros(1, np.int64)
+        threads = _threads(self.n_jobs)
+        batch = min(m, _BATCH_SIGNALS)
+
+        def train(t_start: int, t_stop: int) -> None:
+            args = (pts, table, nodes, local_counter, grid.tuple, signal_rng, relocation_rng,
+                    t_start, t_stop, n_iter, epoch_length, float(self.eps_winner), float(self.eps_neighbor),
+                    ratio, qe_sum, relocated_buf, n_refills)
+            if threads is None:
+                _kernels.train_segment(*args)
+                return
+            before = numba.get_num_threads()
+            numba.set_num_threads(threads)
+            try:
+                _kernels.train_segment_batched(*args, batch)
+            finally:
+                numba.set_num_threads(before)
+
+        # An empty segment compiles the kernel (or loads it from the cache)
+        # before the progress bar starts, so the bar never counts compile time
+        # as training.
+        train(0, 0)
         bar = _progress_bar(n_iter, self.progress)
         t = 0
-        next_rebuild = 0
+        next_rebuild = 4 * m
         try:
             while t < n_iter:
                 if t >= next_rebuild:
                     grid.rebuild(nodes)
                     # The node distribution changes fastest at the start: re-choose
                     # the grid at geometrically spaced signal counts.
-                    next_rebuild = max(4 * m, 2 * next_rebuild)
+                    next_rebuild = 2 * next_rebuild
                 stop = min(n_iter, t + _SEGMENT, next_rebuild)
-                _kernels.train_segment(
-                    pts, prob, alias, nodes, local_counter, grid.tuple,
-                    signal_rng, relocation_rng, t, stop, n_iter, epoch_length,
-                    float(self.eps_winner), float(self.eps_neighbor), ratio,
-                    qe_sum, relocated_buf, n_refills,
-                )
+                train(t, stop)
                 if bar is not None:
                     bar.update(stop - t)
                 t = stop
@@ -529,7 +587,7 @@ class GNG2D:
         """
         self._require_fitted("predict")
         pts = as_points(points, min_points=1)
-        _, idx = cKDTree(self.nodes_).query(pts)
+        _, idx = cKDTree(self.nodes_).query(pts, workers=-1)
         return idx.astype(np.int64)
 
     def quantization_error(self, points: ArrayLike) -> float:
@@ -542,7 +600,7 @@ class GNG2D:
         """
         self._require_fitted("quantization_error")
         pts = as_points(points, min_points=1)
-        d, _ = cKDTree(self.nodes_).query(pts)
+        d, _ = cKDTree(self.nodes_).query(pts, workers=-1)
         return float(np.mean(d * d))
 
 
@@ -584,7 +642,8 @@ class _SearchGrid:
         """Choose the cheapest grid for the current nodes and file them in it."""
         m = nodes.shape[0]
         best = None
-        for per_node in _CELLS_PER_NODE:
+        sizes = [c for c in _CELLS_PER_NODE if c * m <= _CACHE_CELLS] or [_CELLS_PER_NODE[0]]
+        for per_node in sizes:
             cell, gx, gy = self._geometry(min(per_node * m, _MAX_CELLS))
             grid = _kernels.new_grid(m, self._lo[0], self._lo[1], cell, gx, gy, _SKIN)
             cost = _kernels.probe_cost(self._probe, nodes, grid)
@@ -593,6 +652,18 @@ class _SearchGrid:
         self.tuple = best[1]
         _kernels.probe_cost(self._probe[:0], nodes, self.tuple)  # refile in the chosen grid
         log.debug("search grid %d x %d cells, probe cost %.1f", self.tuple[3], self.tuple[4], best[0])
+
+
+def _threads(n_jobs: int | None) -> int | None:
+    """Threads of the batch-synchronous mode for ``n_jobs``, or None for serial training.
+
+    The mode follows ``n_jobs`` alone; the thread count (at most numba's, the
+    machine's cores by default) only sets the speed, never the result.
+    """
+    if n_jobs is None or n_jobs == 1:
+        return None
+    most = numba.config.NUMBA_NUM_THREADS
+    return most if n_jobs == -1 else min(int(n_jobs), most)
 
 
 def _xoshiro_state(rng: np.random.Generator) -> NDArray[np.uint64]:
@@ -613,10 +684,15 @@ def _progress_bar(total: int, enabled: bool):
 
 #: Neighbours counted for the local point density of ``init="spread"``.
 _SPREAD_NEIGHBOURS = 8
+#: Points per node of the subsample on which ``init="spread"`` estimates the
+#: local density (all points when there are fewer).
+_SPREAD_SAMPLE_PER_NODE = 32
 
 
-def _spread_probabilities(pts: NDArray[np.float64], w: NDArray[np.float64] | None) -> NDArray[np.float64]:
-    """Start-node probabilities that give node density ~ sqrt(signal density).
+def _spread_start(
+    pts: NDArray[np.float64], w: NDArray[np.float64] | None, m: int, rng: np.random.Generator
+) -> NDArray[np.int64]:
+    """Indices of ``m`` distinct start points whose density is ~ sqrt(signal density).
 
     The local density of points near point i is about k / (pi r_i^2), with r_i
     the distance to its k-th nearest neighbour. Drawing i with probability
@@ -626,12 +702,27 @@ def _spread_probabilities(pts: NDArray[np.float64], w: NDArray[np.float64] | Non
     Online training moves nodes only locally, so starting there rather than at
     density-proportional samples avoids a local optimum with too many nodes in
     the dense districts.
-    """
-    from scipy.spatial import cKDTree
 
-    k = min(_SPREAD_NEIGHBOURS, len(pts) - 1)
-    dist, _ = cKDTree(pts).query(pts, k=k + 1)
+    With more than ``32 * m`` points (with positive weight), r_i is measured in
+    a uniform subsample of ``32 * m`` of them, drawn from ``rng``, and the start
+    points are drawn from that subsample. A uniform subsample thins the density
+    everywhere by the same factor, so r_i grows by the same factor everywhere
+    and the drawing probabilities keep their proportions; the density is then
+    resolved at about a thirtieth of a node's share of the points, finer than
+    the start needs, and the start costs O(m log m) instead of a neighbour
+    query over every point.
+    """
+    eligible = len(pts) if w is None else int(np.count_nonzero(w > 0))
+    size = _SPREAD_SAMPLE_PER_NODE * m
+    if eligible > size:
+        pool = np.arange(len(pts)) if w is None else np.flatnonzero(w > 0)
+        sample = np.sort(rng.choice(pool, size=size, replace=False))
+    else:
+        sample = np.arange(len(pts))
+    sub = pts[sample]
+    k = min(_SPREAD_NEIGHBOURS, len(sub) - 1)
+    dist, _ = cKDTree(sub).query(sub, k=k + 1, workers=-1)
     r = dist[:, -1]
     r = np.where(r > 0, r, r[r > 0].min() if (r > 0).any() else 1.0)
-    score = r if w is None else r * np.sqrt(w)
-    return score / score.sum()
+    score = r if w is None else r * np.sqrt(w[sample])
+    return sample[rng.choice(len(sample), size=m, replace=False, p=score / score.sum())]
