@@ -527,6 +527,55 @@ def _move_three(qx, qy, p1, p2, p3, w1, w2, w3, ew, en,
     return refills
 
 
+@njit(cache=True, inline="always")
+def _steps(t, n_iter, eps_winner, eps_neighbor, final_step_ratio):
+    """Step sizes at signal ``t`` (a multiple of 1024 under a decaying schedule)."""
+    factor = final_step_ratio ** (np.float64(t) / n_iter) if final_step_ratio != 1.0 else 1.0
+    return eps_winner * factor, eps_neighbor * factor
+
+
+@njit(cache=True)
+def _segment_start(t_start, n_iter, epoch_length, eps_winner, eps_neighbor, final_step_ratio, qe_sum):
+    """A segment's step sizes, epoch, signals left in the epoch and the epoch's error so far.
+
+    The epoch's error is summed in a local and stored at the epoch's end, in
+    the same order as one running sum: an epoch split across segments adds up
+    bit for bit the same.
+    """
+    ew, en = _steps(t_start - (t_start % 1024), n_iter, eps_winner, eps_neighbor, final_step_ratio)
+    epoch = t_start // epoch_length
+    until_epoch_end = epoch_length - (t_start % epoch_length)
+    qe = qe_sum[epoch] if epoch < qe_sum.shape[0] else 0.0
+    return ew, en, epoch, until_epoch_end, qe
+
+
+@njit(cache=True)
+def _end_epoch(points, table, local_counter, grid, relocation_rng, qe_sum, n_relocated, epoch, qe, t, n_iter):
+    """Store epoch ``epoch``'s error and, unless signal ``t`` ends training, relocate the dead.
+
+    Returns the number of refilings.
+    """
+    qe_sum[epoch] = qe
+    if t + 1 >= n_iter:
+        return 0
+    dead, moves = _relocate_dead(points, table, local_counter, grid, relocation_rng)
+    n_relocated[epoch] = dead
+    return moves
+
+
+@njit(cache=True)
+def _end_segment(nodes, grid, qe_sum, epoch, qe, n_refills, refills, signal_rng, a0, a1, a2, a3):
+    """Store what a segment leaves: the open epoch's error, the nodes, the counts, the generator."""
+    if epoch < qe_sum.shape[0]:
+        qe_sum[epoch] = qe
+    nodes_from_grid(nodes, grid[7], grid[9])
+    n_refills[0] += refills
+    signal_rng[0] = a0
+    signal_rng[1] = a1
+    signal_rng[2] = a2
+    signal_rng[3] = a3
+
+
 @njit(cache=True)
 def train_segment(
     points,
@@ -575,33 +624,19 @@ def train_segment(
     x0, y0, inv_cell, gx, gy, skin, start, pos, ids, slot, cell_i, cell_j, hint = grid
     lo = -skin
     hi = 1.0 + skin
-    a0 = signal_rng[0]
-    a1 = signal_rng[1]
-    a2 = signal_rng[2]
-    a3 = signal_rng[3]
+    a0, a1, a2, a3 = signal_rng[0], signal_rng[1], signal_rng[2], signal_rng[3]
     decay = final_step_ratio != 1.0
-    factor = 1.0
-    if decay:
-        factor = final_step_ratio ** (np.float64(t_start - (t_start % 1024)) / n_iter)
-    ew = eps_winner * factor
-    en = eps_neighbor * factor
-    epoch = t_start // epoch_length
-    until_epoch_end = epoch_length - (t_start % epoch_length)
+    ew, en, epoch, until_epoch_end, qe = _segment_start(
+        t_start, n_iter, epoch_length, eps_winner, eps_neighbor, final_step_ratio, qe_sum)
     qbuf = np.empty((_BATCH, 2), np.float64)
     refills = 0
-    # The epoch's error is summed in a local and stored at the epoch's end, in
-    # the same order as one running sum: an epoch split across segments adds up
-    # bit for bit the same.
-    qe = qe_sum[epoch] if epoch < qe_sum.shape[0] else 0.0
     t = t_start
     while t < t_stop:
         nbatch = min(_BATCH, t_stop - t)
         a0, a1, a2, a3 = _gather(points, table, qbuf, nbatch, a0, a1, a2, a3)
         for b in range(nbatch):
             if decay and (t & 1023) == 0:
-                factor = final_step_ratio ** (np.float64(t) / n_iter)
-                ew = eps_winner * factor
-                en = eps_neighbor * factor
+                ew, en = _steps(t, n_iter, eps_winner, eps_neighbor, final_step_ratio)
             qx = qbuf[b, 0]
             qy = qbuf[b, 1]
             p1, p2, p3, w1, w2, w3, d1, c, need, _ = _nearest_three(
@@ -646,23 +681,13 @@ def train_segment(
                 refills += 1
             until_epoch_end -= 1
             if until_epoch_end == 0:
-                qe_sum[epoch] = qe
+                refills += _end_epoch(points, table, local_counter, grid, relocation_rng, qe_sum, n_relocated,
+                                      epoch, qe, t, n_iter)
                 qe = 0.0
-                if t + 1 < n_iter:
-                    dead, moves = _relocate_dead(points, table, local_counter, grid, relocation_rng)
-                    n_relocated[epoch] = dead
-                    refills += moves
                 epoch += 1
                 until_epoch_end = epoch_length
             t += 1
-    if epoch < qe_sum.shape[0]:
-        qe_sum[epoch] = qe
-    nodes_from_grid(nodes, pos, slot)
-    n_refills[0] += refills
-    signal_rng[0] = a0
-    signal_rng[1] = a1
-    signal_rng[2] = a2
-    signal_rng[3] = a3
+    _end_segment(nodes, grid, qe_sum, epoch, qe, n_refills, refills, signal_rng, a0, a1, a2, a3)
 
 
 @njit(cache=True, parallel=True)
@@ -701,25 +726,16 @@ def train_segment_batched(
     """
     x0, y0, inv_cell, gx, gy, skin, start, pos, ids, slot, cell_i, cell_j, hint = grid
     n = points.shape[0]
-    a0 = signal_rng[0]
-    a1 = signal_rng[1]
-    a2 = signal_rng[2]
-    a3 = signal_rng[3]
+    a0, a1, a2, a3 = signal_rng[0], signal_rng[1], signal_rng[2], signal_rng[3]
     decay = final_step_ratio != 1.0
-    factor = 1.0
-    if decay:
-        factor = final_step_ratio ** (np.float64(t_start - (t_start % 1024)) / n_iter)
-    ew = eps_winner * factor
-    en = eps_neighbor * factor
-    epoch = t_start // epoch_length
-    until_epoch_end = epoch_length - (t_start % epoch_length)
+    ew, en, epoch, until_epoch_end, qe = _segment_start(
+        t_start, n_iter, epoch_length, eps_winner, eps_neighbor, final_step_ratio, qe_sum)
     drawn = np.empty(batch, np.int64)
     found = np.empty((batch, 3), np.int64)
     dist = np.empty(batch, np.float64)
     cell = np.empty(batch, np.int64)
     need = np.empty(batch, np.float64)
     refills = 0
-    qe = qe_sum[epoch] if epoch < qe_sum.shape[0] else 0.0
     t = t_start
     while t < t_stop:
         nbatch = min(batch, t_stop - t, until_epoch_end)
@@ -741,9 +757,7 @@ def train_segment_batched(
             need[b] = r2
         for b in range(nbatch):
             if decay and (t & 1023) == 0:
-                factor = final_step_ratio ** (np.float64(t) / n_iter)
-                ew = eps_winner * factor
-                en = eps_neighbor * factor
+                ew, en = _steps(t, n_iter, eps_winner, eps_neighbor, final_step_ratio)
             _update_hint(hint, cell[b], need[b])
             i = drawn[b]
             w1 = found[b, 0]
@@ -755,20 +769,10 @@ def train_segment_batched(
                                    x0, y0, inv_cell, gx, gy, skin, start, pos, ids, slot, cell_i, cell_j)
             until_epoch_end -= 1
             if until_epoch_end == 0:
-                qe_sum[epoch] = qe
+                refills += _end_epoch(points, table, local_counter, grid, relocation_rng, qe_sum, n_relocated,
+                                      epoch, qe, t, n_iter)
                 qe = 0.0
-                if t + 1 < n_iter:
-                    dead, moves = _relocate_dead(points, table, local_counter, grid, relocation_rng)
-                    n_relocated[epoch] = dead
-                    refills += moves
                 epoch += 1
                 until_epoch_end = epoch_length
             t += 1
-    if epoch < qe_sum.shape[0]:
-        qe_sum[epoch] = qe
-    nodes_from_grid(nodes, pos, slot)
-    n_refills[0] += refills
-    signal_rng[0] = a0
-    signal_rng[1] = a1
-    signal_rng[2] = a2
-    signal_rng[3] = a3
+    _end_segment(nodes, grid, qe_sum, epoch, qe, n_refills, refills, signal_rng, a0, a1, a2, a3)
