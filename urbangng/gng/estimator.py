@@ -266,7 +266,9 @@ class GNG2D:
     n_iter_, epoch_length_, n_epochs_ : int
         The budget actually used (defaults resolved).
     n_grid_refills_ : int
-        Times the search grid refiled its nodes (a speed diagnostic only).
+        Times the search grid refiled nodes: one node carried to another
+        cell's slots, or the whole grid sorted after many relocations (a
+        speed diagnostic only).
 
     Reading any of these before :meth:`fit` raises
     :class:`urbangng.NotFittedError` (an ``AttributeError``, so
@@ -609,9 +611,10 @@ class _SearchGrid:
 
     The resolution is chosen by measurement: for each candidate size the search is
     run on a fixed sample of signals and the cheapest grid (fewest rows swept and
-    slots examined) wins. Clustered cities get the resolution their dense centre
-    needs without a hand-tuned constant. The grid never changes which nodes are
-    found, only how fast.
+    slots examined) wins, among the sizes whose cell arrays fit a core's cache
+    (``_CACHE_CELLS``) when there are any. Clustered cities get the resolution
+    their dense centre needs without a hand-tuned constant. The grid never
+    changes which nodes are found, only how fast.
     """
 
     def __init__(self, points: NDArray[np.float64], prob: NDArray, alias: NDArray) -> None:
