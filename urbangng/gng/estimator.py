@@ -618,9 +618,11 @@ class _SearchGrid:
     """
 
     def __init__(self, points: NDArray[np.float64], prob: NDArray, alias: NDArray) -> None:
-        lo = points.min(axis=0)
-        hi = points.max(axis=0)
-        span = np.maximum(hi - lo, 1e-9 * max(1.0, float(np.abs(points).max())))
+        # Column by column: a reduction along axis 0 of an (N, 2) array is
+        # several times slower than two over contiguous columns' strides.
+        lo = np.array([points[:, 0].min(), points[:, 1].min()])
+        hi = np.array([points[:, 0].max(), points[:, 1].max()])
+        span = np.maximum(hi - lo, 1e-9 * max(1.0, float(np.abs(np.concatenate([lo, hi])).max())))
         margin = 1e-6 * span
         self._lo = lo - margin
         self._span = span + 2 * margin
@@ -718,7 +720,7 @@ def _spread_start(
     eligible = len(pts) if w is None else int(np.count_nonzero(w > 0))
     size = _SPREAD_SAMPLE_PER_NODE * m
     if eligible > size:
-        pool = np.arange(len(pts)) if w is None else np.flatnonzero(w > 0)
+        pool = len(pts) if w is None else np.flatnonzero(w > 0)  # choice(n) draws as choice(arange(n))
         sample = np.sort(rng.choice(pool, size=size, replace=False))
     else:
         sample = np.arange(len(pts))
