@@ -130,7 +130,11 @@ def compile_cost(repeat: int) -> dict:
     return {key: statistics.median(values) for key, values in runs.items()} | {"runs": runs}
 
 
-def end_to_end_once(n: int, m: int) -> dict:
+#: The end-to-end modes: the paper's, and the boundary-aware one (polished nodes, constrained mesh).
+MODES = {"paper": {}, "constrained": {"reconstruction": "constrained", "lloyd_iter": 5}}
+
+
+def end_to_end_once(n: int, m: int, mode: str = "paper") -> dict:
     """One pipeline run in this process (called in a child process)."""
     from urbangng import TriangleMesh, simplify
 
@@ -139,7 +143,7 @@ def end_to_end_once(n: int, m: int) -> dict:
         t0 = time.perf_counter()
         mesh = TriangleMesh.from_points(points, crs=32633)
         t1 = time.perf_counter()
-        result = simplify(mesh, m, random_state=0)
+        result = simplify(mesh, m, random_state=0, **MODES[mode])
         t2 = time.perf_counter()
         result.to_file(Path(tmp) / "out.gpkg")
         t3 = time.perf_counter()
@@ -156,11 +160,11 @@ def end_to_end_once(n: int, m: int) -> dict:
     }
 
 
-def end_to_end(n: int, m: int, repeat: int) -> list[dict]:
+def end_to_end(n: int, m: int, repeat: int, mode: str = "paper") -> list[dict]:
     runs = []
     for _ in range(repeat):
         out = subprocess.run(
-            [sys.executable, __file__, "--child", str(n), str(m)], capture_output=True, text=True, check=True
+            [sys.executable, __file__, "--child", str(n), str(m), mode], capture_output=True, text=True, check=True
         )
         runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
     return runs
@@ -172,10 +176,10 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--end-to-end-only", action="store_true",
                         help="rerun only the end-to-end part; keep the throughput figures of the last run")
-    parser.add_argument("--child", nargs=2, type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--child", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        print(json.dumps(end_to_end_once(*args.child)))
+        print(json.dumps(end_to_end_once(int(args.child[0]), int(args.child[1]), args.child[2])))
         return
 
     n = 100_000 if args.quick else 1_000_000
@@ -220,12 +224,13 @@ def main() -> None:
         report["compile"] = compile_cost(args.repeat)
         print(f"first fit in a fresh process: cold cache {report['compile']['cold_s']:.1f} s, "
               f"warm {report['compile']['warm_s']:.1f} s", flush=True)
-    runs = end_to_end(n, 10_000, args.repeat)
-    summary = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
-    report["end_to_end"] = {"median": summary, "runs": runs}
-    print(f"end to end N={n:,} -> M=10,000: {summary['total_s']:.1f} s wall "
-          f"(mesh {summary['mesh_s']:.1f}, GNG2D + reconstruction {summary['gng_and_reconstruction_s']:.1f}, "
-          f"write {summary['write_s']:.1f}), peak RSS {summary['peak_rss_mb']:.0f} MB")
+    for mode in MODES:
+        runs = end_to_end(n, 10_000, args.repeat, mode)
+        summary = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
+        report["end_to_end" if mode == "paper" else f"end_to_end_{mode}"] = {"median": summary, "runs": runs}
+        print(f"end to end N={n:,} -> M=10,000 ({mode}): {summary['total_s']:.1f} s wall "
+              f"(mesh {summary['mesh_s']:.1f}, GNG2D + reconstruction {summary['gng_and_reconstruction_s']:.1f}, "
+              f"write {summary['write_s']:.1f}), peak RSS {summary['peak_rss_mb']:.0f} MB", flush=True)
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / name).write_text(json.dumps(report, indent=2) + "\n")
 

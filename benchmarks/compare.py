@@ -7,12 +7,15 @@ measures the result against the original:
 - gng-paper, gng-planar: GNG2D (defaults) and both reconstructions;
   gng-paper-1000: a third of the default budget (n_iter = 1000 * M), for
   the time at the error MiniBatchKMeans reaches;
-- kmeans-paper/-planar: full k-means (scikit-learn KMeans, k-means++, one
+- gng-paper-lloyd: GNG2D with the final Lloyd polish (lloyd_iter=5), the
+  paper's reconstruction; gng-constrained: the same nodes, triangulated
+  inside the simplified outline (reconstruction="constrained");
+- kmeans-paper/-planar/-constrained: full k-means (scikit-learn KMeans, k-means++, one
   start) centres through the same reconstructions; skipped when N * M > 2e9
   (one Lloyd pass then costs more than the whole GNG2D run);
 - minibatch-paper/-planar: MiniBatchKMeans centres (batch 4096, one start);
   skipped when N * M > 1e10 (its k-means++ start alone is O(3 M^2));
-- grid-paper/-planar: uniform-grid vertex clustering, the cell size chosen
+- grid-paper/-planar/-constrained: uniform-grid vertex clustering, the cell size chosen
   by bisection so that at most M cells, as close to M as the grid allows,
   are occupied; each cell's centroid is a node (n_nodes in the CSV says how
   many);
@@ -21,7 +24,15 @@ measures the result against the original:
   triangles; on a flat mesh every interior collapse costs nothing, so it
   keeps the outline and thins the interior arbitrarily.
 
-Meshes are unweighted, so every method optimises the same thing. Each method
+The meshes are unweighted, so every method optimises the same thing, but
+for one weighted synthetic city (floor area): there GNG2D draws its signals
+by weight, k-means and MiniBatchKMeans take the weights as sample_weight,
+grid cells take weighted centroids, and the table's error is the weighted
+one. The rows also count the simplified edges longer than 3 times the local
+node spacing (the distance from either end to its nearest other node) that
+run over more than that spacing of ground the original does not cover
+(long_bare_edges), and the constrained mesh's outline vertices
+(n_vertices - n_nodes). Each method
 runs in a fresh process on the saved mesh, after its imports and JIT
 warm-up, and reports its wall time (training or clustering plus
 reconstruction) and its peak resident memory: of the whole process (Python,
@@ -78,41 +89,48 @@ def inputs(max_n: int) -> dict[str, ug.TriangleMesh]:
     for n in (10_000, 100_000, 1_000_000):
         if n <= max_n:
             cases[f"synthetic {n:,}"] = lambda n=n: ug.mesh_from(datasets.synthetic_city(n, seed=0))
+    cases["synthetic 100,000 weighted"] = lambda: ug.mesh_from(datasets.synthetic_city(100_000, seed=0),
+                                                               weight="floor_area_m2")
     return cases
 
 
 # ------------------------------------------------------------------ methods
 def _reconstructed(mesh, centres, method):
     rec = ug.reconstruct(mesh, centres, method=method)
-    return rec.mesh, rec.inverted
+    return rec.mesh, rec.inverted, rec.n_nodes
 
 
 def run_gng(mesh, m, method):
     result = ug.simplify(mesh, m, random_state=SEED, reconstruction=method)
-    return result.simplified, result.inverted
+    return result.simplified, result.inverted, len(result.nodes)
 
 
 def run_gng_short(mesh, m, method):
     result = ug.simplify(mesh, m, random_state=SEED, reconstruction=method, n_iter=1000 * m)
-    return result.simplified, result.inverted
+    return result.simplified, result.inverted, len(result.nodes)
+
+
+def run_gng_lloyd(mesh, m, method):
+    result = ug.simplify(mesh, m, random_state=SEED, reconstruction=method, lloyd_iter=5)
+    return result.simplified, result.inverted, len(result.nodes)
 
 
 def run_kmeans(mesh, m, method):
     from sklearn.cluster import KMeans
 
-    centres = KMeans(m, n_init=1, random_state=SEED).fit(mesh.points).cluster_centers_
+    centres = KMeans(m, n_init=1, random_state=SEED).fit(mesh.points, sample_weight=mesh.weights).cluster_centers_
     return _reconstructed(mesh, centres, method)
 
 
 def run_minibatch(mesh, m, method):
     from sklearn.cluster import MiniBatchKMeans
 
-    centres = MiniBatchKMeans(m, n_init=1, batch_size=4096, random_state=SEED).fit(mesh.points).cluster_centers_
-    return _reconstructed(mesh, centres, method)
+    model = MiniBatchKMeans(m, n_init=1, batch_size=4096, random_state=SEED)
+    return _reconstructed(mesh, model.fit(mesh.points, sample_weight=mesh.weights).cluster_centers_, method)
 
 
-def grid_centres(points: np.ndarray, m: int) -> np.ndarray:
-    """Centroids of the vertices in each cell of the square grid with about ``m`` occupied cells."""
+def grid_centres(points: np.ndarray, m: int, weights: np.ndarray | None = None) -> np.ndarray:
+    """(Weighted) centroids of the vertices in each cell of the square grid with about ``m`` occupied cells."""
     lo = points.min(axis=0)
     extent = float(np.ptp(points, axis=0).max())
 
@@ -129,12 +147,16 @@ def grid_centres(points: np.ndarray, m: int) -> np.ndarray:
             large = side
     keys, inverse = cells(large)
     inverse = inverse.ravel()
-    count = np.bincount(inverse)
-    return np.column_stack([np.bincount(inverse, weights=points[:, k]) / count for k in (0, 1)])
+    w = np.ones(len(points)) if weights is None else weights
+    mass = np.bincount(inverse, weights=w)
+    # A cell whose vertices all weigh nothing keeps its plain centroid.
+    w = np.where(mass[inverse] > 0, w, 1.0)
+    mass = np.bincount(inverse, weights=w)
+    return np.column_stack([np.bincount(inverse, weights=points[:, k] * w) / mass for k in (0, 1)])
 
 
 def run_grid(mesh, m, method):
-    return _reconstructed(mesh, grid_centres(mesh.points, m), method)
+    return _reconstructed(mesh, grid_centres(mesh.points, m, mesh.weights), method)
 
 
 def run_random(mesh, m, method):
@@ -153,19 +175,24 @@ def run_quadric(mesh, m, method):
     faces = faces.astype(np.int64)
     a, b, c = xy[faces[:, 0]], xy[faces[:, 1]], xy[faces[:, 2]]
     signed = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
-    return ug.TriangleMesh(xy, faces, mesh.crs), signed < 0  # collapsed past a neighbour: folded
+    # collapsed past a neighbour: folded; every vertex counts as a node
+    return ug.TriangleMesh(xy, faces, mesh.crs), signed < 0, len(xy)
 
 
 METHODS = {
     "gng-paper": (run_gng, "paper", None),
     "gng-planar": (run_gng, "planar", None),
     "gng-paper-1000": (run_gng_short, "paper", None),
+    "gng-paper-lloyd": (run_gng_lloyd, "paper", None),
+    "gng-constrained": (run_gng_lloyd, "constrained", None),
     "kmeans-paper": (run_kmeans, "paper", "sklearn"),
     "kmeans-planar": (run_kmeans, "planar", "sklearn"),
+    "kmeans-constrained": (run_kmeans, "constrained", "sklearn"),
     "minibatch-paper": (run_minibatch, "paper", "sklearn"),
     "minibatch-planar": (run_minibatch, "planar", "sklearn"),
     "grid-paper": (run_grid, "paper", None),
     "grid-planar": (run_grid, "planar", None),
+    "grid-constrained": (run_grid, "constrained", None),
     "random-paper": (run_random, "paper", None),
     "random-planar": (run_random, "planar", None),
     "quadric": (run_quadric, None, "pyfqmr"),
@@ -184,15 +211,16 @@ def _status_mb(field: str) -> float:
 def child_main(name: str, m: int, mesh_file: str, out_file: str) -> None:
     """Run one method in this fresh process on a mesh saved by the parent; save its result."""
     data = np.load(mesh_file)
-    mesh = ug.TriangleMesh(data["points"], data["triangles"], str(data["crs"]))
+    weights = data["weights"] if data["weights"].size else None
+    mesh = ug.TriangleMesh(data["points"], data["triangles"], str(data["crs"]), weights)
     _warm_up(name)
     func, method, _ = METHODS[name]
     start_mb = _status_mb("VmRSS")
     start = time.perf_counter()
-    simplified, inverted = func(mesh, m, method)
+    simplified, inverted, n_nodes = func(mesh, m, method)
     seconds = time.perf_counter() - start
     np.savez(out_file, points=simplified.points, triangles=simplified.triangles, inverted=inverted,
-             seconds=seconds, peak_mb=_status_mb("VmHWM"), start_mb=start_mb)
+             n_nodes=n_nodes, seconds=seconds, peak_mb=_status_mb("VmHWM"), start_mb=start_mb)
 
 
 def _warm_up(name: str) -> None:
@@ -213,9 +241,33 @@ def measure(mesh: ug.TriangleMesh, mesh_file: Path, m: int, name: str) -> dict:
                    check=True, env=env)
     res = np.load(out_file)
     simplified = ug.TriangleMesh(res["points"], res["triangles"], mesh.crs)
-    row = evaluate_meshes(mesh, simplified, inverted=res["inverted"])
+    nodes = res["points"][: int(res["n_nodes"])]
+    row = evaluate_meshes(mesh, simplified, nodes=nodes, inverted=res["inverted"])
+    row.setdefault("quantization_rms_weighted_m", float("nan"))
+    row["long_bare_edges"] = long_bare_edges(mesh, simplified, nodes)
     return {"seconds": float(res["seconds"]), "peak_mb": float(res["peak_mb"]),
             "peak_above_start_mb": float(res["peak_mb"] - res["start_mb"]), **row}
+
+
+def long_bare_edges(original: ug.TriangleMesh, simplified: ug.TriangleMesh, nodes: np.ndarray) -> int:
+    """Simplified edges longer than 3 local node spacings that run over more than one spacing of bare ground.
+
+    The local node spacing of an edge is the larger, at its two ends, of the
+    distance to the nearest other node (for an outline vertex, to the second
+    nearest node); bare ground is ground the original mesh does not cover.
+    """
+    import shapely
+    from scipy.spatial import cKDTree
+
+    edges = simplified.edges
+    gap = cKDTree(nodes).query(simplified.points, k=2)[0][:, 1]
+    spacing = gap[edges].max(axis=1)
+    long = simplified.edge_lengths > 3 * spacing
+    if not long.any():
+        return 0
+    lines = shapely.linestrings(simplified.points[edges[long]])
+    bare = shapely.length(shapely.difference(lines, original.region()))
+    return int((bare > spacing[long]).sum())
 
 
 def run(max_n: int, only: list[str] | None) -> None:
@@ -236,7 +288,8 @@ def run(max_n: int, only: list[str] | None) -> None:
         mesh = build()
         covered_region(mesh)  # cached for every method's evaluation
         mesh_file = tmp / "mesh.npz"
-        np.savez(mesh_file, points=mesh.points, triangles=mesh.triangles, crs=mesh.crs.to_wkt())
+        np.savez(mesh_file, points=mesh.points, triangles=mesh.triangles, crs=mesh.crs.to_wkt(),
+                 weights=np.empty(0) if mesh.weights is None else mesh.weights)
         for divisor in (20, 100):
             m = mesh.n_vertices // divisor
             if m < 10:

@@ -18,7 +18,8 @@ FITTED = ["nodes_", "local_counter_", "n_relocated_", "n_dead_", "history_", "n_
           "n_epochs_", "n_grid_refills_"]
 #: A non-default value for every parameter, so that a parameter dropped anywhere shows.
 PLAIN = dict(n_nodes=12, eps_winner=0.2, eps_neighbor=0.01, epoch_length=300, n_iter=900, init="sample",
-             schedule="exponential", final_step_ratio=0.05, random_state=7, progress=False, n_jobs=1)
+             schedule="exponential", final_step_ratio=0.05, random_state=7, progress=False, n_jobs=1,
+             lloyd_iter=2)
 
 
 @pytest.fixture

@@ -103,6 +103,8 @@ def plain_evaluate(original, simplified, inverted):
         "quantization_rms_weighted_m": float(np.sqrt(np.average(d2, weights=original.weights))),
         "area_original_m2": region_o.area, "area_simplified_m2": region_s.area,
         "area_iou": shapely.intersection(region_o, region_s).area / shapely.union(region_o, region_s).area,
+        "area_bridged_m2": region_s.area - shapely.intersection(region_o, region_s).area,
+        "area_missed_m2": region_o.area - shapely.intersection(region_o, region_s).area,
         "hausdorff_m": plain_hausdorff(original, simplified),
         "components_original": topology(region_o)[0], "holes_original": topology(region_o)[1],
         "components_simplified": topology(region_s)[0], "holes_simplified": topology(region_s)[1],

@@ -684,12 +684,13 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
         "simplify", "simplify the mesh of a layer with GNG2D",
         functions=("urbangng.layers:mesh_from", "urbangng.simplification:simplify"), kinds=_MESH_KINDS,
         count="n_nodes", extra=(_WITH_MESH, _EVALUATE),
-        layers=lambda p: ["nodes", "edges", "triangles"] + (["mesh_vertices", "mesh_triangles"] if p.get("with_mesh")
-                                                            else []),
+        layers=lambda p: ["nodes", "edges", "triangles"]
+        + (["outline_vertices"] if p.get("reconstruction") == "constrained" else [])
+        + (["mesh_vertices", "mesh_triangles"] if p.get("with_mesh") else []),
         summary=f"{_SUMMARIES}:simplify_lines",
         check=("urbangng.layers:check_mesh_parameters", "urbangng.simplification:check_simplify_parameters"),
         kind_defaults=_AS_IS, overrides={**_MESH_OVERRIDES, "n_nodes": {"aliases": ("nodes",)},
-                                         "reconstruction": {"choices": ("paper", "planar")}},
+                                         "reconstruction": {"choices": ("paper", "planar", "constrained")}},
         runner=_run_simplify, stages_at_info=True, gdfs=_simplify_gdfs),
     Analysis(
         "density", "nodes where a built-up area's density should concentrate, with their catchments",

@@ -207,11 +207,15 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from urbangng.metrics import evaluate_meshes
     from urbangng.summaries import quality_lines
 
-    original, simplified, inverted = read_simplification(args.result, original=args.original, driver=args.format)
+    original, simplified, inverted, n_nodes = read_simplification(args.result, original=args.original,
+                                                                  driver=args.format)
     print(f"input mesh:  {original.n_vertices:,} vertices, {original.n_triangles:,} triangles "
           f"({original.crs.to_string()})")
-    print(f"simplified:  {simplified.n_vertices:,} nodes, {simplified.n_triangles:,} triangles")
-    print("\n".join(quality_lines(evaluate_meshes(original, simplified, inverted=inverted))))
+    outline = simplified.n_vertices - n_nodes
+    print(f"simplified:  {n_nodes:,} nodes, {simplified.n_triangles:,} triangles"
+          + (f", {outline:,} outline vertices" if outline else ""))
+    nodes = simplified.points[:n_nodes]
+    print("\n".join(quality_lines(evaluate_meshes(original, simplified, nodes=nodes, inverted=inverted))))
     return 0
 
 

@@ -112,8 +112,13 @@ def overlap_fraction(mesh: TriangleMesh) -> float:
 
 def area_iou(a: shapely.Geometry, b: shapely.Geometry) -> float:
     """Area of the intersection of two regions over the area of their union."""
-    union = shapely.union(a, b).area
-    return float(shapely.intersection(a, b).area / union) if union > 0 else 0.0
+    intersection, union = _shared_areas(a, b)
+    return intersection / union if union > 0 else 0.0
+
+
+def _shared_areas(a: shapely.Geometry, b: shapely.Geometry) -> tuple[float, float]:
+    """The areas of the intersection and of the union of two regions."""
+    return float(shapely.intersection(a, b).area), float(shapely.union(a, b).area)
 
 
 def hausdorff_distance(a: TriangleMesh, b: TriangleMesh) -> float:
@@ -209,6 +214,7 @@ def evaluate(simplification: Simplification) -> dict[str, Any]:
     report = evaluate_meshes(
         simplification.original,
         simplification.simplified,
+        nodes=simplification.nodes,  # not the outline vertices of reconstruction="constrained"
         inverted=simplification.inverted,
     )
     report["n_isolated"] = simplification.n_isolated
@@ -242,7 +248,9 @@ def evaluate_meshes(
         ``n_vertices``, ``n_nodes``, ``n_triangles``; ``quantization_mse_m2``,
         ``quantization_rms_m`` (per vertex) and, for a weighted original,
         ``quantization_rms_weighted_m``; ``area_original_m2``,
-        ``area_simplified_m2``, ``area_iou``, ``hausdorff_m``;
+        ``area_simplified_m2``, ``area_iou``, ``area_bridged_m2`` (covered by
+        the simplified mesh only: gaps it bridges), ``area_missed_m2``
+        (covered by the original only: false holes), ``hausdorff_m``;
         ``components_original``, ``components_simplified``,
         ``holes_original``, ``holes_simplified``; ``density_spearman``,
         ``density_exponent``, ``density_cells``; ``n_degenerate``,
@@ -292,7 +300,12 @@ def evaluate_meshes(
         report["quantization_rms_weighted_m"] = float(np.sqrt(np.average(d2, weights=original.weights)))
     report["area_original_m2"] = float(region_o.area)
     report["area_simplified_m2"] = float(region_s.area)
-    report["area_iou"] = area_iou(region_o, region_s)
+    shared, union = _shared_areas(region_o, region_s)
+    report["area_iou"] = shared / union if union > 0 else 0.0
+    # Where the two disagree: ground the simplified mesh covers outside the original (a corridor,
+    # hole or bay it bridges) and ground of the original it leaves out (a false hole).
+    report["area_bridged_m2"] = max(float(region_s.area) - shared, 0.0)
+    report["area_missed_m2"] = max(float(region_o.area) - shared, 0.0)
     report["hausdorff_m"] = hausdorff
     report["components_original"], report["holes_original"] = topology(region_o)
     report["components_simplified"], report["holes_simplified"] = topology(region_s)

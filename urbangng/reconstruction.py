@@ -31,11 +31,32 @@ polygons that do not overlap:
 
 Nodes in no kept triangle (in a strip narrower than the node spacing) stay
 isolated and are counted, not joined: joining them could fold the mesh.
+
+``method="constrained"`` keeps the nodes where training put them (so they keep
+their quantization error) and makes the mesh follow the city's outline instead:
+
+1. the region the original triangles cover is simplified (Douglas-Peucker,
+   topology kept: no ring is dropped and none crosses another) with a
+   tolerance of :data:`OUTLINE_TOLERANCE` times the node spacing
+   ``sqrt(area / M)``;
+2. the nodes and the vertices of the simplified outline are triangulated by a
+   constrained Delaunay triangulation (CDT) with the outline's rings as
+   constraint edges, and the triangles outside the outline or in its holes are
+   removed (even-odd depth from the constraints);
+3. vertices are associated with their nearest node (the nodes did not move).
+
+The mesh's vertices are the ``M`` nodes, in node order, followed by the
+outline vertices that are no node (weight 0). Every triangle lies inside the
+simplified outline and none overlaps another, every hole and separate part of
+the original keeps at least its simplified ring, and a node outside the
+simplified outline (the centroid of a curved row of buildings can lie off it)
+is in no triangle: it is counted as isolated.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,19 +90,24 @@ class Reconstruction:
         The simplified mesh; its vertices are the nodes, in node order, weighted
         by the summed weight of their associated vertices (their number when the
         original mesh is unweighted). With ``method="planar"``, boundary nodes
-        sit on the original outline.
+        sit on the original outline. With ``method="constrained"``, the
+        vertices of the simplified outline follow the nodes (weight 0).
     association : ndarray of shape (N,)
         The node of each original vertex.
     n_isolated : int
         ``paper``: nodes that ended in no mapped triangle and were joined by
-        step 4. ``planar``: nodes left in no triangle.
+        step 4. ``planar`` and ``constrained``: nodes left in no triangle.
     inverted : ndarray of bool, shape (L,)
         Per simplified triangle: the mapping turned it over (a fold). A
         triangle is inverted when most of the original triangles mapped onto
         it, taken in their own counter-clockwise vertex order, run clockwise
-        through its nodes. Always False for ``planar`` and for step-4 triangles.
+        through its nodes. Always False for ``planar``, ``constrained`` and
+        step-4 triangles.
     method : str
-        ``"paper"`` or ``"planar"``.
+        ``"paper"``, ``"planar"`` or ``"constrained"``.
+    n_nodes : int
+        The number of nodes: the first ``n_nodes`` vertices of :attr:`mesh`
+        (all of them but for ``constrained``).
     """
 
     mesh: TriangleMesh
@@ -89,10 +115,26 @@ class Reconstruction:
     n_isolated: int
     inverted: NDArray[np.bool_]
     method: str = "paper"
+    n_nodes: int = -1
+
+    def __post_init__(self) -> None:
+        if self.n_nodes < 0:  # every vertex is a node
+            object.__setattr__(self, "n_nodes", self.mesh.n_vertices)
 
 
 #: The reconstruction methods.
-METHODS = ("paper", "planar")
+METHODS = ("paper", "planar", "constrained")
+
+#: method="constrained" simplifies the covered region's outline with a
+#: Douglas-Peucker tolerance of OUTLINE_TOLERANCE times the node spacing
+#: sqrt(area / M). Measured on the bundled samples and synthetic cities at
+#: M = N/20 and N/100 (benchmarks/README.md): 0.1 keeps the area IoU at 0.96
+#: or more but on a 3-node mesh, with about as many outline vertices as
+#: nodes on the small samples, whose outlines have detail finer than the
+#: node spacing, and a few percent of them on the cities; 0.25 drops the IoU
+#: to 0.86-0.99, and 0.5 to 0.69-0.99. No ring is dropped: every hole and
+#: separate part keeps at least a triangle of outline.
+OUTLINE_TOLERANCE = 0.1
 
 
 def reconstruct(mesh: TriangleMesh, nodes: ArrayLike, *, method: str = "paper") -> Reconstruction:
@@ -104,10 +146,12 @@ def reconstruct(mesh: TriangleMesh, nodes: ArrayLike, *, method: str = "paper") 
         The original mesh.
     nodes : array-like of shape (M, 2)
         Trained node positions, in the mesh's CRS; at least 3.
-    method : {"paper", "planar"}
+    method : {"paper", "planar", "constrained"}
         ``paper``: the paper's four steps, folds and all. ``planar``: a valid,
         non-overlapping triangulation of the nodes over the original's covered
-        region (see the module's documentation).
+        region, boundary nodes moved onto its outline. ``constrained``: the
+        nodes where they are, triangulated with the simplified outline and
+        holes as constraints (see the module's documentation).
 
     Returns
     -------
@@ -122,6 +166,8 @@ def reconstruct(mesh: TriangleMesh, nodes: ArrayLike, *, method: str = "paper") 
     node_xy = as_points(nodes)
     if method == "planar":
         return _planar(mesh, node_xy)
+    if method == "constrained":
+        return _constrained(mesh, node_xy)
     m = len(node_xy)
     tree = cKDTree(node_xy)
     _, assoc = tree.query(mesh.points, workers=-1)
@@ -187,6 +233,79 @@ def _planar(mesh: TriangleMesh, node_xy: NDArray[np.float64]) -> Reconstruction:
     in_triangle[tri.ravel()] = True
     simplified = TriangleMesh(positions, tri, mesh.crs, _node_weights(mesh, assoc, m))
     return Reconstruction(simplified, assoc, int((~in_triangle).sum()), np.zeros(len(tri), bool), "planar")
+
+
+def _constrained(mesh: TriangleMesh, node_xy: NDArray[np.float64]) -> Reconstruction:
+    m = len(node_xy)
+    _, assoc = cKDTree(node_xy).query(mesh.points, workers=-1)
+    assoc = assoc.astype(np.int64)
+    region = mesh.region()
+    outline = shapely.simplify(region, OUTLINE_TOLERANCE * math.sqrt(region.area / m), preserve_topology=True)
+    ring_xy, ring_edges = _ring_edges(outline)
+    every = np.concatenate([node_xy, ring_xy])
+    # CDT takes each point once: a node repeated, or an outline vertex on a
+    # node, is given once (the node first), and the edges follow the survivor.
+    _, first, inverse = np.unique(every, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+    kept = np.sort(first)  # the points given to CDT, in node-then-outline order
+    rank = np.empty(len(every), np.int64)
+    rank[kept] = np.arange(len(kept))
+    of_point = rank[first[inverse]]  # each point's CDT vertex
+    edges = of_point[m + ring_edges]
+    edges = edges[edges[:, 0] != edges[:, 1]]
+    tri, cdt_xy = _cdt_inside(every[kept], edges)
+    # Final vertices: the nodes in node order, then the outline's own vertices
+    # (and any point CDT added where two rings touched).
+    outline_kept = kept[kept >= m]
+    final = np.empty(len(cdt_xy), np.int64)
+    final[: len(kept)] = np.where(kept < m, kept, m + np.searchsorted(outline_kept, kept))
+    final[len(kept):] = m + len(outline_kept) + np.arange(len(cdt_xy) - len(kept))
+    points = np.concatenate([node_xy, every[outline_kept], cdt_xy[len(kept):]])
+    tri = drop_degenerate(points, final[tri])
+    in_triangle = np.zeros(len(points), bool)
+    in_triangle[tri.ravel()] = True
+    n_isolated = int((~in_triangle[:m]).sum())
+    if n_isolated:
+        log.info("constrained reconstruction: %d of %d nodes lie off the simplified outline (or on another node) "
+                 "and are in no triangle", n_isolated, m)
+    weights = np.concatenate([_node_weights(mesh, assoc, m), np.zeros(len(points) - m)])
+    simplified = TriangleMesh(points, tri, mesh.crs, weights)
+    return Reconstruction(simplified, assoc, n_isolated, np.zeros(len(tri), bool), "constrained", m)
+
+
+def _ring_edges(outline: shapely.Geometry) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The vertices of every ring of a (Multi)Polygon, once each, and the ring edges between them (indices)."""
+    rings = shapely.get_rings(shapely.get_parts(outline))
+    xy, ring = shapely.get_coordinates(rings, return_index=True)
+    closing = np.r_[ring[1:] != ring[:-1], True]  # a ring's last point repeats its first
+    xy, ring = xy[~closing], ring[~closing]
+    idx = np.arange(len(xy))
+    starts = np.r_[True, ring[1:] != ring[:-1]]
+    first = np.maximum.accumulate(np.where(starts, idx, 0))  # each vertex's ring start
+    last_of_ring = np.r_[ring[1:] != ring[:-1], True]
+    nxt = np.where(last_of_ring, first, idx + 1)
+    return xy, np.column_stack([idx, nxt])
+
+
+def _cdt_inside(points: NDArray[np.float64], edges: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """CDT of ``points`` with constraint ``edges``, the triangles outside or in holes removed (even-odd).
+
+    Returns the triangles and every vertex of the triangulation: ``points``
+    first, then any point CDT added where two constraint edges crossed.
+    """
+    import pythoncdt
+
+    centre = (points.min(axis=0) + points.max(axis=0)) / 2
+    cdt = pythoncdt.Triangulation(
+        pythoncdt.VertexInsertionOrder.AUTO, pythoncdt.IntersectingConstraintEdges.TRY_RESOLVE, 0.0
+    )
+    cdt.insert_vertices(np.ascontiguousarray(points - centre))
+    cdt.insert_edges(np.ascontiguousarray(edges, dtype=np.uint32))
+    cdt.erase_outer_triangles_and_holes()
+    tri = cdt.triangles_array(copy=True)["vertices"].astype(np.int64)
+    vertices = cdt.vertices_array(copy=True)  # a record array of x and y
+    xy = np.column_stack([vertices["x"], vertices["y"]]) + centre
+    return tri, xy
 
 
 def _node_parts(mesh: TriangleMesh, owner: NDArray[np.int64], m: int) -> NDArray[np.int64]:

@@ -38,19 +38,20 @@ class Simplification(LayeredResult):
     original : TriangleMesh
         The input mesh.
     simplified : TriangleMesh
-        The mesh over the trained nodes (vertex ``j`` is node ``j``).
+        The mesh over the trained nodes (vertex ``j`` is node ``j``; with
+        ``constrained``, the outline vertices follow the nodes).
     association : ndarray of shape (N,)
         The node of each original vertex.
     model : GNG2D
         The fitted estimator (training history, counters, parameters).
     n_isolated : int
         ``paper``: nodes joined by the reconstruction's isolated-node step;
-        ``planar``: nodes left in no triangle.
+        ``planar`` and ``constrained``: nodes left in no triangle.
     inverted : ndarray of bool, shape (L,)
         Per simplified triangle, whether the reconstruction turned it over (a
         fold; see :class:`urbangng.Reconstruction`).
     reconstruction : str
-        ``"paper"`` or ``"planar"``.
+        ``"paper"``, ``"planar"`` or ``"constrained"``.
     """
 
     original: TriangleMesh
@@ -68,7 +69,16 @@ class Simplification(LayeredResult):
         The trained ones, except that ``planar`` moves boundary nodes onto the
         original outline.
         """
-        return self.simplified.points
+        return self.simplified.points[: self.model.n_nodes]
+
+    @property
+    def outline_vertices(self) -> NDArray[np.float64]:
+        """The simplified mesh's vertices that are no node, (B, 2): the outline of ``constrained``.
+
+        Empty for ``paper`` and ``planar``. Vertex ``M + i`` of
+        :attr:`simplified` is row ``i``.
+        """
+        return self.simplified.points[self.model.n_nodes:]
 
     @property
     def node_stats(self) -> pd.DataFrame:
@@ -83,19 +93,22 @@ class Simplification(LayeredResult):
             {
                 "n_vertices": np.bincount(self.association, minlength=m),
                 # The reconstruction weighs each node by its vertices' summed weight.
-                "weight": self.simplified.weights,
+                "weight": self.simplified.weights[:m],
                 "local_counter": self.model.local_counter_,
             },
             index=pd.RangeIndex(m, name="node_id"),
         )
 
     def to_gdfs(self) -> dict[str, gpd.GeoDataFrame]:
-        """Layers ``nodes`` (Point), ``edges`` (LineString) and ``triangles`` (Polygon).
+        """Layers ``nodes`` (Point), ``edges`` (LineString) and ``triangles`` (Polygon), and ``outline_vertices``.
 
         ``nodes``: ``node_id``, ``n_vertices``, ``weight``, ``local_counter``;
-        ``edges``: ``u``, ``v`` (node ids), ``length_m``; ``triangles``: ``a``,
-        ``b``, ``c`` (node ids, counter-clockwise), ``area_m2``, ``inverted``
-        (a fold of the paper's reconstruction). All in the mesh's CRS.
+        ``edges``: ``u``, ``v`` (vertex ids), ``length_m``; ``triangles``: ``a``,
+        ``b``, ``c`` (vertex ids, counter-clockwise), ``area_m2``, ``inverted``
+        (a fold of the paper's reconstruction). A vertex id below ``M`` is a
+        ``node_id``; with ``constrained``, the ids from ``M`` on are the
+        ``vertex_id`` of layer ``outline_vertices`` (Point, written for it only). All in
+        the mesh's CRS.
         """
         import geopandas as gpd
 
@@ -104,6 +117,10 @@ class Simplification(LayeredResult):
         mesh_layers = self.simplified.to_gdfs()  # its vertices are the nodes, which have more columns
         layers = {"nodes": nodes, "edges": mesh_layers["edges"], "triangles": mesh_layers["triangles"]}
         layers["triangles"].insert(len(layers["triangles"].columns) - 1, "inverted", self.inverted)
+        if self.reconstruction == "constrained":
+            ids = pd.RangeIndex(len(self.nodes), self.simplified.n_vertices)
+            layers["outline_vertices"] = gpd.GeoDataFrame(
+                {"vertex_id": ids}, geometry=shapely.points(self.outline_vertices), crs=self.simplified.crs)
         return layers
 
     def evaluate(self) -> dict[str, Any]:
@@ -148,11 +165,16 @@ def simplify(
         Number of nodes ``M``, 3 <= M < number of vertices.
     random_state : int, Generator or None
         Seed; the same seed gives bit-identical results.
-    reconstruction : {"paper", "planar"}
+    reconstruction : {"paper", "planar", "constrained"}
         ``paper``: the paper's triangulation phase, exactly (triangles can
         fold). ``planar``: a valid, non-overlapping triangulation of the nodes
-        over the original's covered region, boundary nodes on its outline (see
-        :func:`urbangng.reconstruction.reconstruct`).
+        over the original's covered region, boundary nodes on its outline.
+        ``constrained``: the nodes where training left them, triangulated
+        inside the original's simplified outline and holes (the mesh gains
+        the outline's vertices). See
+        :func:`urbangng.reconstruction.reconstruct`. With ``lloyd_iter=5``,
+        ``constrained`` keeps k-means' quantization error and the city's
+        outline at once (docs/quality.md).
     progress : bool
         Show a progress bar during training.
     **gng_params

@@ -47,6 +47,7 @@ RULES: dict[str, Style] = {
     "nodes": Style(color=NODES, field="weight", size=2.0),
     "edges": Style(color=SIMPLIFIED, size=0.4),
     "triangles": Style(color=SIMPLIFIED, outline_only=True, size=0.3),
+    "outline_vertices": Style(color=SIMPLIFIED, size=1.0),
     "vertices": Style(color=ORIGINAL, size=1.0),
     "mesh_vertices": Style(color=ORIGINAL, size=0.8),
     "mesh_triangles": Style(color=ORIGINAL, outline_only=True, size=0.15),

@@ -38,7 +38,8 @@ def quality_lines(r: dict[str, Any]) -> list[str]:
         f"error:       RMS distance vertex -> node {r['quantization_rms_m']:.2f} m "
         f"(mean squared {r['quantization_mse_m2']:.4g} m²){weighted}",
         f"shape:       area IoU {r['area_iou']:.4f}, Hausdorff {r['hausdorff_m']:.1f} m, "
-        f"area {r['area_simplified_m2'] / 1e6:.4f} of {r['area_original_m2'] / 1e6:.4f} km²",
+        f"area {r['area_simplified_m2'] / 1e6:.4f} of {r['area_original_m2'] / 1e6:.4f} km² "
+        f"({r['area_bridged_m2'] / 1e6:.4f} km² bridged outside it, {r['area_missed_m2'] / 1e6:.4f} km² missed)",
         f"topology:    components {r['components_simplified']} (input {r['components_original']}), "
         f"holes {r['holes_simplified']} (input {r['holes_original']})",
         f"density:     Spearman {r['density_spearman']:.3f} over {r['density_cells']} cells, "
@@ -56,9 +57,12 @@ def simplify_lines(run: AnalysisRun) -> list[str]:
     lines = [
         f"input mesh:  {mesh.n_vertices:,} vertices, {mesh.n_triangles:,} triangles ({_crs(mesh)})",
         f"simplified:  {len(result.nodes):,} nodes, {simple.n_triangles:,} triangles, "
-        f"{result.reconstruction} reconstruction ({result.n_isolated} isolated nodes {isolated})",
+        f"{result.reconstruction} reconstruction ({result.n_isolated} isolated nodes {isolated}"
+        + (f"; {len(result.outline_vertices):,} outline vertices" if result.reconstruction == "constrained" else "")
+        + ")",
         f"training:    {result.model.n_iter_:,} signals in {result.model.n_epochs_} epochs, "
-        f"last-epoch QE {result.model.history_[-1]:.4g} m²",
+        f"last-epoch QE {result.model.history_[-1]:.4g} m²"
+        + (f"; {result.model.n_lloyd_iter_} Lloyd iterations after it" if result.model.n_lloyd_iter_ else ""),
     ]
     if not run.params.get("evaluate", True):
         return lines + ["quality:     not measured (evaluate off: --no-evaluate)"]

@@ -30,6 +30,7 @@ from urbangng._validation import (
     has_more_distinct,
 )
 from urbangng.gng import _kernels
+from urbangng.gng.lloyd import lloyd_polish
 
 __all__ = ["GNG2D", "check_gng_parameters"]
 
@@ -67,8 +68,10 @@ _PROBE_QUERIES = 2048
 #: What fit learns: reading one of these before fit raises NotFittedError.
 _FITTED_ATTRIBUTES = frozenset({
     "nodes_", "local_counter_", "n_relocated_", "n_dead_", "history_",
-    "n_iter_", "epoch_length_", "n_epochs_", "n_grid_refills_",
+    "n_iter_", "epoch_length_", "n_epochs_", "n_grid_refills_", "n_lloyd_iter_",
 })
+#: Most Lloyd iterations of the polish: each costs one query of every point.
+_MAX_LLOYD_ITER = 10_000
 
 
 def check_gng_parameters(
@@ -84,6 +87,7 @@ def check_gng_parameters(
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
     n_jobs: int | None = 1,
+    lloyd_iter: int = 0,
     count_name: str = "n_nodes",
 ) -> None:
     """Check every :class:`GNG2D` parameter without the data; raise ParameterError on the first bad one.
@@ -100,7 +104,7 @@ def check_gng_parameters(
     ----------
     n_nodes, eps_winner, eps_neighbor, epoch_length, n_iter, init, schedule, final_step_ratio, random_state
         As for :class:`GNG2D` (types, defaults and ranges there).
-    progress, n_jobs
+    progress, n_jobs, lloyd_iter
         As for :class:`GNG2D` (types, defaults and ranges there).
     count_name : str, default "n_nodes"
         What the caller calls the node count (``n_points`` for hot points), for
@@ -130,6 +134,8 @@ def check_gng_parameters(
     if n_jobs != -1:
         check_integer("n_jobs", n_jobs, low=1, none=True,
                       what="a positive integer, -1 (every core) or None (1)")
+    check_integer("lloyd_iter", lloyd_iter, low=0, high=_MAX_LLOYD_ITER,
+                  what=f"an integer from 0 (no polish, the paper) to {_MAX_LLOYD_ITER:,}")
     total = int(n_iter) if n_iter is not None else 3000 * m
     length = int(epoch_length) if epoch_length is not None else 100 * m
     n_epochs = -(-total // length)
@@ -245,6 +251,16 @@ class GNG2D:
         with other work the mode ran slower than serial (every batch waits
         for both threads); it pays only where cores are idle
         (benchmarks/README.md).
+    lloyd_iter : int, default 0
+        Exact Lloyd (k-means) iterations after training, an integer from 0
+        to 10,000, default 0 (none: the paper's nodes). Each iteration moves
+        every node to the weighted centroid of the points nearest to it
+        (:func:`urbangng.gng.lloyd.lloyd_polish`); they stop early once no
+        point changes node. The polish can only lower the quantization
+        error. Measured from the default training: 5 iterations bring it from
+        1.02-1.09x to 0.87-1.04x full k-means' on the bundled samples and
+        synthetic cities (docs/quality.md). ``local_counter_``, ``history_``
+        and the other training statistics describe the training before it.
 
     Attributes
     ----------
@@ -269,6 +285,9 @@ class GNG2D:
         Times the search grid refiled nodes: one node carried to another
         cell's slots, or the whole grid sorted after many relocations (a
         speed diagnostic only).
+    n_lloyd_iter_ : int
+        Lloyd iterations the polish ran (at most ``lloyd_iter``; fewer once
+        converged).
 
     Reading any of these before :meth:`fit` raises
     :class:`urbangng.NotFittedError` (an ``AttributeError``, so
@@ -306,6 +325,7 @@ class GNG2D:
         random_state: int | np.random.Generator | None = None,
         progress: bool = False,
         n_jobs: int | None = 1,
+        lloyd_iter: int = 0,
     ) -> None:
         self.n_nodes = n_nodes
         self.eps_winner = eps_winner
@@ -318,6 +338,7 @@ class GNG2D:
         self.random_state = random_state
         self.progress = progress
         self.n_jobs = n_jobs
+        self.lloyd_iter = lloyd_iter
 
     def __repr__(self) -> str:
         # Every parameter, in the order of __init__: with plain values the repr
@@ -414,7 +435,7 @@ class GNG2D:
             self.n_nodes, eps_winner=self.eps_winner, eps_neighbor=self.eps_neighbor,
             epoch_length=self.epoch_length, n_iter=self.n_iter, init=self.init, schedule=self.schedule,
             final_step_ratio=self.final_step_ratio, random_state=self.random_state, progress=self.progress,
-            n_jobs=self.n_jobs,
+            n_jobs=self.n_jobs, lloyd_iter=self.lloyd_iter,
         )
 
     # --------------------------------------------------------------------- fit
@@ -560,6 +581,7 @@ class GNG2D:
             if bar is not None:
                 bar.close()
         n_relocated[:] = relocated_buf[: n_epochs - 1]
+        n_lloyd = lloyd_polish(pts, w, nodes, int(self.lloyd_iter))
 
         counts = np.full(n_epochs, epoch_length, np.float64)
         counts[-1] = n_iter - (n_epochs - 1) * epoch_length
@@ -572,6 +594,7 @@ class GNG2D:
         self.epoch_length_ = epoch_length
         self.n_epochs_ = n_epochs
         self.n_grid_refills_ = int(n_refills[0])
+        self.n_lloyd_iter_ = n_lloyd
         log.info(
             "GNG2D: %d nodes from %d points, %d signals in %d epochs; %d relocations; "
             "last-epoch QE %.4g",

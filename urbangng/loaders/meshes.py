@@ -26,6 +26,8 @@ class MeshLayers(NamedTuple):
     #: For a simplification's nodes: the number of original vertices they stand
     #: for (the sum of ``n_vertices``), else None.
     n_represented: int | None
+    #: Vertices read from the ``outline_vertices`` layer: the mesh's last ones.
+    n_outline: int = 0
 
 
 def layer_source(path: str | PathLike[str], layer: str, *, driver: str | None = None) -> tuple[Path, str | None]:
@@ -49,6 +51,7 @@ def read_mesh(
     vertices: str = "vertices",
     triangles: str = "triangles",
     driver: str | None = None,
+    outline_vertices: str | None = None,
 ) -> MeshLayers:
     """Rebuild a :class:`TriangleMesh` from layers written by urbangng.
 
@@ -65,6 +68,10 @@ def read_mesh(
         Polygon layer with vertex ids ``a``, ``b``, ``c``.
     driver : {"gpkg", "geojson"}, optional
         The format, when the suffix of ``path`` does not tell.
+    outline_vertices : str, optional
+        Point layer with ``vertex_id`` holding the mesh's vertices after the
+        nodes (``outline_vertices`` of ``simplify --reconstruction
+        constrained``); read when given and present.
 
     Returns
     -------
@@ -80,6 +87,9 @@ def read_mesh(
     points_gdf = _read(vpath, vlayer, vertices)
     tri_gdf = _read(tpath, tlayer, triangles)
     id_col = next((c for c in ("vertex_id", "node_id") if c in points_gdf.columns), None)
+    n_outline = 0
+    if outline_vertices is not None and id_col is not None:
+        points_gdf, n_outline = _with_outline(points_gdf, id_col, path, outline_vertices, driver)
     missing = [c for c in ("a", "b", "c") if c not in tri_gdf.columns]
     if id_col is None or missing:
         raise DataError(
@@ -90,7 +100,7 @@ def read_mesh(
         ids = points_gdf[id_col].to_numpy(dtype=np.int64)
         tri = tri_gdf[["a", "b", "c"]].to_numpy(dtype=np.int64)
         w = points_gdf["weight"].to_numpy(dtype=np.float64) if "weight" in points_gdf.columns else None
-        represented = (int(points_gdf["n_vertices"].to_numpy(dtype=np.int64).sum())
+        represented = (int(points_gdf["n_vertices"].fillna(0).to_numpy(dtype=np.int64).sum())
                        if "n_vertices" in points_gdf.columns else None)
         inverted = tri_gdf["inverted"].to_numpy(dtype=bool) if "inverted" in tri_gdf.columns else None
     except (TypeError, ValueError):
@@ -109,7 +119,24 @@ def read_mesh(
     if points_gdf.crs is None:
         raise DataError(f"layer {vertices!r} of {str(path)!r} has no CRS; urbangng always writes one")
     mesh = TriangleMesh(xy, tri, points_gdf.crs, weights)
-    return MeshLayers(mesh, inverted, represented)
+    return MeshLayers(mesh, inverted, represented, n_outline)
+
+
+def _with_outline(points_gdf, id_col: str, path, layer: str, driver: str | None):
+    """The vertex layer followed by the outline vertices (their ``vertex_id`` as ``id_col``), and how many."""
+    import pandas as pd
+
+    opath, olayer = layer_source(path, layer, driver=driver)
+    if not opath.exists() or (olayer is not None and not _has_layer(opath, olayer)):
+        return points_gdf, 0
+    outline = _read(opath, olayer, layer)
+    if "vertex_id" not in outline.columns:
+        raise DataError(f"layer {layer!r} of {str(opath)!r} needs a vertex_id column; is this file an urbangng output?")
+    outline = outline.rename(columns={"vertex_id": id_col})[[id_col, "geometry"]]
+    outline["weight"] = 0.0  # an outline vertex stands for no original vertex
+    if outline.crs != points_gdf.crs:
+        raise DataError(f"layer {layer!r} is not in the CRS of the nodes; is this file an urbangng output?")
+    return pd.concat([points_gdf, outline], ignore_index=True), len(outline)
 
 
 def _read(file: Path, layer: str | None, name: str):
@@ -121,8 +148,12 @@ def _read(file: Path, layer: str | None, name: str):
 
 def read_simplification(
     result: str | PathLike[str], *, original: str | PathLike[str] | None = None, driver: str | None = None
-) -> tuple[TriangleMesh, TriangleMesh, int | None]:
-    """A written simplification and the mesh it was simplified from: (original, simplified, inverted triangles).
+) -> tuple[TriangleMesh, TriangleMesh, NDArray[np.bool_] | None, int]:
+    """A written simplification and the mesh it was simplified from: (original, simplified, inverted, nodes).
+
+    ``inverted`` holds the triangles' fold flags (None when not written);
+    ``nodes`` is the number of nodes, the simplified mesh's first vertices
+    (the others are the outline vertices of ``--reconstruction constrained``).
 
     The original is the ``mesh_*`` layers of ``result`` (written by
     ``simplify --with-mesh``) unless ``original`` names a mesh that
@@ -139,12 +170,13 @@ def read_simplification(
         mesh = read_mesh(result, vertices="mesh_vertices", triangles="mesh_triangles", driver=driver).mesh
     else:
         mesh = read_mesh(original).mesh
-    simplified, inverted, represented = read_mesh(result, vertices="nodes", triangles="triangles", driver=driver)
+    simplified, inverted, represented, n_outline = read_mesh(result, vertices="nodes", triangles="triangles",
+                                                             driver=driver, outline_vertices="outline_vertices")
     if represented is not None and represented != mesh.n_vertices:
         raise UrbanGNGError(f"the result's nodes stand for {represented:,} vertices but the input mesh has "
                             f"{mesh.n_vertices:,}: this is not the mesh it was simplified from; pass the right one "
                             "with --original, or rerun simplify with --with-mesh")
-    return mesh, simplified, inverted
+    return mesh, simplified, inverted, simplified.n_vertices - n_outline
 
 
 def _has_layer(path: Path, layer: str) -> bool:
