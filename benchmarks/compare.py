@@ -30,7 +30,7 @@ by weight, k-means and MiniBatchKMeans take the weights as sample_weight,
 grid cells take weighted centroids, and the table's error is the weighted
 one. The rows also count the simplified edges longer than 3 times the local
 node spacing (the distance from either end to its nearest other node) that
-run over more than that spacing of ground the original does not cover
+stray more than that spacing from the ground the original covers
 (long_bare_edges), and the constrained mesh's outline vertices
 (n_vertices - n_nodes). Each method
 runs in a fresh process on the saved mesh, after its imports and JIT
@@ -245,16 +245,19 @@ def measure(mesh: ug.TriangleMesh, mesh_file: Path, m: int, name: str) -> dict:
     row = evaluate_meshes(mesh, simplified, nodes=nodes, inverted=res["inverted"])
     row.setdefault("quantization_rms_weighted_m", float("nan"))
     row["long_bare_edges"] = long_bare_edges(mesh, simplified, nodes)
+    row["outline_vertices"] = simplified.n_vertices - len(nodes)
     return {"seconds": float(res["seconds"]), "peak_mb": float(res["peak_mb"]),
             "peak_above_start_mb": float(res["peak_mb"] - res["start_mb"]), **row}
 
 
 def long_bare_edges(original: ug.TriangleMesh, simplified: ug.TriangleMesh, nodes: np.ndarray) -> int:
-    """Simplified edges longer than 3 local node spacings that run over more than one spacing of bare ground.
+    """Simplified edges longer than 3 local node spacings that stray more than one spacing from the original.
 
     The local node spacing of an edge is the larger, at its two ends, of the
     distance to the nearest other node (for an outline vertex, to the second
-    nearest node); bare ground is ground the original mesh does not cover.
+    nearest node); an edge strays over ground without data when a point of it
+    (17 evenly spaced, the ends included) lies farther than that spacing from
+    the ground the original mesh covers.
     """
     import shapely
     from scipy.spatial import cKDTree
@@ -265,9 +268,13 @@ def long_bare_edges(original: ug.TriangleMesh, simplified: ug.TriangleMesh, node
     long = simplified.edge_lengths > 3 * spacing
     if not long.any():
         return 0
-    lines = shapely.linestrings(simplified.points[edges[long]])
-    bare = shapely.length(shapely.difference(lines, original.region()))
-    return int((bare > spacing[long]).sum())
+    a, b = simplified.points[edges[long, 0]], simplified.points[edges[long, 1]]
+    t = np.linspace(0.0, 1.0, 17)
+    samples = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
+    region = original.region()
+    shapely.prepare(region)
+    stray = shapely.distance(region, shapely.points(samples.reshape(-1, 2))).reshape(len(a), -1).max(axis=1)
+    return int((stray > spacing[long]).sum())
 
 
 def run(max_n: int, only: list[str] | None) -> None:
@@ -317,8 +324,13 @@ def run(max_n: int, only: list[str] | None) -> None:
 def _append(row: dict, *, first: bool) -> None:
     """Write each row as it comes, so that a long run keeps what it measured."""
     RESULTS.mkdir(exist_ok=True)
+    if first:
+        fields = list(row)
+    else:  # the header's order: a weighted input's rows hold their keys in another order
+        with CSV.open(newline="") as fh:
+            fields = next(csv.reader(fh))
     with CSV.open("w" if first else "a", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(row))
+        writer = csv.DictWriter(fh, fieldnames=fields)
         if first:
             writer.writeheader()
         writer.writerow(row)
@@ -337,13 +349,17 @@ def report() -> None:
     order = {name: i for i, name in enumerate(dict.fromkeys(df.input))}
     df = df.assign(_i=df.input.map(order), _m=df.method.map({m: i for i, m in enumerate(METHODS)}))
     df = df.sort_values(["_i", "divisor", "_m"]).drop(columns=["_i", "_m"]).reset_index(drop=True)
-    ref = df[df.method == "kmeans-paper"].set_index(["input", "divisor"])["quantization_mse_m2"]
-    grid_ref = df[df.method == "grid-paper"].set_index(["input", "divisor"])["quantization_mse_m2"]
+    # A weighted input is judged by the weighted error (the one every method there optimises).
+    weighted = df.input.str.contains("weighted")
+    df["qe"] = np.where(weighted, df.quantization_rms_weighted_m ** 2, df.quantization_mse_m2)
+    ref = df[df.method == "kmeans-paper"].set_index(["input", "divisor"])["qe"]
+    grid_ref = df[df.method == "grid-paper"].set_index(["input", "divisor"])["qe"]
     key = list(zip(df.input, df.divisor, strict=True))
-    df["qe_vs_kmeans"] = [df.quantization_mse_m2.iloc[i] / ref.get(k, np.nan) for i, k in enumerate(key)]
-    df["qe_vs_grid"] = [df.quantization_mse_m2.iloc[i] / grid_ref.get(k, np.nan) for i, k in enumerate(key)]
-    shown = ["gng-paper", "gng-paper-1000", "gng-planar", "kmeans-paper", "kmeans-planar", "minibatch-paper",
-             "grid-paper", "grid-planar", "random-planar", "quadric"]
+    df["qe_vs_kmeans"] = [df.qe.iloc[i] / ref.get(k, np.nan) for i, k in enumerate(key)]
+    df["qe_vs_grid"] = [df.qe.iloc[i] / grid_ref.get(k, np.nan) for i, k in enumerate(key)]
+    shown = ["gng-paper", "gng-paper-lloyd", "gng-constrained", "gng-planar", "kmeans-paper", "kmeans-planar",
+             "kmeans-constrained", "minibatch-paper", "grid-paper", "grid-planar", "grid-constrained",
+             "random-planar", "quadric"]
     shown = [m for m in shown if m in set(df.method)]
     tables = [
         ("quantization error / k-means centres' (paper reconstruction)", "qe_vs_kmeans", "{:.3f}"),
@@ -353,6 +369,11 @@ def report() -> None:
         ("holes kept (simplified / original)", "holes", "{}"),
         ("connected parts (simplified / original)", "parts", "{}"),
         ("overlap, % of the covered area", "overlap_pct", "{:.2f}"),
+        ("ground bridged outside the original, % of its area", "bridged_pct", "{:.2f}"),
+        ("long bare edges (longer than 3 node spacings, over more than one of bare ground)", "long_bare_edges",
+         "{:.0f}"),
+        ("vertices beyond the nodes (the constrained mesh's outline; quadric's extra vertices)", "extra_vertices",
+         "{:.0f}"),
         ("wall time, s", "seconds", "{:.2f}"),
         ("peak resident memory of the process, MB", "peak_mb", "{:.0f}"),
         ("peak memory above the process's size at the start of the method, MB", "peak_above_start_mb", "{:.0f}"),
@@ -360,6 +381,8 @@ def report() -> None:
     df["holes"] = [f"{a}/{b}" for a, b in zip(df.holes_simplified, df.holes_original, strict=True)]
     df["parts"] = [f"{a}/{b}" for a, b in zip(df.components_simplified, df.components_original, strict=True)]
     df["overlap_pct"] = 100 * df.overlap_fraction
+    df["bridged_pct"] = 100 * df.area_bridged_m2 / df.area_original_m2
+    df["extra_vertices"] = np.where(df.method == "quadric", df.n_nodes - df.m, df.get("outline_vertices", np.nan))
     for divisor in sorted(set(df.divisor)):
         sub = df[df.divisor == divisor]
         for title, col, fmt in tables:

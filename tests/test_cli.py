@@ -35,8 +35,10 @@ def test_simplify_bundled_parcels_end_to_end(bubenec_path, tmp_path, capsys):
     assert rc == 0
     summary = capsys.readouterr().out
     assert "120 nodes" in summary and "EPSG:32633" in summary and str(out) in summary
+    # The planning output's defaults: the polished nodes, meshed inside the simplified outline.
+    assert "constrained reconstruction" in summary and "5 Lloyd iterations" in summary
     layers = spatial_layers(out)
-    assert set(layers) == {"nodes", "edges", "triangles"}
+    assert set(layers) == {"nodes", "edges", "triangles", "outline_vertices"}
     nodes = gpd.read_file(out, layer="nodes")
     # Web Mercator input is reprojected to UTM 33N, where Prague is.
     assert nodes.crs.to_epsg() == 32633
@@ -55,8 +57,14 @@ def test_simplify_to_geojson(bubenec_path, tmp_path):
     rc = main(["simplify", str(bubenec_path), "--layer", "buildings", "-n", "50", "-o", str(tmp_path / "b"),
                "--format", "geojson", "--seed", "0", "-q"])
     assert rc == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["b_edges.geojson", "b_edges.qml", "b_nodes.geojson",
-                                                          "b_nodes.qml", "b_triangles.geojson", "b_triangles.qml"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "b_edges.geojson", "b_edges.qml", "b_nodes.geojson", "b_nodes.qml", "b_outline_vertices.geojson",
+        "b_outline_vertices.qml", "b_triangles.geojson", "b_triangles.qml"]
+    # And read back: the outline vertices follow the nodes.
+    from urbangng.loaders.meshes import read_mesh
+
+    mesh = read_mesh(tmp_path / "b.geojson", vertices="nodes", outline_vertices="outline_vertices").mesh
+    assert mesh.n_vertices > 50 and mesh.triangles.max() >= 50
 
 
 @pytest.mark.slow

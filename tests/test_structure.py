@@ -37,7 +37,8 @@ LAYERS: list[tuple[str, ...]] = [
     # The pipeline, in DESIGN.md's order.
     ("urbangng.loaders",),
     # loaders.meshes reads back a TriangleMesh urbangng wrote: the loader of the mesh stage's own output.
-    ("urbangng.mesh", "urbangng.loaders.meshes"),
+    # barriers: the corridors a mesh must not bridge, cut from it as it is made.
+    ("urbangng.mesh", "urbangng.loaders.meshes", "urbangng.barriers"),
     ("urbangng.gng",),
     ("urbangng.reconstruction", "urbangng.layers"),
     # metrics.evaluate takes a Simplification and Simplification.evaluate calls it: one layer.

@@ -600,11 +600,18 @@ def _run_mesh(run: AnalysisRun, data: Any, call: dict[str, Any], **_: Any) -> An
     return mesh_from(data, **call)
 
 
+#: The planning output's Lloyd polish: `urbangng simplify` and a case file's simplify polish the nodes
+#: by default (simplify() in Python keeps the paper's nodes, which the planning uses build on).
+SIMPLIFY_LLOYD_ITER = 5
+
+
 def _run_simplify(run: AnalysisRun, data: Any, call: dict[str, Any], *, random_state: Any, progress: bool) -> Any:
     from urbangng.layers import mesh_from
     from urbangng.simplification import simplify
 
     mesh = mesh_from(data, **_split(call, mesh_from))
+    if call.get("lloyd_iter") is None:
+        call["lloyd_iter"] = SIMPLIFY_LLOYD_ITER
     return simplify(mesh, call.pop("n_nodes"), random_state=random_state, progress=progress, **call)
 
 
@@ -667,6 +674,17 @@ _MESH_OVERRIDES = {
     "max_edge": {"metavar": "METRES", "low": 0.0},
     "densify": {"metavar": "METRES", "low": 0.1},
     "weight": {"metavar": "COLUMN"},
+    "barriers": {"type": str, "reference": "geometries", "metavar": "FILE",
+                 "help": "lines or polygons the mesh must not bridge (rivers, railways, motorways); a street's "
+                         "crossing of one (a bridge) keeps its triangles"},
+}
+#: The planning output's reconstruction and polish (simplify() in Python keeps the paper's defaults).
+_SIMPLIFY_OVERRIDES = {
+    "reconstruction": {"choices": ("paper", "planar", "constrained"), "default": "constrained",
+                       "help": "constrained: the nodes kept, meshed inside the simplified outline; "
+                               "paper: the paper's (it folds); planar: boundary nodes on the outline"},
+    "lloyd_iter": {"help": f"exact Lloyd (k-means) iterations after training (default here: {SIMPLIFY_LLOYD_ITER}; "
+                           "0: the paper's nodes)"},
 }
 _STUDY_AREA = {"type": str, "reference": "features", "metavar": "FILE",
                "help": "polygon layer to tile (default: where the features are); features outside are left out"}
@@ -690,7 +708,7 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
         summary=f"{_SUMMARIES}:simplify_lines",
         check=("urbangng.layers:check_mesh_parameters", "urbangng.simplification:check_simplify_parameters"),
         kind_defaults=_AS_IS, overrides={**_MESH_OVERRIDES, "n_nodes": {"aliases": ("nodes",)},
-                                         "reconstruction": {"choices": ("paper", "planar", "constrained")}},
+                                         **_SIMPLIFY_OVERRIDES},
         runner=_run_simplify, stages_at_info=True, gdfs=_simplify_gdfs),
     Analysis(
         "density", "nodes where a built-up area's density should concentrate, with their catchments",

@@ -22,6 +22,7 @@ from urbangng._validation import (
     read_weights,
     weight_spec,
 )
+from urbangng.barriers import barrier_geometries, check_barriers, crossed_triangles
 from urbangng.loaders.roads import ROAD_CLASS_WEIGHTS
 from urbangng.mesh import TriangleMesh
 from urbangng.projection import to_metric
@@ -58,6 +59,7 @@ def mesh_from(
     clip: Any = "auto",
     max_edge: float | None = None,
     densify: float | None = None,
+    barriers: Any = None,
 ) -> TriangleMesh:
     """Delaunay mesh of a layer's features, weighted and clipped to where they are.
 
@@ -104,6 +106,16 @@ def mesh_from(
         spacing that would put more points on the streets than the memory
         holds (about 1 KiB each, :data:`urbangng.resources.DENSIFY_BYTES_PER_POINT`)
         is refused before any is made, with the smallest spacing that fits.
+    barriers : GeoDataFrame, GeoSeries or shapely geometry, optional
+        Corridors the mesh must not bridge: rivers, railways, motorways, as
+        lines or polygons (a layer in its own CRS, reprojected; a bare
+        geometry in the mesh's CRS). Every triangle whose interior a barrier
+        crosses is dropped, except, for a street network, the triangles that
+        touch a street crossing the barrier (a bridge, to its two ends): there
+        the data says the corridor is crossed (:mod:`urbangng.barriers`). Without
+        barriers, a corridor narrower than about 1.5 times the points'
+        spacing looks like any other gap between points and stays meshed
+        (measured in docs/quality.md).
 
     Returns
     -------
@@ -128,7 +140,8 @@ def mesh_from(
     from urbangng.loaders.roads import RoadNetwork
 
     roads = isinstance(layer, RoadNetwork)
-    check_mesh_parameters(points=points, weight=weight, clip=clip, max_edge=max_edge, densify=densify, roads=roads)
+    check_mesh_parameters(points=points, weight=weight, clip=clip, max_edge=max_edge, densify=densify, roads=roads,
+                          barriers=barriers)
     if roads:
         xy, w, crs = _road_points(layer, weight, densify)
     else:
@@ -137,10 +150,17 @@ def mesh_from(
     mesh = TriangleMesh.from_points(xy, crs=crs, weights=w, max_edge=max_edge)
     keep = _clip_mask(mesh, clip)
     if not keep.all():
-        if not keep.any():
-            raise DataError("clipping removed every triangle: the study area misses the layer")
         log.info("clip=%s dropped %d of %d triangles", "auto" if isinstance(clip, str) else "polygon",
                  int((~keep).sum()), len(keep))
+    if barriers is not None:
+        streets = np.asarray(layer.streets.geometry.values) if roads else None
+        crossed = crossed_triangles(mesh.points, mesh.triangles, barrier_geometries(barriers, mesh.crs), streets)
+        log.info("barriers dropped %d of %d triangles", int((crossed & keep).sum()), len(keep))
+        keep &= ~crossed
+    if not keep.all():
+        if not keep.any():
+            raise DataError("clipping removed every triangle: the study area misses the layer"
+                            + (", or the barriers cross every triangle" if barriers is not None else ""))
         mesh = TriangleMesh(mesh.points, mesh.triangles[keep], mesh.crs, mesh.weights, mesh.input_vertex)
     return mesh
 
@@ -153,6 +173,7 @@ def check_mesh_parameters(
     max_edge: float | None = None,
     densify: float | None = None,
     roads: bool | None = None,
+    barriers: Any = None,
 ) -> None:
     """Check every parameter of :func:`mesh_from` without the layer; raise ParameterError on the first bad one.
 
@@ -193,6 +214,7 @@ def check_mesh_parameters(
     else:
         weight_spec("weight", weight)
     _check_clip(clip)
+    check_barriers(barriers)
     check_number("max_edge", max_edge, low=0.0, low_open=True, none=True, what="a positive length in metres")
     check_number("densify", densify, low=0.0, low_open=True, none=True, what="a positive spacing in metres")
     if densify is not None and densify < resources.DENSIFY_MIN_M:

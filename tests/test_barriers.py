@@ -1,0 +1,119 @@
+"""Corridors a mesh must not bridge (mesh_from(barriers=...)), and the bridges that cross them."""
+
+from __future__ import annotations
+
+import geopandas as gpd
+import numpy as np
+import pytest
+import shapely
+from conftest import UTM33N
+
+from urbangng import load_roads, mesh_from
+from urbangng._errors import CRSError, ParameterError
+from urbangng.metrics import topology
+
+ORIGIN = np.array([440_000.0, 4_470_000.0])
+RIVER = (700.0, 950.0)  # a river band 250 m wide across the town, y from 700 to 950 m
+BRIDGE_X = 600.0
+
+
+def street_grid(block: float = 100.0, bridge: bool = True) -> gpd.GeoDataFrame:
+    """A 1.5 km x 1.6 km street grid, no street in the river band but (optionally) one bridge."""
+    xs, ys = np.arange(0, 1501, block), np.arange(0, 1601, block)
+    on_land = ys[(ys <= RIVER[0]) | (ys >= RIVER[1])]
+    segs = [shapely.LineString([(x, y), (x + block, y)]) for x in xs[:-1] for y in on_land]
+    below, above = on_land[on_land <= RIVER[0]], on_land[on_land >= RIVER[1]]
+    for side in (below, above):
+        segs += [shapely.LineString([(x, a), (x, b)]) for x in xs for a, b in zip(side[:-1], side[1:], strict=True)]
+    if bridge:
+        segs.append(shapely.LineString([(BRIDGE_X, below.max()), (BRIDGE_X, above.min())]))
+    lines = shapely.transform(np.asarray(segs), lambda a: a + ORIGIN)
+    return gpd.GeoDataFrame({"highway": ["residential"] * len(segs)}, geometry=lines, crs=25830)
+
+
+def river(width_inset: float = 0.0) -> gpd.GeoSeries:
+    band = shapely.box(-500.0, RIVER[0] + 30 + width_inset, 2000.0, RIVER[1] - 30 - width_inset)
+    return gpd.GeoSeries([shapely.transform(band, lambda a: a + ORIGIN)], crs=25830)
+
+
+def water_covered(mesh) -> float:
+    return shapely.intersection(mesh.region(), river(width_inset=10.0).iloc[0]).area
+
+
+def test_a_street_mesh_bridges_a_river_only_at_its_bridge():
+    roads = load_roads(street_grid())
+    plain = mesh_from(roads)
+    assert water_covered(plain) > 100_000  # the river looks like any block: the spacing clip meshes it
+    cut = mesh_from(roads, barriers=river())
+    # What is left over the water is the triangles at the bridge, within a block of it; the town stays whole.
+    assert 0 < water_covered(cut) < 0.15 * water_covered(plain)
+    near_bridge = shapely.buffer(shapely.LineString([ORIGIN + [BRIDGE_X, 0], ORIGIN + [BRIDGE_X, 1600]]), 110)
+    assert shapely.difference(shapely.intersection(cut.region(), river().iloc[0]), near_bridge).area == 0
+    assert topology(cut.region())[0] == 1
+    without_bridge = mesh_from(load_roads(street_grid(bridge=False)), barriers=river())
+    assert water_covered(without_bridge) == 0 and topology(without_bridge.region())[0] == 2
+
+
+def test_a_railway_line_splits_a_point_mesh():
+    rng = np.random.default_rng(0)
+    points = gpd.GeoDataFrame(geometry=shapely.points(rng.random((3000, 2)) * 1000 + 500_000), crs=UTM33N)
+    rail = shapely.LineString([(500_000, 500_480), (501_000, 500_520)])
+    plain = mesh_from(points)
+    cut = mesh_from(points, barriers=rail)
+    assert topology(plain.region())[0] == 1 and topology(cut.region())[0] == 2
+    assert not shapely.relate_pattern(shapely.polygons(cut.points[cut.triangles]), rail, "T********").any()
+    # Every triangle the rail does not cross is kept.
+    crossed = shapely.relate_pattern(shapely.polygons(plain.points[plain.triangles]), rail, "T********")
+    assert cut.n_triangles == plain.n_triangles - crossed.sum()
+
+
+def test_a_motorway_given_as_street_and_barrier_splits_the_town():
+    # The town's two halves meet only at a motorway through the river band, with junctions every
+    # 100 m along it but no street across: the motorway runs beside the corridor, it crosses nothing.
+    grid = street_grid(bridge=False)
+    y = (RIVER[0] + RIVER[1]) / 2
+    motorway = [shapely.LineString([ORIGIN + [x, y], ORIGIN + [x + 100, y]]) for x in range(0, 1500, 100)]
+    with_motorway = gpd.GeoDataFrame({"highway": ["motorway"] * len(motorway)}, geometry=motorway, crs=25830)
+    roads = load_roads(gpd.pd.concat([grid, with_motorway], ignore_index=True))
+    assert topology(mesh_from(roads).region())[0] == 1
+    line = shapely.LineString([ORIGIN + [0, y], ORIGIN + [1500, y]])
+    cut = mesh_from(roads, barriers=line)
+    assert not shapely.intersects(shapely.polygons(cut.points[cut.triangles]), line).any()
+    assert topology(cut.region())[0] == 2
+    # A street across it (an overpass, no junction with it) is a crossing: the town is joined there.
+    overpass = gpd.GeoDataFrame({"highway": ["residential"]}, geometry=[
+        shapely.LineString([ORIGIN + [650, RIVER[0]], ORIGIN + [650, RIVER[1]]])], crs=25830)
+    joined = mesh_from(load_roads(gpd.pd.concat([grid, with_motorway, overpass], ignore_index=True)),
+                       barriers=line)
+    assert topology(joined.region())[0] == 1
+
+
+def test_barriers_in_another_crs_are_reprojected():
+    roads = load_roads(street_grid())
+    in_degrees = river().to_crs(4326)
+    a, b = mesh_from(roads, barriers=river()), mesh_from(roads, barriers=in_degrees)
+    assert a.n_triangles == b.n_triangles
+
+
+@pytest.mark.parametrize(("bad", "error", "match"), [
+    ("river.gpkg", ParameterError, "read the file first"),
+    (shapely.Point(0, 0), ParameterError, "line or polygon"),
+    (gpd.GeoSeries([shapely.Point(500_000, 4_470_000)], crs=25830), ParameterError, "lines or polygons, got Point"),
+    (gpd.GeoSeries([shapely.box(0, 0, 1, 1)]), CRSError, "no CRS"),
+])
+def test_bad_barriers_are_refused_with_what_to_do(bad, error, match):
+    with pytest.raises(error, match=match):
+        mesh_from(load_roads(street_grid()), barriers=bad)
+
+
+def test_the_cli_reads_a_barrier_file(tmp_path):
+    from urbangng.cli import main
+    from urbangng.loaders.meshes import read_mesh
+
+    streets, water = tmp_path / "streets.gpkg", tmp_path / "river.gpkg"
+    street_grid().to_file(streets, engine="pyogrio")
+    gpd.GeoDataFrame(geometry=river()).to_file(water, engine="pyogrio")
+    out = tmp_path / "mesh.gpkg"
+    assert main(["mesh", str(streets), "--kind", "roads", "--barriers", str(water), "-o", str(out), "-q"]) == 0
+    mesh = read_mesh(out).mesh
+    assert water_covered(mesh) < 0.15 * water_covered(mesh_from(load_roads(street_grid())))
