@@ -9,7 +9,7 @@ import shapely
 from conftest import UTM33N
 
 from urbangng import load_roads, mesh_from
-from urbangng._errors import CRSError, ParameterError
+from urbangng._errors import CRSError, DataError, ParameterError
 from urbangng.metrics import topology
 
 ORIGIN = np.array([440_000.0, 4_470_000.0])
@@ -117,3 +117,57 @@ def test_the_cli_reads_a_barrier_file(tmp_path):
     assert main(["mesh", str(streets), "--kind", "roads", "--barriers", str(water), "-o", str(out), "-q"]) == 0
     mesh = read_mesh(out).mesh
     assert water_covered(mesh) < 0.15 * water_covered(mesh_from(load_roads(street_grid())))
+
+
+# ------------------------------------------------------------- from OpenStreetMap
+def test_an_extract_gives_its_railways_and_water_at_grade():
+    from urbangng import datasets, load_barriers
+    from urbangng.loaders.osm import osm_tag, read_osm_layer
+
+    path = datasets.get_path("helsinki")
+    barriers = load_barriers(path)
+    assert barriers.crs.to_epsg() == 32635 and set(barriers.barrier) == {"railway", "water"}
+    lines = read_osm_layer(path, "lines")
+    rail = lines[lines.railway.isin(["rail", "light_rail", "narrow_gauge", "subway"])]
+    above_or_below = (osm_tag(rail, "bridge").notna() & (osm_tag(rail, "bridge") != "no")) | (
+        osm_tag(rail, "tunnel").notna() & (osm_tag(rail, "tunnel") != "no"))
+    assert (barriers.barrier == "railway").sum() == (~above_or_below).sum() > 0  # trams and bridges are no barrier
+    with pytest.raises(DataError, match="no railway, motorway, river or water"):
+        load_barriers(datasets.get_path("leeds"))
+
+
+def test_the_helsinki_rail_yard_is_not_meshed_over():
+    from urbangng import datasets, load_barriers, load_buildings
+
+    path = datasets.get_path("helsinki")
+    buildings, barriers = load_buildings(path), load_barriers(path)
+    plain, cut = mesh_from(buildings), mesh_from(buildings, barriers=barriers)
+    rails = np.asarray(barriers.to_crs(cut.crs).geometry[barriers.barrier == "railway"].values)
+    triangles = shapely.polygons(cut.points[cut.triangles])
+    assert not shapely.STRtree(triangles).query(shapely.buffer(rails, 0.001), predicate="overlaps").size
+    assert cut.region().area < 0.95 * plain.region().area  # the yard north of the station opens
+    # A pond inside a triangle cuts nothing: only the triangles a barrier runs through go.
+    assert plain.n_triangles - cut.n_triangles < 60
+
+
+def test_the_command_line_takes_the_extract_as_its_own_barriers(tmp_path):
+    from urbangng import datasets
+    from urbangng.cli import main
+
+    path = str(datasets.get_path("helsinki"))
+    out = tmp_path / "simplified.gpkg"
+    assert main(["simplify", path, "--kind", "buildings", "-n", "40", "--barriers", path, "-o", str(out),
+                 "--seed", "0", "-q"]) == 0
+    with_barriers = gpd.read_file(out, layer="triangles").union_all().area
+    assert main(["simplify", path, "--kind", "buildings", "-n", "40", "-o", str(tmp_path / "plain.gpkg"),
+                 "--seed", "0", "-q"]) == 0
+    assert with_barriers < 0.95 * gpd.read_file(tmp_path / "plain.gpkg", layer="triangles").union_all().area
+
+
+def test_a_plain_layer_of_points_is_no_barrier(tmp_path):
+    from urbangng import load_barriers
+
+    points = gpd.GeoDataFrame(geometry=[shapely.Point(500_000, 4_470_000)], crs=25830)
+    with pytest.raises(DataError, match="no line or polygon"):
+        load_barriers(points)
+    assert list(load_barriers(river().to_frame("geometry")).barrier) == ["layer"]

@@ -36,7 +36,7 @@ if TYPE_CHECKING:
     from urbangng.export import write_layers
     from urbangng.gng import GNG2D
     from urbangng.layers import check_mesh_parameters, mesh_from
-    from urbangng.loaders import RoadNetwork, load_buildings, load_parcels, load_roads, read_layer
+    from urbangng.loaders import RoadNetwork, load_barriers, load_buildings, load_parcels, load_roads, read_layer
     from urbangng.mesh import TriangleMesh
     from urbangng.metrics import evaluate, evaluate_meshes
     from urbangng.projection import to_metric
@@ -65,6 +65,7 @@ __all__ = [
     "load_buildings",
     "load_parcels",
     "load_roads",
+    "load_barriers",
     "RoadNetwork",
     "to_metric",
     "write_layers",
@@ -100,6 +101,7 @@ _LAZY = {
     "load_buildings": "urbangng.loaders",
     "load_parcels": "urbangng.loaders",
     "load_roads": "urbangng.loaders",
+    "load_barriers": "urbangng.loaders",
     "RoadNetwork": "urbangng.loaders",
     "to_metric": "urbangng.projection",
     "write_layers": "urbangng.export",

@@ -57,6 +57,8 @@ KINDS = {
     "buildings": "building footprints, with floor_area_m2 and dwellings (load_buildings)",
     "parcels": "cadastral parcels, with area_m2 (load_parcels)",
     "roads": "a street network: an OSM extract or a line layer (load_roads)",
+    "barriers": "corridors a mesh must not bridge: an OSM extract's railways, motorways, rivers and water, "
+                "or a line or polygon layer (load_barriers)",
 }
 #: Older names of kinds.
 KIND_ALIASES = {"points": "features"}
@@ -476,7 +478,7 @@ def load_input(
 
     Parameters
     ----------
-    kind : {"geometries", "features", "buildings", "parcels", "roads"}
+    kind : {"geometries", "features", "buildings", "parcels", "roads", "barriers"}
         How to read it (:data:`KINDS`); ``"points"`` is an old name of ``"features"``.
     source : path or GeoDataFrame
         A file GDAL reads, an OSM extract (``.osm``, ``.osm.pbf``, ``.osm.bz2``), or a GeoDataFrame.
@@ -508,6 +510,8 @@ def load_input(
         return loaders.load_buildings(source, **crs)
     if kind == "parcels":
         return loaders.load_parcels(source, **crs)
+    if kind == "barriers":
+        return loaders.load_barriers(source, **crs)
     layer_gdf = source if not isinstance(source, (str, Path)) else loaders.read_layer(source, layer=layer)
     return to_metric(layer_gdf, assume_crs=assume_crs, check_crs=check_crs)
 
@@ -674,9 +678,9 @@ _MESH_OVERRIDES = {
     "max_edge": {"metavar": "METRES", "low": 0.0},
     "densify": {"metavar": "METRES", "low": 0.1},
     "weight": {"metavar": "COLUMN"},
-    "barriers": {"type": str, "reference": "geometries", "metavar": "FILE",
-                 "help": "lines or polygons the mesh must not bridge (rivers, railways, motorways); a street's "
-                         "crossing of one (a bridge) keeps its triangles"},
+    "barriers": {"type": str, "reference": "barriers", "metavar": "FILE",
+                 "help": "rivers, railways, motorways the mesh must not bridge: an OSM extract (its own) or a line "
+                         "or polygon layer; a street crossing one (a bridge) keeps its triangles"},
 }
 #: The planning output's reconstruction and polish (simplify() in Python keeps the paper's defaults).
 _SIMPLIFY_OVERRIDES = {

@@ -4,7 +4,7 @@ A mesh of building points or street junctions cannot tell a river 150 m wide
 from a street block of the same size: both are ground without a point inside
 (measured in ``docs/quality.md``). When the planner has the corridors, as
 lines or polygons, :func:`mesh_from(..., barriers=...) <urbangng.mesh_from>`
-drops every triangle whose interior a barrier crosses, except where the data
+drops every triangle that a barrier crosses, except where the data
 says the corridor is crossed: for a street network, the triangles that touch
 a street crossing the barrier (a bridge, a level crossing) are kept, so the
 mesh stays joined there and only there.
@@ -89,7 +89,11 @@ def crossed_triangles(
     barriers: NDArray,
     crossings_of: NDArray | None = None,
 ) -> NDArray[np.bool_]:
-    """Per triangle, whether a barrier crosses its interior where no crossing of ``crossings_of`` lies.
+    """Per triangle, whether a barrier crosses it where no crossing of ``crossings_of`` lies.
+
+    A line barrier crosses a triangle whose interior it meets; a polygon
+    barrier one it runs through, meeting the insides of at least two of its
+    edges (a pond inside a triangle, or a bank denting one edge, does not).
 
     Parameters
     ----------
@@ -121,6 +125,14 @@ def crossed_triangles(
     # touching a triangle's edge or corner crosses nothing).
     b, t = tree.query(areas, predicate="intersects")
     meets = shapely.relate_pattern(polygons[t], areas[b], _INTERIORS_MEET)
+    # A polygon barrier crosses a triangle when it runs through it: in through one edge and out through
+    # another. A pond or a fountain inside a triangle, or a bank that dents one edge, cuts nothing.
+    area_pairs = np.flatnonzero(meets & ~lines[b])
+    if len(area_pairs):
+        corners = points[triangles[t[area_pairs]]]
+        sides = shapely.linestrings(np.stack([corners, np.roll(corners, -1, axis=1)], axis=2).reshape(-1, 2, 2))
+        cut = shapely.relate_pattern(sides, np.repeat(areas[b[area_pairs]], 3), _INTERIORS_MEET).reshape(-1, 3)
+        meets[area_pairs] = cut.sum(axis=1) >= 2
     crossed[t[meets]] = True
     if crossings_of is not None and crossed.any():
         pieces = _crossings(crossings_of, barriers)

@@ -290,7 +290,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     def quiet_signals(info: Any) -> None:
         # A signal raised inside a C callback (numba's compiler cache) cannot stop it: Python prints it as
         # "Exception ignored" and goes on. It is recorded in ``arrived``; the rest of the run ends as it should.
-        if not isinstance(info.exc_value, (KeyboardInterrupt, Terminated)):
+        # After a signal, an object it left half-built in a library (an LLVM value numba was making) can
+        # fail again when it is collected, as the process ends: that is still the signal, reported once.
+        if not (arrived or isinstance(info.exc_value, (KeyboardInterrupt, Terminated))):
             unraisable(info)
 
     sys.unraisablehook = quiet_signals
@@ -334,7 +336,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         logger.removeHandler(handler)  # main() may run again in one process, or inside a caller's
         logger.setLevel(level)
-        sys.unraisablehook = unraisable
+        if not arrived:  # after a signal the process ends: the quiet hook stays for its last collections
+            sys.unraisablehook = unraisable
 
 
 def _signal_text(signum: int) -> str:

@@ -258,8 +258,8 @@ class GNG2D:
         (:func:`urbangng.gng.lloyd.lloyd_polish`); they stop early once no
         point changes node. The polish can only lower the quantization
         error. Measured from the default training: 5 iterations bring it from
-        1.02-1.09x to 0.87-1.04x full k-means' on the bundled samples and
-        synthetic cities (docs/quality.md). ``local_counter_``, ``history_``
+        0.93-1.09x to 0.87-1.04x full k-means' on the bundled samples and
+        synthetic cities (benchmarks/README.md). ``local_counter_``, ``history_``
         and the other training statistics describe the training before it.
 
     Attributes

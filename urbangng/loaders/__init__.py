@@ -1,7 +1,9 @@
 """Readers that turn files into clean, projected GeoDataFrames and street graphs."""
 
+from urbangng.loaders.corridors import load_barriers
 from urbangng.loaders.polygons import load_buildings, load_parcels
 from urbangng.loaders.roads import RoadNetwork, load_roads, undirected_streets
 from urbangng.loaders.vector import read_layer
 
-__all__ = ["read_layer", "load_buildings", "load_parcels", "load_roads", "RoadNetwork", "undirected_streets"]
+__all__ = ["read_layer", "load_buildings", "load_parcels", "load_roads", "load_barriers", "RoadNetwork",
+           "undirected_streets"]
