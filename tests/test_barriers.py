@@ -171,3 +171,53 @@ def test_a_plain_layer_of_points_is_no_barrier(tmp_path):
     with pytest.raises(DataError, match="no line or polygon"):
         load_barriers(points)
     assert list(load_barriers(river().to_frame("geometry")).barrier) == ["layer"]
+
+
+# ------------------------------------------------------------------- catchments
+def river_town():
+    """Buildings on both banks of a river 100 m wide, denser on the south bank; the river as a polygon."""
+    from conftest import square_footprints
+
+    rng = np.random.default_rng(4)
+    south = rng.random((500, 2)) * [1000, 440] + [500_000, 500_000]
+    # The north bank's houses stand far back, but for a few on the water's edge, nearer the south bank's nodes.
+    north = np.concatenate([rng.random((200, 2)) * [1000, 100] + [500_000, 500_900],
+                            rng.random((6, 2)) * [1000, 10] + [500_000, 500_555]])
+    water = shapely.box(499_000, 500_450, 502_000, 500_550)
+    return square_footprints(np.concatenate([south, north])), gpd.GeoSeries([water], crs=UTM33N), water
+
+
+def test_catchments_stop_at_a_river():
+    from urbangng.domains import concentration_nodes
+
+    buildings, barriers, water = river_town()
+    plain = concentration_nodes(buildings, 12, random_state=0)
+    cut = concentration_nodes(buildings, 12, random_state=0, barriers=barriers)
+    across = shapely.relate_pattern(np.asarray(plain.catchments.geometry.values), water, "T********")
+    assert across.any()  # without barriers some catchment spans the river
+    cells = np.asarray(cut.catchments.geometry.values)
+    assert not shapely.relate_pattern(cells, water, "T********").any()
+    # The catchments tile the study area, which is the land the river leaves.
+    assert shapely.intersection(cut.study_area, water).area == 0
+    assert float(cut.catchments.area_m2.sum()) == pytest.approx(cut.study_area.area, rel=1e-9)
+    # Every building is served from its own bank, and no node is left without ground.
+    north_node = cut.nodes.set_index("node_id").geometry.y > 500_500
+    served = cut.buildings
+    assert (north_node.loc[served.node_id].to_numpy() == (served.geometry.centroid.y > 500_500).to_numpy()).all()
+    plain_north = plain.nodes.set_index("node_id").geometry.y > 500_500
+    across = plain_north.loc[plain.buildings.node_id].to_numpy() != (plain.buildings.geometry.centroid.y > 500_500)
+    assert across.any()  # without barriers the houses on the water's edge are served from the other bank
+
+
+def test_the_density_command_takes_barriers(tmp_path):
+    from urbangng.cli import main
+
+    buildings, barriers, _ = river_town()
+    homes, river_file = tmp_path / "homes.gpkg", tmp_path / "river.gpkg"
+    buildings.to_file(homes, engine="pyogrio")
+    gpd.GeoDataFrame(geometry=barriers).to_file(river_file, engine="pyogrio")
+    out = tmp_path / "density.gpkg"
+    assert main(["density", str(homes), "-n", "8", "--barriers", str(river_file), "-o", str(out), "--seed", "0",
+                 "-q"]) == 0
+    cells = gpd.read_file(out, layer="density_catchments")
+    assert not shapely.relate_pattern(np.asarray(cells.geometry.values), barriers.iloc[0], "T********").any()

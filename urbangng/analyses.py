@@ -682,6 +682,9 @@ _MESH_OVERRIDES = {
                  "help": "rivers, railways, motorways the mesh must not bridge: an OSM extract (its own) or a line "
                          "or polygon layer; a street crossing one (a bridge) keeps its triangles"},
 }
+_BARRIERS = {"type": str, "reference": "barriers", "metavar": "FILE",
+             "help": "rivers, railways, motorways no catchment reaches across: an OSM extract (its own) or a line "
+                     "or polygon layer"}
 #: The planning output's reconstruction and polish (simplify() in Python keeps the paper's defaults).
 _SIMPLIFY_OVERRIDES = {
     "reconstruction": {"choices": ("paper", "planar", "constrained"), "default": "constrained",
@@ -720,7 +723,7 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
         layers=lambda p: ["density_nodes", "density_catchments"], summary=f"{_SUMMARIES}:density_lines",
         check=("urbangng.domains:check_concentration_parameters",),
         kind_defaults={"parcels": {"weight": "area_m2"}},
-        overrides={"n_nodes": {"aliases": ("nodes",)}, "study_area": _STUDY_AREA,
+        overrides={"n_nodes": {"aliases": ("nodes",)}, "study_area": _STUDY_AREA, "barriers": _BARRIERS,
                    "weight": {"metavar": "COLUMN", "help": "numeric, non-negative column the nodes follow, or none "
                               "(each building alike; default floor_area_m2)"}}),
     Analysis(

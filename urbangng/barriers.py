@@ -23,7 +23,7 @@ from urbangng._errors import CRSError, ParameterError
 if TYPE_CHECKING:
     import geopandas as gpd
 
-__all__ = ["barrier_geometries", "check_barriers", "crossed_triangles"]
+__all__ = ["barrier_geometries", "check_barriers", "crossed_triangles", "corridor_parts"]
 
 #: Geometry type ids a barrier may have: LineString, LinearRing, Polygon, MultiLineString, MultiPolygon.
 _BARRIER_TYPES = (1, 2, 3, 5, 6)
@@ -159,3 +159,15 @@ def _crossings(streets: NDArray, barriers: NDArray) -> NDArray:
     along = shapely.relate_pattern(streets[s], barriers[b], "1********")
     over = shapely.relate_pattern(streets[s], barriers[b], _INTERIORS_MEET)
     return streets[np.unique(s[np.where(line, ~along, over)])]
+
+
+def corridor_parts(area: shapely.Geometry, barriers: NDArray) -> NDArray:
+    """The pieces the barriers cut ``area`` into (each a Polygon): ``area`` less the barriers' ground.
+
+    A polygon barrier takes its own ground; a line barrier a corridor
+    :data:`LINE_HALF_WIDTH` metres either side of it, so a railway across a
+    study area splits it in two.
+    """
+    ground = np.where(shapely.get_dimensions(barriers) == 1, shapely.buffer(barriers, LINE_HALF_WIDTH), barriers)
+    parts = shapely.get_parts(shapely.difference(area, shapely.union_all(ground)))
+    return parts[shapely.area(parts) > 0]

@@ -22,6 +22,7 @@ from scipy.spatial import cKDTree
 
 from urbangng._errors import DataError, ParameterError
 from urbangng._validation import check_layer, read_weights, warn
+from urbangng.barriers import barrier_geometries, corridor_parts
 from urbangng.projection import to_metric
 
 if TYPE_CHECKING:
@@ -356,6 +357,7 @@ def serve(
     progress: bool,
     gng_params: dict[str, Any],
     count_name: str = "n_nodes",
+    barriers: Any = None,
 ) -> Service:
     """Train GNG2D on the features' weighted mesh and let the nodes serve the features.
 
@@ -364,6 +366,10 @@ def serve(
     together with the features' own ground, so no feature is left outside.
     A given study area clips the mesh and leaves out the features whose
     centroid lies outside it. ``count_name`` names ``n_nodes`` in errors.
+    With ``barriers`` (see :func:`urbangng.mesh_from`), the mesh is not
+    made across them, and neither the service nor the catchments reach
+    across (:func:`served_within_parts`); the study area is then the ground
+    the barriers leave.
     """
     from urbangng.layers import mesh_from
     from urbangng.metrics import covered_region
@@ -381,7 +387,8 @@ def serve(
         if not inside.all():
             log.info("study area: %d of %d features lie outside and are left out", int((~inside).sum()), len(inside))
         layer, values, centroids = layer[inside], values[inside], centroids[inside]
-    mesh = mesh_from(layer.assign(_weight=values), weight="_weight", clip="auto" if study_area is None else area)
+    mesh = mesh_from(layer.assign(_weight=values), weight="_weight", clip="auto" if study_area is None else area,
+                     barriers=barriers)
     if study_area is None:
         area = default_study_area(covered_region(mesh), layer)
     try:
@@ -400,14 +407,74 @@ def serve(
              f"much of the weight): {len(node_ids)} distinct nodes of the {len(result.nodes)} asked serve the "
              "features; ask for fewer nodes to have each serve on its own", logger=log)
     nodes = result.nodes[node_ids]
-    node, dist = nearest(centroids, nodes)
+    if barriers is None:
+        node, dist = nearest(centroids, nodes)
+        cells = voronoi_catchments(nodes, area)
+    else:
+        ground = barrier_geometries(barriers, layer.crs)
+        area = shapely.union_all(corridor_parts(area, ground))
+        # The sides of the barriers: open ground between two features is no barrier, so the sides are cut
+        # from the hull of everything, not from the study area (whose own gaps can be passed).
+        hull = shapely.convex_hull(shapely.union_all([area, shapely.multipoints(nodes)]))
+        node, dist, cells = served_within_parts(centroids, nodes, area, corridor_parts(hull, ground))
     m = len(nodes)
     load = np.bincount(node, weights=values, minlength=m)
     return Service(
         layer=layer, values=values, centroids=centroids, area=area, simplification=result, node_ids=node_ids,
         node=node, distance=dist, load=load, count=np.bincount(node, minlength=m), rank=ranks(load),
-        cells=voronoi_catchments(nodes, area),
+        cells=cells,
     )
+
+
+def served_within_parts(
+    centroids: NDArray[np.float64], nodes: NDArray[np.float64], area: shapely.Geometry, sides: NDArray[np.object_]
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.object_]]:
+    """Each feature's node and the catchments tiling ``area``, none reaching across a barrier.
+
+    ``sides`` are the pieces the barriers cut the ground into
+    (:func:`urbangng.barriers.corridor_parts`). A feature is served by the
+    nearest node on its own side; each node's Voronoi cell is cut by the
+    sides, and a piece of it across a barrier from the node goes to the
+    nearest node on that side. A side with no node is served from across
+    (by the nearest node): it must be served by something.
+    """
+    side_of_node, side_of_feature = _part_of(nodes, sides), _part_of(centroids, sides)
+    everyone = (np.arange(len(nodes)), cKDTree(nodes))
+    trees = {side: (own, cKDTree(nodes[own])) for side in np.unique(side_of_node)
+             for own in [np.flatnonzero(side_of_node == side)]}
+    node = np.empty(len(centroids), np.int64)
+    dist = np.empty(len(centroids))
+    for side in np.unique(side_of_feature):
+        idx = np.flatnonzero(side_of_feature == side)
+        members, tree = trees.get(side, everyone)
+        dist[idx], j = tree.query(centroids[idx], workers=-1)
+        node[idx] = members[j]
+    cells = voronoi_catchments(nodes, area)
+    cell, side = shapely.STRtree(sides).query(cells, predicate="intersects")
+    pieces = shapely.intersection(cells[cell], sides[side])
+    keep = shapely.area(pieces) > 0
+    cell, side, pieces = cell[keep], side[keep], pieces[keep]
+    owner = cell.copy()
+    across = side_of_node[cell] != side
+    for s in np.unique(side[across]):
+        if s not in trees:
+            continue  # no node on that side: the piece stays with its cell's node
+        sel = np.flatnonzero(across & (side == s))
+        members, tree = trees[s]
+        _, j = tree.query(shapely.get_coordinates(shapely.point_on_surface(pieces[sel])))
+        owner[sel] = members[j]
+    out = np.empty(len(nodes), dtype=object)
+    for i in range(len(nodes)):
+        mine = pieces[owner == i]
+        out[i] = shapely.union_all(mine) if len(mine) else shapely.Polygon()
+    return node, dist, out
+
+
+def _part_of(xy: NDArray[np.float64], parts: NDArray[np.object_]) -> NDArray[np.int64]:
+    """The piece each point lies in; for a point on a barrier's own ground, the nearest piece."""
+    points = shapely.points(xy)
+    _, part = shapely.STRtree(parts).query_nearest(points, all_matches=False)
+    return part.astype(np.int64)
 
 
 def gini(values: NDArray[np.float64]) -> float:

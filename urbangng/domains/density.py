@@ -17,6 +17,7 @@ import numpy as np
 import shapely
 
 from urbangng._validation import weight_spec
+from urbangng.barriers import check_barriers
 from urbangng.domains._catchments import (
     check_gng_run,
     check_study_area,
@@ -112,6 +113,7 @@ def concentration_nodes(
     *,
     weight: str | ArrayLike | None = "floor_area_m2",
     study_area: Any = None,
+    barriers: Any = None,
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
     **gng_params: Any,
@@ -141,6 +143,14 @@ def concentration_nodes(
         Default: the region the buildings' mesh covers
         (``mesh_from(..., clip="auto")``: holes and the built-up limit kept)
         together with the footprints themselves.
+    barriers : GeoDataFrame, GeoSeries or shapely geometry, optional
+        Rivers, railways, motorways no catchment may reach across (lines or
+        polygons, e.g. :func:`urbangng.load_barriers` of an OpenStreetMap
+        extract). The buildings' mesh is not made across them
+        (:func:`urbangng.mesh_from`), a building is served by the nearest
+        node on its side, and a node's catchment stops at them: the part of
+        its Voronoi cell across goes to the nearest node there. The study area
+        becomes the ground the barriers leave.
     random_state : int, Generator or None
         Seed: the same seed gives the same nodes.
     progress : bool
@@ -177,13 +187,13 @@ def concentration_nodes(
     """
     import geopandas as gpd
 
-    check_concentration_parameters(n_nodes, weight=weight, study_area=study_area, random_state=random_state,
-                                   progress=progress, **gng_params)
+    check_concentration_parameters(n_nodes, weight=weight, study_area=study_area, barriers=barriers,
+                                   random_state=random_state, progress=progress, **gng_params)
     buildings, weight = with_weight_column(buildings, weight)
     layer = feature_layer(buildings, "buildings")
     values = numeric_column(layer, weight)
     s = serve(layer, values, n_nodes, study_area=study_area, random_state=random_state, progress=progress,
-              gng_params=gng_params)
+              gng_params=gng_params, barriers=barriers)
     layer, values, m = s.layer, s.values, len(s.nodes)
     geoms = np.asarray(layer.geometry.values)
     node_cols: dict[str, Any] = {"node_id": s.node_ids, "rank": s.rank, "weight": s.load, "buildings": s.count}
@@ -232,6 +242,7 @@ def check_concentration_parameters(
     *,
     weight: str | ArrayLike | None = "floor_area_m2",
     study_area: Any = None,
+    barriers: Any = None,
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
     **gng_params: Any,
@@ -241,7 +252,7 @@ def check_concentration_parameters(
     Takes its keywords (all but ``buildings``), so a caller can check them
     before it reads any data: ``n_nodes`` (an integer >= 3), ``weight`` (a
     column name, one value per building, or None), the kind of
-    ``study_area``, ``random_state``, ``progress`` and the GNG2D parameters
+    ``study_area`` and of ``barriers``, ``random_state``, ``progress`` and the GNG2D parameters
     (see :func:`urbangng.simplification.check_simplify_parameters`).
 
     Raises
@@ -251,4 +262,5 @@ def check_concentration_parameters(
     """
     weight_spec("weight", weight)
     check_study_area(study_area)
+    check_barriers(barriers)
     check_gng_run("n_nodes", n_nodes, random_state=random_state, progress=progress, gng_params=gng_params)
