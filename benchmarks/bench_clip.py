@@ -17,7 +17,8 @@ covers (false bridges) and the area of the ground outside them (grown by
 - a data-gap rule measured here and not adopted: also drop a triangle whose
   centroid or an edge midpoint lies farther than f x that spacing from every
   feature (f = 0.5 ... 0.8);
-- ``barriers=`` the voids themselves (for the street town, the river band).
+- ``barriers=`` the voids themselves (for the street town, the river band;
+  for Helsinki, ``load_barriers`` of its extract: railways and water).
 
 Then the street town's mesh with the river as a barrier is simplified to 150
 nodes by each reconstruction: how much river the simplified mesh covers
@@ -160,11 +161,15 @@ def main() -> None:
     roads = ug.load_roads(streets)
     report["street town"] = study("street town", roads, np.asarray(roads.streets.geometry.values), town_voids,
                                   barriers=gpd.GeoSeries([band], crs=25830))
-    helsinki = ug.load_roads(datasets.get_path("helsinki"))
-    report["helsinki roads"] = study("helsinki roads", helsinki, np.asarray(helsinki.streets.geometry.values), None)
-    buildings = ug.load_buildings(datasets.get_path("helsinki"))
+    extract = datasets.get_path("helsinki")
+    corridors = ug.load_barriers(extract)  # its railways and water
+    helsinki = ug.load_roads(extract)
+    report["helsinki roads"] = study("helsinki roads", helsinki, np.asarray(helsinki.streets.geometry.values), None,
+                                     barriers=corridors)
+    buildings = ug.load_buildings(extract)
     report["helsinki buildings"] = study("helsinki buildings", buildings,
-                                         np.asarray(ug.to_metric(buildings).geometry.values), None)
+                                         np.asarray(ug.to_metric(buildings).geometry.values), None,
+                                         barriers=corridors)
     report["street town simplified"] = simplified_over_the_river(roads, band)
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "bench_clip.json").write_text(json.dumps(report, indent=2) + "\n")
