@@ -54,6 +54,15 @@ def test_a_street_mesh_bridges_a_river_only_at_its_bridge():
     assert water_covered(without_bridge) == 0 and topology(without_bridge.region())[0] == 2
 
 
+def test_a_street_across_one_barrier_does_not_carry_the_mesh_over_another():
+    # A railway crosses the town at grade, so every street along the river bank crosses it: that must
+    # not bring back the triangles over the river, which no street crosses.
+    rail = shapely.LineString([ORIGIN + [650, -100], ORIGIN + [650, 1700]])
+    barriers = gpd.GeoSeries([river().iloc[0], rail], crs=25830)
+    cut = mesh_from(load_roads(street_grid(bridge=False)), barriers=barriers)
+    assert water_covered(cut) == 0
+
+
 def test_a_railway_line_splits_a_point_mesh():
     rng = np.random.default_rng(0)
     points = gpd.GeoDataFrame(geometry=shapely.points(rng.random((3000, 2)) * 1000 + 500_000), crs=UTM33N)
@@ -204,6 +213,10 @@ def test_catchments_stop_at_a_river():
     north_node = cut.nodes.set_index("node_id").geometry.y > 500_500
     served = cut.buildings
     assert (north_node.loc[served.node_id].to_numpy() == (served.geometry.centroid.y > 500_500).to_numpy()).all()
+    # ... and lies in the catchment of the node serving it, so the per-catchment figures add up.
+    cells_by_node = cut.catchments.set_index("node_id").geometry
+    centroids = served.geometry.centroid
+    assert shapely.covers(np.asarray(cells_by_node.loc[served.node_id].values), np.asarray(centroids.values)).all()
     plain_north = plain.nodes.set_index("node_id").geometry.y > 500_500
     across = plain_north.loc[plain.buildings.node_id].to_numpy() != (plain.buildings.geometry.centroid.y > 500_500)
     assert across.any()  # without barriers the houses on the water's edge are served from the other bank

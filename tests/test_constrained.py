@@ -161,9 +161,13 @@ def test_constrained_reconstruction_invariants(case):
     assert simple.overlap_area == 0.0
     assert (rec.inverted == 0).all()
     assert simple.weights[:m].sum() == pytest.approx(mesh.n_vertices) and (simple.weights[m:] == 0).all()
-    # No triangle reaches beyond the simplified outline.
+    # No triangle reaches beyond the simplified outline, which strays from the original by about the
+    # tolerance: GEOS keeps each vertex it drops within the tolerance of the new ring (measured up to
+    # 1.15 times it from the original outline).
     tolerance = OUTLINE_TOLERANCE * np.sqrt(mesh.region().area / m)
-    assert shapely.covers(shapely.buffer(mesh.region(), tolerance * 1.01 + 1e-6), simple.region())
+    outline = shapely.simplify(mesh.region(), tolerance, preserve_topology=True)
+    assert shapely.area(shapely.difference(simple.region(), outline)) <= 1e-9 * outline.area
+    assert shapely.covers(shapely.buffer(mesh.region(), 1.5 * tolerance + 1e-6), simple.region())
 
 
 @pytest.mark.parametrize("name", ["bubenec", "helsinki", "catastro-tenerife"])
@@ -214,3 +218,41 @@ def test_constrained_layers_are_written_and_read_back(tmp_path):
         pyogrio.read_dataframe(out, layer="outline_vertices").geometry).tolist()
     r = evaluate_meshes(original, simplified, nodes=simplified.points[:n_nodes])
     assert r["overlap_fraction"] == 0.0 and r["area_iou"] >= 0.95
+
+
+def test_an_outline_layer_left_by_an_earlier_run_is_not_read(tmp_path):
+    from urbangng.cli import main
+    from urbangng.loaders.meshes import read_simplification
+
+    out = tmp_path / "study.gpkg"
+    common = ["simplify", str(datasets.get_path("bubenec")), "--layer", "plots", "--kind", "geometries",
+              "--seed", "0", "--with-mesh", "-o", str(out), "-q"]
+    assert main([*common, "-n", "150"]) == 0  # constrained: writes outline_vertices
+    for n in ("150", "120"):  # the paper's mesh over it, with as many nodes and with fewer
+        assert main([*common, "-n", n, "--reconstruction", "paper", "--lloyd-iter", "0", "--overwrite"]) == 0
+        original, simplified, _, n_nodes = read_simplification(out)
+        assert n_nodes == simplified.n_vertices == int(n)
+
+
+def test_the_command_line_polishes_only_the_constrained_mesh(tmp_path):
+    import geopandas as gpd
+
+    from urbangng.cli import main
+
+    source = str(datasets.get_path("bubenec"))
+    mesh = mesh_from(load_parcels(source, layer="plots"), points="vertices", clip=None)
+    paper = simplify(mesh, 80, random_state=0)  # simplify()'s defaults: the paper's nodes
+    out = tmp_path / "paper.gpkg"
+    assert main(["simplify", source, "--layer", "plots", "--kind", "parcels", "--points", "vertices",
+                 "--clip", "none", "-n", "80", "--reconstruction", "paper", "--seed", "0", "-o", str(out),
+                 "-q"]) == 0
+    nodes = shapely.get_coordinates(gpd.read_file(out, layer="nodes").sort_values("node_id").geometry)
+    np.testing.assert_allclose(nodes, paper.nodes, rtol=0, atol=1e-6)
+
+
+def test_a_mesh_without_area_is_refused_by_the_constrained_reconstruction():
+    from urbangng._errors import DataError
+
+    flat = TriangleMesh(np.array([[0.0, 0], [1, 0], [2, 0], [3, 1]]), [[0, 1, 2]], UTM33N)
+    with pytest.raises(DataError, match="covers no area"):
+        reconstruct(flat, flat.points[:3], method="constrained")

@@ -604,8 +604,9 @@ def _run_mesh(run: AnalysisRun, data: Any, call: dict[str, Any], **_: Any) -> An
     return mesh_from(data, **call)
 
 
-#: The planning output's Lloyd polish: `urbangng simplify` and a case file's simplify polish the nodes
-#: by default (simplify() in Python keeps the paper's nodes, which the planning uses build on).
+#: The planning output's Lloyd polish: `urbangng simplify` and a case file's simplify polish the nodes of
+#: the constrained reconstruction, their default (simplify() in Python keeps the paper's nodes, which the
+#: planning uses build on; --reconstruction paper or planar keeps them too).
 SIMPLIFY_LLOYD_ITER = 5
 
 
@@ -614,8 +615,8 @@ def _run_simplify(run: AnalysisRun, data: Any, call: dict[str, Any], *, random_s
     from urbangng.simplification import simplify
 
     mesh = mesh_from(data, **_split(call, mesh_from))
-    if call.get("lloyd_iter") is None:
-        call["lloyd_iter"] = SIMPLIFY_LLOYD_ITER
+    if call.get("lloyd_iter") is None and call.get("reconstruction") == "constrained":
+        call["lloyd_iter"] = SIMPLIFY_LLOYD_ITER  # the paper's and the planar mode keep the paper's nodes
     return simplify(mesh, call.pop("n_nodes"), random_state=random_state, progress=progress, **call)
 
 
@@ -690,8 +691,8 @@ _SIMPLIFY_OVERRIDES = {
     "reconstruction": {"choices": ("paper", "planar", "constrained"), "default": "constrained",
                        "help": "constrained: the nodes kept, meshed inside the simplified outline; "
                                "paper: the paper's (it folds); planar: boundary nodes on the outline"},
-    "lloyd_iter": {"help": f"exact Lloyd (k-means) iterations after training (default here: {SIMPLIFY_LLOYD_ITER}; "
-                           "0: the paper's nodes)"},
+    "lloyd_iter": {"help": f"exact Lloyd (k-means) iterations after training (default here: {SIMPLIFY_LLOYD_ITER} "
+                           "with the constrained reconstruction, else 0: the paper's nodes)"},
 }
 _STUDY_AREA = {"type": str, "reference": "features", "metavar": "FILE",
                "help": "polygon layer to tile (default: where the features are); features outside are left out"}

@@ -102,9 +102,10 @@ def crossed_triangles(
     barriers : array of shapely geometries
         Lines and polygons, in the mesh's CRS (:func:`barrier_geometries`).
     crossings_of : array of shapely geometries, optional
-        The streets of a street network: the triangles that touch a street
-        crossing a barrier (over a polygon barrier's interior, or meeting a
-        line barrier without running along it) stay.
+        The streets of a street network: a triangle that a barrier crosses
+        stays when it touches a street crossing that same barrier (over a
+        polygon barrier's interior, or meeting a line barrier without running
+        along it); it goes when any other barrier crosses it too.
 
     A line barrier counts as a corridor :data:`LINE_HALF_WIDTH` metres either
     side of it, so that triangles with an edge on the line are cut too.
@@ -133,17 +134,21 @@ def crossed_triangles(
         sides = shapely.linestrings(np.stack([corners, np.roll(corners, -1, axis=1)], axis=2).reshape(-1, 2, 2))
         cut = shapely.relate_pattern(sides, np.repeat(areas[b[area_pairs]], 3), _INTERIORS_MEET).reshape(-1, 3)
         meets[area_pairs] = cut.sum(axis=1) >= 2
-    crossed[t[meets]] = True
-    if crossings_of is not None and crossed.any():
-        pieces = _crossings(crossings_of, barriers)
-        if len(pieces):
-            _, held = tree.query(pieces, predicate="intersects")
-            crossed[held] = False
+    t, b = t[meets], b[meets]  # (triangle, the barrier that crosses it)
+    if crossings_of is not None and len(t):
+        # A pair is held when a street crossing that same barrier touches the triangle: a street over
+        # a railway does not carry the mesh over the river beside it.
+        street, over = _crossings(crossings_of, barriers)
+        if len(street):
+            s, touched = tree.query(crossings_of[street], predicate="intersects")
+            held = np.unique(touched * len(barriers) + over[s])
+            t, b = t[~np.isin(t * len(barriers) + b, held)], b[~np.isin(t * len(barriers) + b, held)]
+    crossed[t] = True
     return crossed
 
 
-def _crossings(streets: NDArray, barriers: NDArray) -> NDArray:
-    """The streets that cross a barrier, whole.
+def _crossings(streets: NDArray, barriers: NDArray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The streets that cross a barrier, whole, as pairs (street index, barrier index).
 
     A street crosses a polygon barrier when it runs over its interior (a
     bridge), and a line barrier when it meets it without running along it (a
@@ -158,7 +163,8 @@ def _crossings(streets: NDArray, barriers: NDArray) -> NDArray:
     # in a line: it runs beside the corridor, it does not cross it.
     along = shapely.relate_pattern(streets[s], barriers[b], "1********")
     over = shapely.relate_pattern(streets[s], barriers[b], _INTERIORS_MEET)
-    return streets[np.unique(s[np.where(line, ~along, over)])]
+    keep = np.where(line, ~along, over)
+    return s[keep].astype(np.int64), b[keep].astype(np.int64)
 
 
 def corridor_parts(area: shapely.Geometry, barriers: NDArray) -> NDArray:

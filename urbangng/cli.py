@@ -11,6 +11,7 @@ number, after the writers have removed their temporary files.
 from __future__ import annotations
 
 import argparse
+import atexit
 import logging
 import os
 import re
@@ -290,10 +291,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     def quiet_signals(info: Any) -> None:
         # A signal raised inside a C callback (numba's compiler cache) cannot stop it: Python prints it as
         # "Exception ignored" and goes on. It is recorded in ``arrived``; the rest of the run ends as it should.
-        # After a signal, an object it left half-built in a library (an LLVM value numba was making) can
-        # fail again when it is collected, as the process ends: that is still the signal, reported once.
-        if not (arrived or isinstance(info.exc_value, (KeyboardInterrupt, Terminated))):
+        if not isinstance(info.exc_value, (KeyboardInterrupt, Terminated)):
             unraisable(info)
+
+    def after_signal(info: Any) -> None:
+        # An object a signal left half-built in a library (an LLVM value numba was making) can fail again
+        # when the interpreter collects it on the way out: the signal has been reported, this is its echo.
+        pass
 
     sys.unraisablehook = quiet_signals
     try:
@@ -336,8 +340,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         logger.removeHandler(handler)  # main() may run again in one process, or inside a caller's
         logger.setLevel(level)
-        if not arrived:  # after a signal the process ends: the quiet hook stays for its last collections
-            sys.unraisablehook = unraisable
+        sys.unraisablehook = unraisable
+        if arrived:  # the process is about to end: quiet only its last collections, after every atexit hook
+            atexit.register(setattr, sys, "unraisablehook", after_signal)
 
 
 def _signal_text(signum: int) -> str:

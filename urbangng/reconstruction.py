@@ -240,6 +240,9 @@ def _constrained(mesh: TriangleMesh, node_xy: NDArray[np.float64]) -> Reconstruc
     _, assoc = cKDTree(node_xy).query(mesh.points, workers=-1)
     assoc = assoc.astype(np.int64)
     region = mesh.region()
+    if region.is_empty:
+        raise DataError("the mesh covers no area (no triangle with an area): method='constrained' triangulates "
+                        "inside the region its triangles cover; use method='paper', or mesh the points first")
     outline = shapely.simplify(region, OUTLINE_TOLERANCE * math.sqrt(region.area / m), preserve_topology=True)
     ring_xy, ring_edges = _ring_edges(outline)
     every = np.concatenate([node_xy, ring_xy])

@@ -434,9 +434,10 @@ def served_within_parts(
     ``sides`` are the pieces the barriers cut the ground into
     (:func:`urbangng.barriers.corridor_parts`). A feature is served by the
     nearest node on its own side; each node's Voronoi cell is cut by the
-    sides, and a piece of it across a barrier from the node goes to the
-    nearest node on that side. A side with no node is served from across
-    (by the nearest node): it must be served by something.
+    sides, and a piece of it across a barrier from the node is shared out by
+    the Voronoi cells of the nodes on that side, so a feature always lies in
+    the catchment of the node serving it. A side with no node is served from
+    across (by the nearest node): it must be served by something.
     """
     side_of_node, side_of_feature = _part_of(nodes, sides), _part_of(centroids, sides)
     everyone = (np.arange(len(nodes)), cKDTree(nodes))
@@ -454,18 +455,25 @@ def served_within_parts(
     pieces = shapely.intersection(cells[cell], sides[side])
     keep = shapely.area(pieces) > 0
     cell, side, pieces = cell[keep], side[keep], pieces[keep]
-    owner = cell.copy()
-    across = side_of_node[cell] != side
+    # A piece across a barrier from its node is shared out by the Voronoi cells of the nodes on its own
+    # side: the same nearest-node-on-its-side rule that serves the features there.
+    across = (side_of_node[cell] != side) & np.isin(side, list(trees))
+    owner, parts = list(cell[~across]), list(pieces[~across])
     for s in np.unique(side[across]):
-        if s not in trees:
-            continue  # no node on that side: the piece stays with its cell's node
-        sel = np.flatnonzero(across & (side == s))
-        members, tree = trees[s]
-        _, j = tree.query(shapely.get_coordinates(shapely.point_on_surface(pieces[sel])))
-        owner[sel] = members[j]
+        members, _ = trees[s]
+        ground = shapely.union_all(pieces[across & (side == s)])
+        if len(members) == 1:
+            owner.append(members[0])
+            parts.append(ground)
+            continue
+        shares = voronoi_catchments(nodes[members], ground)
+        kept = shapely.area(shares) > 0
+        owner.extend(members[kept])
+        parts.extend(shares[kept])
+    owner_arr, parts_arr = np.asarray(owner, dtype=np.int64), np.asarray(parts, dtype=object)
     out = np.empty(len(nodes), dtype=object)
     for i in range(len(nodes)):
-        mine = pieces[owner == i]
+        mine = parts_arr[owner_arr == i]
         out[i] = shapely.union_all(mine) if len(mine) else shapely.Polygon()
     return node, dist, out
 

@@ -71,7 +71,8 @@ def read_mesh(
     outline_vertices : str, optional
         Point layer with ``vertex_id`` holding the mesh's vertices after the
         nodes (``outline_vertices`` of ``simplify --reconstruction
-        constrained``); read when given and present.
+        constrained``); read when given, present, and the triangles name
+        vertices beyond the nodes (so a layer an earlier run left is not).
 
     Returns
     -------
@@ -88,7 +89,10 @@ def read_mesh(
     tri_gdf = _read(tpath, tlayer, triangles)
     id_col = next((c for c in ("vertex_id", "node_id") if c in points_gdf.columns), None)
     n_outline = 0
-    if outline_vertices is not None and id_col is not None:
+    # Only a mesh whose triangles name vertices beyond the nodes has outline vertices: a layer of that
+    # name left in the file by an earlier constrained run (writing never drops other layers) is not read.
+    if (outline_vertices is not None and id_col is not None and len(tri_gdf)
+            and _max_id(tri_gdf) >= len(points_gdf)):
         points_gdf, n_outline = _with_outline(points_gdf, id_col, path, outline_vertices, driver)
     missing = [c for c in ("a", "b", "c") if c not in tri_gdf.columns]
     if id_col is None or missing:
@@ -120,6 +124,13 @@ def read_mesh(
         raise DataError(f"layer {vertices!r} of {str(path)!r} has no CRS; urbangng always writes one")
     mesh = TriangleMesh(xy, tri, points_gdf.crs, weights)
     return MeshLayers(mesh, inverted, represented, n_outline)
+
+
+def _max_id(tri_gdf) -> int:
+    try:
+        return int(tri_gdf[["a", "b", "c"]].to_numpy(dtype=np.float64).max())
+    except (KeyError, TypeError, ValueError):
+        return -1  # the checks below name what is wrong with the columns
 
 
 def _with_outline(points_gdf, id_col: str, path, layer: str, driver: str | None):
