@@ -121,7 +121,7 @@ def crossed_triangles(
     polygons = shapely.polygons(points[triangles])
     tree = shapely.STRtree(polygons)
     lines = shapely.get_dimensions(barriers) == 1
-    areas = np.where(lines, shapely.buffer(barriers, LINE_HALF_WIDTH), barriers)
+    areas = _ground(barriers)
     # Candidate pairs by bounding box, then the exact test: the interiors meet (a polygon barrier
     # touching a triangle's edge or corner crosses nothing).
     b, t = tree.query(areas, predicate="intersects")
@@ -174,6 +174,10 @@ def corridor_parts(area: shapely.Geometry, barriers: NDArray) -> NDArray:
     :data:`LINE_HALF_WIDTH` metres either side of it, so a railway across a
     study area splits it in two.
     """
-    ground = np.where(shapely.get_dimensions(barriers) == 1, shapely.buffer(barriers, LINE_HALF_WIDTH), barriers)
-    parts = shapely.get_parts(shapely.difference(area, shapely.union_all(ground)))
+    parts = shapely.get_parts(shapely.difference(area, shapely.union_all(_ground(barriers))))
     return parts[shapely.area(parts) > 0]
+
+
+def _ground(barriers: NDArray) -> NDArray:
+    """Each barrier's own ground: a polygon itself, a line its corridor of LINE_HALF_WIDTH either side."""
+    return np.where(shapely.get_dimensions(barriers) == 1, shapely.buffer(barriers, LINE_HALF_WIDTH), barriers)
