@@ -5,7 +5,8 @@ Measures, asserts nothing. Results in benchmarks/results/bench_bike_wifi.json.
 - bike: design_network (all three link rules, routed) on Helsinki and Leeds, and on a
   synthetic street grid of about 100,000 undirected street edges; median of --repeat runs
   after a warm-up; the three designs' metrics side by side.
-- wifi: site_access_points with n_aps=None (95% of the weight) on the bundled samples, then,
+- wifi: site_access_points(method="gng") with n_aps=None (95% of the weight) on the bundled
+  samples (the coverage method against the exact optimum: bench_wifi_optimum.py), then,
   on the same demand and radius, PySAL spopt's maximal covering location problem (MCLP) with
   as many access points (the coverage an optimal siting reaches) and the fewest MCLP access
   points reaching GNG2D's coverage (bisection on p), and the location set covering problem
@@ -105,7 +106,7 @@ def wifi() -> dict:
           f"{'MCLP p for GNG cover':>20s} {'LSCP APs':>8s}")
     for name, layer, weight, radius in cases:
         t = time.perf_counter()
-        result = site_access_points(layer, radius_m=radius, weight=weight, random_state=0)
+        result = site_access_points(layer, radius_m=radius, weight=weight, method="gng", random_state=0)
         gng_s = time.perf_counter() - t
         n, cover = result.metrics["n_aps"], result.metrics["weight_covered"]
         b = result.buildings

@@ -91,7 +91,7 @@ def test_an_existing_output_is_kept_unless_overwrite(tmp_path):
 
 def test_a_run_failing_halfway_leaves_no_geopackage(tmp_path):
     failing = SMALL.replace("radius_m = 200", "radius_m = 200\nn_aps = 100000")
-    with pytest.raises(ParameterError, match=r"analyses\[3\] \(wifi\): n_aps must be smaller"):
+    with pytest.raises(ParameterError, match=r"analyses\[3\] \(wifi\): n_aps must be at most the number"):
         run_case(case(tmp_path, failing))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["case.toml"]  # nothing written, no temporary file
 

@@ -33,7 +33,7 @@ def test_catchments_tile_the_study_area_and_every_building_has_one_node(uniform)
     assert shapely.union_all(cells.geometry.values).area == pytest.approx(area, rel=0.005)  # no overlaps
     assert result.nodes.buildings.sum() == len(uniform)
     # Each building's centroid lies in the catchment of the node that serves it.
-    node, _ = nearest(shapely.get_coordinates(uniform.centroid), result.simplification.nodes)
+    node, _ = nearest(shapely.get_coordinates(uniform.centroid), result.nodes.get_coordinates().to_numpy())
     assert shapely.covers(cells.geometry.values[node], uniform.centroid.values).all()
     np.testing.assert_array_equal(result.buildings.node_id, node)
     np.testing.assert_array_equal(result.buildings.node_rank, result.nodes["rank"].to_numpy()[node])
@@ -239,3 +239,119 @@ def test_cli_study_area(uniform, tmp_path, capsys):
     missing = tmp_path / "nope.gpkg"
     assert main(["density", str(src), "-n", "5", "-o", str(tmp_path / "e.gpkg"), "--study-area", str(missing)]) != 0
     assert "does not exist" in capsys.readouterr().err and not (tmp_path / "e.gpkg").exists()
+
+
+@pytest.fixture(scope="module")
+def even_suburb():
+    """An even suburb: 1,200 houses of one storey, jittered about a grid, one 20 m street block each."""
+    rng = np.random.default_rng(8)
+    xy = grid_centres(1200, 35)[:1200] + rng.normal(size=(1200, 2)) * 4
+    return square_footprints(xy, size=9, levels=np.ones(len(xy)))
+
+
+@pytest.mark.parametrize("n", [5, 6, 8, 10, 20])
+def test_balanced_nodes_never_lose_to_the_even_spread(even_suburb, n):
+    leeds = load_buildings(datasets.get_path("leeds"))
+    for layer, weight in ((even_suburb, "floor_area_m2"), (leeds, None)):
+        for seed in range(3):
+            m = concentration_nodes(layer, n, weight=weight, random_state=seed).metrics
+            assert m["load_cv"] <= m["baseline_load_cv"], (n, seed, m)
+            assert m["load_cv"] <= m["gng_load_cv"]
+
+
+def test_balance_false_keeps_gng2d_nodes(even_suburb):
+    plain = concentration_nodes(even_suburb, 6, balance=False, random_state=0)
+    np.testing.assert_array_equal(plain.nodes.get_coordinates().to_numpy(), plain.simplification.nodes)
+    assert plain.metrics["load_cv"] == plain.metrics["gng_load_cv"]
+    balanced = concentration_nodes(even_suburb, 6, random_state=0)
+    assert balanced.metrics["gng_load_cv"] == plain.metrics["load_cv"]  # the same GNG2D run before it
+    assert balanced.metrics["load_cv"] < plain.metrics["load_cv"]
+    again = concentration_nodes(even_suburb, 6, random_state=0)
+    np.testing.assert_array_equal(balanced.nodes.get_coordinates(), again.nodes.get_coordinates())
+    with pytest.raises(ParameterError, match="balance must be True or False"):
+        concentration_nodes(even_suburb, 6, balance="yes")
+
+
+def test_the_balance_sentence_says_which_is_better_and_why():
+    from urbangng.domains.density import balance_sentence
+
+    won = balance_sentence({"load_cv": 0.1, "baseline_load_cv": 0.4, "gng_load_cv": 0.3, "balanced": True})
+    assert won.startswith("The nodes balance the load 75% better than an even spread (load CV 0.100 against "
+                          "0.400)") and "the balancing moved GNG2D's nodes (CV 0.300)" in won
+    lost = balance_sentence({"load_cv": 0.3, "baseline_load_cv": 0.1, "gng_load_cv": 0.3, "balanced": False})
+    assert lost.startswith("An even spread balances the load better than the nodes") and "balance=False" in lost
+    unbalanced = balance_sentence({"load_cv": 0.2, "baseline_load_cv": 0.4, "gng_load_cv": 0.2, "balanced": False})
+    assert "GNG2D put more nodes where the weight is" in unbalanced
+
+
+def _street_grid(n: int, step: float, crs=UTM33N):
+    """N x n junctions ``step`` apart, as a RoadNetwork."""
+    from urbangng import load_roads
+
+    i, j = np.meshgrid(np.arange(n), np.arange(n - 1), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    ends = np.concatenate([np.column_stack([j, i, j + 1, i]), np.column_stack([i, j, i, j + 1])]) * step
+    lines = shapely.linestrings(ends.reshape(-1, 2, 2))
+    return load_roads(gpd.GeoDataFrame({"highway": ["residential"] * len(lines)}, geometry=lines, crs=crs))
+
+
+def test_walking_share_along_the_streets():
+    from urbangng.domains.density import walking_distances
+
+    roads = _street_grid(11, 100.0)  # 1 km square of 100 m blocks
+    xy = np.array([[50.0, 0.0], [250.0, 300.0], [1000.0, 1000.0]])
+    node = np.array([[0.0, 0.0]])
+    walk = walking_distances(roads, UTM33N, xy, node, np.zeros(3, np.int64))
+    # To the nearest point of the nearest street, then along the grid: (50, 0) is on the first street, 50 m
+    # from the node; (250, 300) is 500 m along, beyond 400 m, as the far corner is.
+    assert walk[0] == pytest.approx(50.0)
+    assert walk[1] == np.inf and walk[2] == np.inf
+    near = walking_distances(roads, UTM33N, np.array([[120.0, 210.0]]), node, np.zeros(1, np.int64))
+    assert near[0] == pytest.approx(10 + 20 + 300)  # 10 m to the street y = 200, 20 m to (100, 200), then 300
+    # Both on one long street, 21 m apart between two junctions 1 km apart: a 21 m walk.
+    long = _street_grid(2, 1000.0)
+    one = walking_distances(long, UTM33N, np.array([[520.0, 10.0]]), np.array([[499.0, 10.0]]),
+                            np.zeros(1, np.int64))
+    assert one[0] == pytest.approx(10 + 21 + 10)
+
+
+def test_density_reports_the_walking_share_beside_the_straight_one():
+    from urbangng import load_roads
+
+    path = datasets.get_path("helsinki")
+    homes, roads = load_buildings(path), load_roads(path)
+    m = concentration_nodes(homes, 8, streets=roads, random_state=0).metrics
+    # A walk along the streets is never shorter than the straight line.
+    assert 0 < m["share_within_400m_walk"] <= m["share_within_400m"]
+    assert 0 <= m["baseline_share_within_400m_walk"] <= m["baseline_share_within_400m"]
+    with pytest.raises(ParameterError, match="streets must be a RoadNetwork"):
+        concentration_nodes(homes, 8, streets=homes)
+
+
+def test_cli_prints_the_balance_sentence_and_the_walking_share(tmp_path, capsys):
+    from urbangng.cli import main
+
+    src = str(datasets.get_path("helsinki"))
+    out = tmp_path / "d.gpkg"
+    assert main(["density", src, "-n", "6", "--streets", src, "-o", str(out), "--seed", "0", "-q"]) == 0
+    printed = capsys.readouterr().out
+    assert "The nodes balance the load" in printed and "within a 400 m walk of its node" in printed
+
+
+def test_balancing_keeps_each_node_on_its_side_of_a_barrier():
+    from urbangng.barriers import corridor_parts
+    from urbangng.domains._catchments import _part_of
+
+    rng = np.random.default_rng(2)
+    north = rng.random((300, 2)) * [1000, 400] + [0, 600]
+    south = rng.random((100, 2)) * [1000, 400]
+    layer = square_footprints(np.concatenate([north, south]), size=8, levels=np.ones(400))
+    river = shapely.box(-100, 450, 1100, 550)
+    result = concentration_nodes(layer, 8, barriers=gpd.GeoSeries([river], crs=UTM33N), random_state=0)
+    m = result.metrics
+    assert m["load_cv"] <= m["gng_load_cv"]
+    sides = corridor_parts(shapely.box(-200, -200, 1200, 1200), river)
+    gng_side = _part_of(result.simplification.nodes[:len(result.nodes)], sides)
+    side = _part_of(result.nodes.get_coordinates().to_numpy(), sides)
+    np.testing.assert_array_equal(np.sort(side), np.sort(gng_side))  # as many nodes on each bank as GNG2D put
+    assert not shapely.intersects_xy(river, *result.nodes.get_coordinates().to_numpy().T).any()

@@ -725,6 +725,11 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
         check=("urbangng.domains:check_concentration_parameters",),
         kind_defaults={"parcels": {"weight": "area_m2"}},
         overrides={"n_nodes": {"aliases": ("nodes",)}, "study_area": _STUDY_AREA, "barriers": _BARRIERS,
+                   "balance": {"help": "move GNG2D's nodes until each serves about the same weight (the "
+                                       "default; --no-balance: GNG2D's nodes as trained)"},
+                   "streets": {"type": str, "reference": "roads", "metavar": "FILE",
+                               "help": "streets (an OSM extract or a line layer), for the share of the weight "
+                                       "within a 400 m walk of its node along them"},
                    "weight": {"metavar": "COLUMN", "help": "numeric, non-negative column the nodes follow, or none "
                               "(each building alike; default floor_area_m2)"}}),
     Analysis(
@@ -762,5 +767,7 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
                    "n_aps": {"aliases": ("aps",), "metavar": "M", "low": 3},
                    "target_coverage": {"aliases": ("coverage",), "metavar": "SHARE", "low": 0.0, "high": 1.0},
                    "capacity": {"metavar": "LOAD", "low": 0.0}, "study_area": _STUDY_AREA,
+                   "method": {"help": "coverage (the default): the fewest access points for the coverage, by a "
+                                      "local search from GNG2D's nodes; gng: GNG2D's nodes as the paper places them"},
                    "weight": {"metavar": "COLUMN"}}),
 )}

@@ -79,10 +79,13 @@ def density_lines(run: AnalysisRun) -> list[str]:
         f"nodes:       {r['n_nodes']:,}; heaviest serves {100 * result.nodes['share'].max():.1f}% of the weight",
         f"balance:     load CV {r['load_cv']:.3f}, Gini {r['load_gini']:.3f} "
         f"(as many points spread evenly: CV {r['baseline_load_cv']:.3f}, Gini {r['baseline_load_gini']:.3f})",
+        f"             {result.balance_summary}",
         f"access:      {100 * r['share_within_400m']:.1f}% of the weight within 400 m of its node, mean "
         f"{r['mean_distance_m']:.0f} m (even spread: {100 * r['baseline_share_within_400m']:.1f}%, "
         f"{r['baseline_mean_distance_m']:.0f} m)",
-    ]
+    ] + ([f"walking:     {100 * r['share_within_400m_walk']:.1f}% of the weight within a 400 m walk of its node "
+          f"along the streets (even spread: {100 * r['baseline_share_within_400m_walk']:.1f}%)"]
+         if "share_within_400m_walk" in r else [])
 
 
 def hotspot_lines(run: AnalysisRun) -> list[str]:

@@ -23,6 +23,7 @@ from scipy.spatial import cKDTree
 from urbangng._errors import DataError, ParameterError
 from urbangng._validation import check_layer, read_weights, warn
 from urbangng.barriers import barrier_geometries, corridor_parts
+from urbangng.domains._balance import balance_loads
 from urbangng.projection import to_metric
 
 if TYPE_CHECKING:
@@ -305,6 +306,12 @@ class Service:
     node_ids : ndarray (M,)
         The serving nodes: the simplification's nodes, except any that sit on
         the very point of an earlier one (merged into it).
+    xy : ndarray (M, 2)
+        Their positions: the simplification's, or where the load balancing
+        moved them (``serve(..., balance=True)``).
+    sides : ndarray of shapely Geometry or None
+        With barriers, the pieces of ground between them (none is served
+        across).
     node, distance : ndarray (F,)
         Each feature's serving node (the nearest) and the distance to it.
     load, count : ndarray (M,)
@@ -327,11 +334,22 @@ class Service:
     count: NDArray[np.int64]
     rank: NDArray[np.int64]
     cells: NDArray[np.object_]
+    xy: NDArray[np.float64]
+    sides: NDArray[np.object_] | None = None
+
+    def nearest_node(self, nodes: NDArray[np.float64]) -> NDArray[np.int64]:
+        """Each feature's nearest of ``nodes`` on its own side of the barriers: the rule that serves it."""
+        from urbangng.domains._balance import nearest_on_side
+
+        if self.sides is None:
+            return nearest(self.centroids, nodes)[0]
+        return nearest_on_side(self.centroids, nodes, 1, _part_of(self.centroids, self.sides),
+                               _part_of(nodes, self.sides))[1][:, 0]
 
     @property
     def nodes(self) -> NDArray[np.float64]:
         """Positions of the serving nodes, (M, 2)."""
-        return self.simplification.nodes[self.node_ids]
+        return self.xy
 
     def served_layer(self) -> gpd.GeoDataFrame:
         """The features with the ``node_id`` and ``node_rank`` of the node serving each."""
@@ -358,6 +376,7 @@ def serve(
     gng_params: dict[str, Any],
     count_name: str = "n_nodes",
     barriers: Any = None,
+    balance: bool = False,
 ) -> Service:
     """Train GNG2D on the features' weighted mesh and let the nodes serve the features.
 
@@ -369,7 +388,10 @@ def serve(
     With ``barriers`` (see :func:`urbangng.mesh_from`), the mesh is not
     made across them, and neither the service nor the catchments reach
     across (:func:`served_within_parts`); the study area is then the ground
-    the barriers leave.
+    the barriers leave. With ``balance``, the nodes are then moved until
+    their loads are as even as the refinement finds
+    (:func:`urbangng.domains._balance.balance_loads`, on each node's own side
+    of the barriers).
     """
     from urbangng.layers import mesh_from
     from urbangng.metrics import covered_region
@@ -408,6 +430,8 @@ def serve(
              "features; ask for fewer nodes to have each serve on its own", logger=log)
     nodes = result.nodes[node_ids]
     if barriers is None:
+        if balance:
+            nodes = balance_loads(centroids, values, nodes)
         node, dist = nearest(centroids, nodes)
         cells = voronoi_catchments(nodes, area)
     else:
@@ -416,13 +440,17 @@ def serve(
         # The sides of the barriers: open ground between two features is no barrier, so the sides are cut
         # from the hull of everything, not from the study area (whose own gaps can be passed).
         hull = shapely.convex_hull(shapely.union_all([area, shapely.multipoints(nodes)]))
-        node, dist, cells = served_within_parts(centroids, nodes, area, corridor_parts(hull, ground))
+        sides = corridor_parts(hull, ground)
+        if balance:
+            nodes = balance_loads(centroids, values, nodes, side_of_feature=_part_of(centroids, sides),
+                                  side_of=lambda xy: _part_of(xy, sides))
+        node, dist, cells = served_within_parts(centroids, nodes, area, sides)
     m = len(nodes)
     load = np.bincount(node, weights=values, minlength=m)
     return Service(
         layer=layer, values=values, centroids=centroids, area=area, simplification=result, node_ids=node_ids,
         node=node, distance=dist, load=load, count=np.bincount(node, minlength=m), rank=ranks(load),
-        cells=cells,
+        cells=cells, xy=nodes, sides=None if barriers is None else sides,
     )
 
 

@@ -165,7 +165,8 @@ class _Streets:
         return coo_matrix((w[first], (u[first], v[first])), shape=(n, n)).tocsr()
 
 
-def _street_arrays(roads: RoadNetwork) -> _Streets:
+def street_arrays(roads: RoadNetwork) -> _Streets:
+    """The undirected street graph of ``roads`` as arrays (each street once, stored with u < v)."""
     # Cyclists ride both ways: the streets are taken undirected (RoadNetwork.streets, a
     # two-way street once), each geometry running from its u.
     nodes, edges = roads.nodes, roads.streets
@@ -205,16 +206,17 @@ def _speed_kmh(value: Any) -> float:
     return float(best)
 
 
-def _check_roads(roads: Any) -> None:
+def check_roads(roads: Any, name: str = "roads") -> None:
+    """A RoadNetwork from :func:`urbangng.load_roads`, in a metric CRS, with streets; else a clear error."""
     import networkx as nx
 
     from urbangng.loaders.roads import RoadNetwork
 
     if isinstance(roads, nx.MultiDiGraph):
-        raise ParameterError("roads must be a RoadNetwork: pass load_roads(graph), which projects an osmnx graph "
-                             "to its UTM zone")
+        raise ParameterError(f"{name} must be a RoadNetwork: pass load_roads(graph), which projects an osmnx "
+                             "graph to its UTM zone")
     if not isinstance(roads, RoadNetwork):
-        raise ParameterError(f"roads must be a RoadNetwork from load_roads, got {type(roads).__name__}")
+        raise ParameterError(f"{name} must be a RoadNetwork from load_roads, got {type(roads).__name__}")
     crs = roads.graph.graph.get("crs")
     from pyproj import CRS
 
@@ -314,14 +316,14 @@ def design_network(
 
     check_network_parameters(n_nodes, weight=weight, link=link, max_link_m=max_link_m, buildings=buildings,
                              random_state=random_state, progress=progress, **gng_params)
-    _check_roads(roads)
+    check_roads(roads)
     centroids = None
     if buildings is not None:
         from urbangng.domains._catchments import feature_layer
 
         b = feature_layer(buildings, "buildings").to_crs(roads.crs)
         centroids = np.asarray(shapely.centroid(np.asarray(b.geometry.values)))
-    streets = _street_arrays(roads)
+    streets = street_arrays(roads)
     grid = _cover_grid(streets)
     _check_network_memory(int(n_nodes), len(streets.xy), grid)
     mesh = mesh_from(roads, weight=weight)

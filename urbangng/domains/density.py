@@ -2,10 +2,12 @@
 
 GNG2D over the mesh of the building centroids, signals weighted by floor area
 (or any weight), places ``n_nodes`` nodes where the weight is, denser where it
-is denser, while the mesh keeps the area's limits. Each node then serves the
-buildings nearest to it; its catchment is its Voronoi cell clipped to the
-study area, so the catchments tile the study area and every building is served
-by exactly one node.
+is denser, while the mesh keeps the area's limits. A load-balancing refinement
+then moves them until each serves about the same weight
+(:mod:`urbangng.domains._balance`; ``balance=False`` keeps GNG2D's nodes).
+Each node serves the buildings nearest to it; its catchment is its Voronoi
+cell clipped to the study area, so the catchments tile the study area and
+every building is served by exactly one node.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import shapely
 
+from urbangng._errors import ParameterError
 from urbangng._validation import weight_spec
 from urbangng.barriers import check_barriers
 from urbangng.domains._catchments import (
@@ -39,9 +42,12 @@ from urbangng.simplification import Simplification
 if TYPE_CHECKING:
     import geopandas as gpd
     from matplotlib.axes import Axes
-    from numpy.typing import ArrayLike
+    from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["DensityResult", "concentration_nodes", "check_concentration_parameters", "WALK_M"]
+    from urbangng.loaders.roads import RoadNetwork
+
+__all__ = ["DensityResult", "concentration_nodes", "check_concentration_parameters", "balance_sentence",
+           "walking_distances", "WALK_M"]
 
 #: "Within walking distance of a node": 400 m, about five minutes on foot.
 WALK_M = 400.0
@@ -91,6 +97,11 @@ class DensityResult(LayeredResult):
         """Layers ``density_nodes`` and ``density_catchments``."""
         return {"density_nodes": self.nodes, "density_catchments": self.catchments}
 
+    @property
+    def balance_summary(self) -> str:
+        """One sentence: which balances the load better, the nodes or an even spread, by how much, and why."""
+        return balance_sentence(self.metrics)
+
     def plot(self, ax: Axes | None = None) -> Axes:
         """Catchments shaded by the weight they serve, nodes sized by it, north up, in metres."""
         from urbangng.palette import CMAPS, NODES, WEIGHT_RAMP
@@ -114,6 +125,8 @@ def concentration_nodes(
     weight: str | ArrayLike | None = "floor_area_m2",
     study_area: Any = None,
     barriers: Any = None,
+    balance: bool = True,
+    streets: RoadNetwork | None = None,
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
     **gng_params: Any,
@@ -151,6 +164,18 @@ def concentration_nodes(
         node on its side, and a node's catchment stops at them: the part of
         its Voronoi cell across goes to the nearest node there. The study area
         becomes the ground the barriers leave.
+    balance : bool
+        Move GNG2D's nodes until each serves about the same weight (the
+        default): a capacity-constrained Voronoi refinement
+        (:func:`urbangng.domains._balance.balance_loads`) that keeps the
+        positions of most even nearest-node loads, so the nodes never
+        balance worse than GNG2D left them, and, with equal weight per
+        node, still lie denser where the weight is denser. False: GNG2D's
+        nodes as trained.
+    streets : RoadNetwork, optional
+        The street graph (:func:`urbangng.load_roads`): the share of the
+        weight within a 400 m walk of its node along the streets is then
+        reported beside the straight-line one.
     random_state : int, Generator or None
         Seed: the same seed gives the same nodes.
     progress : bool
@@ -174,7 +199,13 @@ def concentration_nodes(
         about the same area), so the load figures are those of the original
         distribution over equal areas and the rebalancing shows as the
         difference; ``n_nodes``, ``n_buildings``, ``total_weight``,
-        ``study_area_m2``.
+        ``study_area_m2``; ``gng_load_cv`` (GNG2D's nodes before the
+        balancing); with ``streets``, ``share_within_400m_walk`` and
+        ``baseline_share_within_400m_walk`` (the weight whose walk to its node
+        is at most 400 m: to the nearest street junction in a straight line,
+        along the streets, and from the junction nearest the node to it).
+        :attr:`DensityResult.balance_summary` says in a sentence which
+        balances better.
 
     Examples
     --------
@@ -188,12 +219,13 @@ def concentration_nodes(
     import geopandas as gpd
 
     check_concentration_parameters(n_nodes, weight=weight, study_area=study_area, barriers=barriers,
-                                   random_state=random_state, progress=progress, **gng_params)
+                                   balance=balance, streets=streets, random_state=random_state,
+                                   progress=progress, **gng_params)
     buildings, weight = with_weight_column(buildings, weight)
     layer = feature_layer(buildings, "buildings")
     values = numeric_column(layer, weight)
     s = serve(layer, values, n_nodes, study_area=study_area, random_state=random_state, progress=progress,
-              gng_params=gng_params, barriers=barriers)
+              gng_params=gng_params, barriers=barriers, balance=balance)
     layer, values, m = s.layer, s.values, len(s.nodes)
     geoms = np.asarray(layer.geometry.values)
     node_cols: dict[str, Any] = {"node_id": s.node_ids, "rank": s.rank, "weight": s.load, "buildings": s.count}
@@ -218,8 +250,10 @@ def concentration_nodes(
             cat["dwellings_per_ha"] = dwellings / (cell_area / 1e4)
     catchments = gpd.GeoDataFrame(cat, geometry=s.cells, crs=layer.crs)
 
-    b_node, b_dist = nearest(s.centroids, even_points(s.area, m))
+    even = even_points(s.area, m)
+    b_node, b_dist = nearest(s.centroids, even)
     b_load = np.bincount(b_node, weights=values, minlength=m)
+    gng_nodes = s.simplification.nodes[s.node_ids]
     metrics = {
         "n_nodes": m,
         "n_buildings": int(len(layer)),
@@ -233,7 +267,14 @@ def concentration_nodes(
         "baseline_load_gini": gini(b_load),
         "baseline_share_within_400m": float(values[b_dist <= WALK_M].sum() / values.sum()),
         "baseline_mean_distance_m": float(np.average(b_dist, weights=values)),
+        "gng_load_cv": cv(np.bincount(s.nearest_node(gng_nodes), weights=values, minlength=m)),
+        "balanced": bool(balance),
     }
+    if streets is not None:
+        walk = walking_distances(streets, layer.crs, s.centroids, s.nodes, s.node)
+        b_walk = walking_distances(streets, layer.crs, s.centroids, even, b_node)
+        metrics["share_within_400m_walk"] = float(values[walk <= WALK_M].sum() / values.sum())
+        metrics["baseline_share_within_400m_walk"] = float(values[b_walk <= WALK_M].sum() / values.sum())
     return DensityResult(nodes_gdf, catchments, s.served_layer(), metrics, s.simplification, s.area)
 
 
@@ -243,6 +284,8 @@ def check_concentration_parameters(
     weight: str | ArrayLike | None = "floor_area_m2",
     study_area: Any = None,
     barriers: Any = None,
+    balance: bool = True,
+    streets: RoadNetwork | None = None,
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
     **gng_params: Any,
@@ -252,8 +295,10 @@ def check_concentration_parameters(
     Takes its keywords (all but ``buildings``), so a caller can check them
     before it reads any data: ``n_nodes`` (an integer >= 3), ``weight`` (a
     column name, one value per building, or None), the kind of
-    ``study_area`` and of ``barriers``, ``random_state``, ``progress`` and the GNG2D parameters
-    (see :func:`urbangng.simplification.check_simplify_parameters`).
+    ``study_area`` and of ``barriers``, ``balance`` (a bool), ``streets`` (a
+    RoadNetwork in a metric CRS, or None), ``random_state``, ``progress``
+    and the GNG2D parameters (see
+    :func:`urbangng.simplification.check_simplify_parameters`).
 
     Raises
     ------
@@ -263,4 +308,84 @@ def check_concentration_parameters(
     weight_spec("weight", weight)
     check_study_area(study_area)
     check_barriers(barriers)
+    if not isinstance(balance, (bool, np.bool_)):
+        raise ParameterError(f"balance must be True or False, got {balance!r}")
+    if streets is not None:
+        from urbangng.domains.bikepaths import check_roads
+
+        check_roads(streets, "streets")
     check_gng_run("n_nodes", n_nodes, random_state=random_state, progress=progress, gng_params=gng_params)
+
+
+def balance_sentence(metrics: dict[str, Any]) -> str:
+    """Which balances the load better, the nodes or as many points spread evenly, by how much, and why.
+
+    From a :func:`concentration_nodes` result's ``metrics`` (``load_cv``,
+    ``baseline_load_cv``, ``gng_load_cv``, ``balanced``).
+    """
+    ours, even = metrics["load_cv"], metrics["baseline_load_cv"]
+    gng, balanced = metrics.get("gng_load_cv", ours), metrics.get("balanced", False)
+    figures = f"load CV {ours:.3f} against {even:.3f}"
+    if ours <= even:
+        better = f"{100 * (1 - ours / even):.0f}% better" if even > 0 else "as well"
+        why = (f"the balancing moved GNG2D's nodes (CV {gng:.3f}) until each serves about the same weight, while "
+               "evenly spread points each serve the same area, however much weight it holds"
+               if balanced and ours < gng else
+               "GNG2D put more nodes where the weight is, so each serves a more similar share than equal areas do")
+        return f"The nodes balance the load {better} than an even spread ({figures}): {why}."
+    if not balanced:
+        return (f"An even spread balances the load better than the nodes ({figures}): these are GNG2D's nodes as "
+                "trained (balance=False), placed for the least distance to the weight, not for equal loads; "
+                "balance=True moves them until each serves about the same weight.")
+    return (f"An even spread balances the load better than the nodes ({figures}): the balancing could not even "
+            "out the loads further, as a few buildings carry much of the weight and a building is served whole.")
+
+
+def walking_distances(
+    streets: RoadNetwork, crs: Any, xy: NDArray[np.float64], nodes: NDArray[np.float64], node_of: NDArray[np.int64]
+) -> NDArray[np.float64]:
+    """Each feature's walk to its node along the streets (m); infinite when that is beyond :data:`WALK_M`.
+
+    A walk goes in a straight line to the nearest point of the nearest
+    street, along the streets (either way, whatever their one-way tags), and
+    from the nearest point of the street nearest the node to the node; along
+    one street when both are on it. ``xy`` and ``nodes`` are in ``crs``; the
+    streets are reprojected to it. Only the part along the streets is
+    searched up to :data:`WALK_M`, so a walk reported finite may still be
+    longer than that in all.
+    """
+    from pyproj import CRS, Transformer
+    from scipy.sparse.csgraph import dijkstra
+
+    from urbangng.domains.bikepaths import street_arrays
+
+    net = street_arrays(streets)
+    lines = net.geometry
+    if not CRS.from_user_input(streets.crs).equals(CRS.from_user_input(crs)):
+        move = Transformer.from_crs(streets.crs, crs, always_xy=True)
+        lines = shapely.transform(lines, lambda c: np.column_stack(move.transform(c[:, 0], c[:, 1])))
+    graph = net.matrix(net.length)
+    tree = shapely.STRtree(lines)
+
+    def on_street(points: NDArray[np.float64]):
+        """Nearest street, the distance to it, and the lengths along it to its u and v ends."""
+        geoms = shapely.points(points)
+        (_, edge), off = tree.query_nearest(geoms, all_matches=False, return_distance=True)
+        scale = net.length[edge] / np.maximum(shapely.length(lines[edge]), 1e-12)  # to the street's own length
+        to_u = shapely.line_locate_point(lines[edge], geoms) * scale
+        return edge, off, to_u, net.length[edge] - to_u
+
+    f_edge, f_off, f_u, f_v = on_street(xy)
+    n_edge, n_off, n_u, n_v = on_street(nodes)
+    walk = np.full(len(xy), np.inf)
+    for i in np.unique(node_of):
+        mine = np.flatnonzero(node_of == i)
+        from_u, from_v = dijkstra(graph, directed=False, indices=[net.u[n_edge[i]], net.v[n_edge[i]]],
+                                  limit=WALK_M)
+        fu, fv = net.u[f_edge[mine]], net.v[f_edge[mine]]
+        along = np.minimum.reduce([f_u[mine] + from_u[fu] + n_u[i], f_v[mine] + from_u[fv] + n_u[i],
+                                   f_u[mine] + from_v[fu] + n_v[i], f_v[mine] + from_v[fv] + n_v[i]])
+        same = f_edge[mine] == n_edge[i]
+        along[same] = np.minimum(along[same], np.abs(f_u[mine][same] - n_u[i]))
+        walk[mine] = np.where(along <= WALK_M, f_off[mine] + along + n_off[i], np.inf)
+    return walk

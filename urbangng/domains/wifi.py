@@ -1,10 +1,21 @@
 """Wi-Fi access points over inhabited areas, closer together where houses are denser.
 
-GNG2D over the mesh of the buildings weighted by dwellings (or floor area)
-places the access points: node density grows with about the square root of
-the weight's density, so the points end closer together where housing is
-denser. A building is covered when its centroid lies within ``radius_m`` of
-an access point, and served by the nearest one.
+A building is covered when its centroid lies within ``radius_m`` of an access
+point. Two placements:
+
+- ``method="coverage"`` (the default): GNG2D's density-proportional nodes
+  (over the mesh of the buildings weighted by dwellings, or floor area) are
+  the start of a local search for the partial set covering problem over the
+  inhabited buildings' centroids (:mod:`urbangng.domains._covering`): the
+  fewest access points covering the target share of the weight, or the most
+  weight with a given number.
+- ``method="gng"``: the GNG2D nodes themselves, as the paper places them
+  (node density grows with about the square root of the weight's density);
+  the count is searched by running GNG2D at several sizes.
+
+With a ``capacity``, loads go to the access points by a min-cost assignment
+(the nearest within range with room, a building's weight split if need be);
+only the weight no assignment can hold overloads its nearest access point.
 """
 
 from __future__ import annotations
@@ -12,18 +23,18 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import shapely
 
-from urbangng._errors import DataError
+from urbangng._errors import DataError, ParameterError
 from urbangng._validation import check_integer, check_number, warn, weight_spec
 from urbangng.domains._catchments import (
-    Service,
     check_gng_run,
     check_study_area,
     feature_layer,
+    nearest,
     numeric_column,
     optional_column,
     serve,
@@ -34,7 +45,7 @@ from urbangng.results import LayeredResult
 if TYPE_CHECKING:
     import geopandas as gpd
     from matplotlib.axes import Axes
-    from numpy.typing import ArrayLike
+    from numpy.typing import ArrayLike, NDArray
 
     from urbangng.simplification import Simplification
 
@@ -58,15 +69,17 @@ class AccessPoints(LayeredResult):
         Layer ``wifi_coverage`` (Polygon or MultiPolygon): the coverage discs,
         dissolved, clipped to the study area, with ``area_m2``.
     buildings : GeoDataFrame
-        The buildings with ``ap_id`` (the nearest access point), ``distance_m``
-        and ``covered``.
+        The buildings with ``ap_id`` (the nearest access point; with a
+        capacity, the one serving most of the building), ``distance_m`` (to
+        that access point) and ``covered`` (within the radius of any).
     metrics : dict
         See :func:`site_access_points`.
     search : list of dict
-        With ``n_aps=None``: every number of access points tried, with the
-        coverage it reached.
+        With ``method="gng"`` and ``n_aps=None``: every number of access
+        points tried, with the coverage it reached (empty otherwise).
     simplification : Simplification
-        The GNG2D run behind the access points.
+        The GNG2D run behind the access points: the access points themselves
+        (``method="gng"``), or the start of the local search.
     study_area : shapely Geometry
         The area the coverage is clipped to.
     """
@@ -111,6 +124,7 @@ def site_access_points(
     target_coverage: float = 0.95,
     weight: str | ArrayLike | None = "dwellings",
     capacity: float | None = None,
+    method: Literal["coverage", "gng"] = "coverage",
     study_area: Any = None,
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
@@ -126,15 +140,18 @@ def site_access_points(
         Range of an access point (m): a building is covered when its centroid
         is within it.
     n_aps : int, optional
-        Number of access points (>= 3). None: the smallest number found that
-        covers ``target_coverage`` of the weight (and keeps every load within
-        ``capacity``). The search doubles from 3 until the target is met, then
-        bisects between the last number that failed and the first that met
-        it, each number a GNG2D run with the same seed. Coverage grows with
-        the number of access points but not strictly (each run places them
-        anew), so this is the smallest number the search met, not a proven
-        minimum; ``search`` lists every number tried. The most is one fewer
-        than the distinct centroids of buildings of positive weight.
+        Number of access points (>= 3): with ``method="coverage"``, the
+        sites covering the most weight found. None: the fewest found that
+        cover ``target_coverage`` of the weight (and, with a ``capacity``,
+        serve it within capacity). With ``method="coverage"`` one local
+        search finds them (see below); its answer was within 5% of the proven
+        optimum on every instance the exact programme solved
+        (``benchmarks/bench_wifi_optimum.py``), but it is not itself a proof.
+        With ``method="gng"`` the count is searched: doubling from 3 until
+        the target is met, then bisecting, each number a GNG2D run with the
+        same seed; ``search`` lists every number tried. The most is the
+        number of distinct centroids of buildings of positive weight (one
+        fewer with ``method="gng"``, as GNG2D needs).
     target_coverage : float
         Share of the weight to cover, in (0, 1]. With a fixed ``n_aps``, a
         shortfall is a warning that says what was reached.
@@ -146,17 +163,34 @@ def site_access_points(
         (uninhabited) draw no access point; missing values count as 0, with
         a warning.
     capacity : float, optional
-        Most weight one access point may serve (e.g. dwellings per AP). An
-        access point's load is the weight of the covered buildings nearest to
-        it (no building is moved to another point in range to balance loads).
-        With ``n_aps=None`` the search also requires every load within the
-        capacity; with a fixed ``n_aps`` the overloaded points are flagged
-        (``over_capacity``).
+        Most weight one access point may serve (e.g. dwellings per AP). The
+        covered weight is assigned to the access points in range by a
+        min-cost assignment (a linear programme, HiGHS): as much as the
+        capacities hold, each share to the nearest point with room, a
+        building's weight split among several when that serves more. What no
+        assignment can hold goes to the building's nearest access point,
+        which is then flagged ``over_capacity``. With ``n_aps=None`` the
+        target counts only the weight served within capacity: access points
+        are added (coverage) or the count raised (gng) until it is met; a
+        target that the most access points could not serve at full capacity
+        is refused at once. A building counts whole in ``buildings`` and
+        ``dwellings`` of the access point serving most of it; ``load`` is
+        the weight as split.
+    method : {"coverage", "gng"}
+        ``"coverage"`` (default): GNG2D's nodes (as many as a greedy cover
+        needs) snapped to the nearest inhabited building's centroid start a
+        local search for the partial set covering problem over those
+        centroids as candidate sites: greedy completion, dropping the site
+        that only covers least, best-improvement swaps, and kicks (a
+        neighbourhood emptied and refilled, kept when it covers no less), on
+        a sparse neighbour graph (:mod:`urbangng.domains._covering`).
+        ``"gng"``: the GNG2D nodes themselves, the paper's placement.
     study_area : (Multi)Polygon or polygon GeoDataFrame, optional
         As in :func:`urbangng.domains.concentration_nodes`; the coverage layer
         is clipped to it.
     random_state : int, Generator or None
-        Seed: the same seed gives the same access points.
+        Seed of GNG2D and of the local search's kicks: the same seed gives the
+        same access points.
     progress : bool
         Show a progress bar during training.
     **gng_params
@@ -168,14 +202,16 @@ def site_access_points(
     Returns
     -------
     AccessPoints
-        Its ``metrics``: ``n_aps``, ``radius_m``, ``weight`` (the column),
-        ``weight_covered``, ``buildings_covered`` and ``dwellings_covered``
-        (shares; dwellings when known; the building figures count the
-        buildings of positive weight only), ``mean_load`` and ``max_load`` (weight
-        per access point), ``aps_per_km2`` (over the study area),
-        ``uncovered_buildings``, ``uncovered_mean_m`` and ``uncovered_max_m``
-        (distance from an uncovered building to the nearest access point),
-        ``target_coverage``, ``target_met``.
+        Its ``metrics``: ``n_aps``, ``method``, ``radius_m``, ``weight`` (the
+        column), ``weight_covered``, ``buildings_covered`` and
+        ``dwellings_covered`` (shares; dwellings when known; the building
+        figures count the buildings of positive weight only), ``mean_load``
+        and ``max_load`` (weight per access point), ``weight_within_capacity``
+        (with a capacity: the share of the weight served within it),
+        ``aps_per_km2`` (over the study area), ``uncovered_buildings``,
+        ``uncovered_mean_m`` and ``uncovered_max_m`` (distance from an
+        uncovered building to the nearest access point), ``target_coverage``,
+        ``target_met``.
 
     Examples
     --------
@@ -187,43 +223,194 @@ def site_access_points(
     True
     """
     check_access_point_parameters(radius_m=radius_m, n_aps=n_aps, target_coverage=target_coverage, weight=weight,
-                                  capacity=capacity, study_area=study_area, random_state=random_state,
-                                  progress=progress, **gng_params)
+                                  capacity=capacity, method=method, study_area=study_area,
+                                  random_state=random_state, progress=progress, **gng_params)
     buildings, weight = with_weight_column(buildings, weight)
     layer = feature_layer(buildings, "buildings")
     values = numeric_column(layer, weight)
-    if capacity is not None and values.max() > capacity:
-        raise DataError(f"one building alone weighs {values.max():g}, more than capacity={capacity:g}: no number "
-                        "of access points keeps every load within it; raise the capacity")
-    if isinstance(random_state, np.random.Generator):
-        # Every number of access points tried runs from the same seed, as with an integer.
-        random_state = int(random_state.integers(2**63))
-
-    def run(n: int) -> tuple[Service, dict[str, Any]]:
-        s = serve(layer, values, n, study_area=study_area, random_state=random_state, progress=progress,
-                  gng_params=gng_params, count_name="n_aps")
-        return s, _coverage(s, radius_m, capacity)
-
-    search: list[dict[str, float]] = []
-    if n_aps is not None:
-        s, cover = run(int(n_aps))
-        if cover["weight_covered"] < target_coverage:
-            # Floored, so that a shortfall never prints as the target itself (94.96% is not "95.0%").
-            reached = math.floor(1000 * cover["weight_covered"]) / 10
-            warn(f"{len(s.nodes)} access points of {radius_m:g} m cover {reached:.1f}% of "
-                 f"the {weight or 'buildings'}, short of the {100 * target_coverage:.1f}% asked: give more "
-                 "access points or a larger radius", logger=log)
-        if capacity is not None and cover["max_load"] > capacity:
-            warn(f"{len(s.nodes)} access points leave a load of {cover['max_load']:g}, more than "
-                 f"capacity={capacity:g} (the overloaded ones are flagged over_capacity): give more access "
-                 "points, or n_aps=None to search for enough", logger=log)
-    else:
+    if capacity is not None and n_aps is None:
         from urbangng._validation import count_distinct
 
         centroids = shapely.get_coordinates(shapely.centroid(np.asarray(layer.geometry.values)))
-        most = count_distinct(centroids[values > 0]) - 1  # GNG2D needs fewer nodes than distinct points
-        s, cover = _search(run, target_coverage, capacity, most, search)
-    return _result(s, cover, radius_m, weight, target_coverage, capacity, search)
+        most = count_distinct(centroids[values > 0]) - (method == "gng")
+        if most * capacity < target_coverage * values.sum():
+            raise DataError(f"a capacity of {capacity:g} cannot serve {100 * target_coverage:.1f}% of the "
+                            f"{weight or 'buildings'} ({target_coverage * values.sum():g}): even {most} access "
+                            f"points, the most, serve at most {most * capacity:g}; raise the capacity or lower "
+                            "the target")
+    if isinstance(random_state, np.random.Generator):
+        # Every number of access points tried runs from the same seed, as with an integer.
+        random_state = int(random_state.integers(2**63))
+    args = (layer, values, radius_m, n_aps, target_coverage, capacity, study_area, random_state, progress,
+            gng_params)
+    placed, search = (_by_coverage if method == "coverage" else _by_gng)(*args)
+    if n_aps is not None:
+        cover = placed.cover
+        if cover["weight_covered"] < target_coverage:
+            # Floored, so that a shortfall never prints as the target itself (94.96% is not "95.0%").
+            reached = math.floor(1000 * cover["weight_covered"]) / 10
+            warn(f"{len(placed.xy)} access points of {radius_m:g} m cover {reached:.1f}% of "
+                 f"the {weight or 'buildings'}, short of the {100 * target_coverage:.1f}% asked: give more "
+                 "access points or a larger radius", logger=log)
+        if capacity is not None and cover["max_load"] > capacity * (1 + 1e-9):
+            warn(f"{len(placed.xy)} access points leave a load of {cover['max_load']:g}, more than "
+                 f"capacity={capacity:g} (the overloaded ones are flagged over_capacity): give more access "
+                 "points, or n_aps=None to search for enough", logger=log)
+    return _result(placed, radius_m, weight, target_coverage, capacity, method, search)
+
+
+@dataclass(frozen=True, eq=False)
+class _Placement:
+    """Access points and who they serve: what :func:`_result` turns into layers."""
+
+    layer: gpd.GeoDataFrame
+    values: NDArray[np.float64]
+    area: shapely.Geometry
+    simplification: Simplification
+    xy: NDArray[np.float64]  # the access points
+    ap_ids: NDArray[np.int64]
+    node: NDArray[np.int64]  # each building's access point (the nearest, or the one serving most of it)
+    distance: NDArray[np.float64]  # to its nearest access point
+    cover: dict[str, Any]
+
+
+def _by_gng(layer, values, radius_m, n_aps, target, capacity, study_area, random_state, progress, gng_params):
+    """The GNG2D nodes, at ``n_aps`` or at the fewest found by doubling and bisection."""
+    def run(n: int) -> _Placement:
+        s = serve(layer, values, n, study_area=study_area, random_state=random_state, progress=progress,
+                  gng_params=gng_params, count_name="n_aps")
+        cover = _coverage(s.centroids, s.values, s.nodes, s.node, s.distance, radius_m, capacity)
+        return _Placement(s.layer, s.values, s.area, s.simplification, s.nodes, s.node_ids,
+                          cover.pop("node"), s.distance, cover)
+
+    search: list[dict[str, float]] = []
+    if n_aps is not None:
+        return run(int(n_aps)), search
+    from urbangng._validation import count_distinct
+
+    centroids = shapely.get_coordinates(shapely.centroid(np.asarray(layer.geometry.values)))
+    most = count_distinct(centroids[values > 0]) - 1  # GNG2D needs fewer nodes than distinct points
+    return _search(run, target, capacity, most, search), search
+
+
+def _by_coverage(layer, values, radius_m, n_aps, target, capacity, study_area, random_state, progress, gng_params):
+    """GNG2D's nodes snapped to the candidate sites, then the partial-cover local search."""
+    from scipy.spatial import cKDTree
+
+    from urbangng.domains._catchments import given_study_area
+    from urbangng.domains._covering import best_k_sites, coverage_graph, fewest_sites
+
+    centroids = shapely.get_coordinates(shapely.centroid(np.asarray(layer.geometry.values)))
+    inside = values > 0
+    if study_area is not None:
+        area = given_study_area(layer, study_area)
+        inside &= shapely.intersects_xy(area, centroids[:, 0], centroids[:, 1])
+    if not inside.any():
+        raise DataError("no inhabited building (weight > 0) lies in the study area: nothing to cover")
+    # The candidate sites and demand points: the distinct inhabited centroids, with their summed weight.
+    sites, inverse = np.unique(centroids[inside], axis=0, return_inverse=True)
+    demand = np.bincount(inverse.ravel(), weights=values[inside])
+    most = len(sites) - 1  # GNG2D needs fewer nodes than distinct points
+    if most < 3:
+        raise DataError(f"the inhabited buildings have {most + 1} distinct centroids: too few to site access "
+                        "points from GNG2D's start (it needs at least 4); give more buildings")
+    if n_aps is not None and n_aps > len(sites):
+        raise ParameterError(f"n_aps must be at most the number of distinct inhabited buildings, which can "
+                             f"each hold one ({len(sites)}), got {n_aps}; ask for fewer access points")
+    graph = coverage_graph(sites, radius_m)
+    goal = target * demand.sum()
+    seed = 0 if random_state is None else int(np.random.default_rng(random_state).integers(2**31))
+    # GNG2D's density-proportional start, with as many nodes as a quick greedy cover needs.
+    k = int(n_aps) if n_aps is not None else len(fewest_sites(graph, demand, goal, kicks_per_site=0, min_kicks=0))
+    s = serve(layer, values, min(max(k, 3), most), study_area=study_area, random_state=random_state,
+              progress=progress, gng_params=gng_params, count_name="n_aps")
+    start = np.unique(cKDTree(sites).query(s.nodes)[1])
+    if n_aps is None:
+        chosen = fewest_sites(graph, demand, goal, start=start, seed=seed)
+        if capacity is not None:
+            chosen = _add_for_capacity(graph, sites, demand, chosen, goal, radius_m, capacity)
+    else:
+        chosen = best_k_sites(graph, demand, k, start=start, seed=seed)
+    xy = sites[chosen]
+    node, distance = nearest(s.centroids, xy)
+    cover = _coverage(s.centroids, s.values, xy, node, distance, radius_m, capacity)
+    return _Placement(s.layer, s.values, s.area, s.simplification, xy, np.arange(len(xy)), cover.pop("node"),
+                      distance, cover), []
+
+
+def _add_for_capacity(graph, sites, demand, chosen, goal, radius_m, capacity):
+    """Sites added, a few at a time, where the capacities leave the most weight unserved, until ``goal`` is served.
+
+    Each round solves the assignment (:func:`_assign`), then opens as many
+    new sites as the shortfall fills at full capacity, greedily, each at the
+    closed site with the most unserved weight in range.
+    """
+    from scipy import sparse
+
+    indptr, indices = graph
+    near = sparse.csr_matrix((np.ones(len(indices)), indices, indptr), shape=(len(sites), len(sites)))
+    chosen = np.asarray(chosen)
+    while True:
+        served = _assign(sites, demand, sites[chosen], radius_m, capacity)[0]
+        if demand @ served >= goal * (1 - 1e-9):
+            return chosen
+        left = demand * (1 - served)
+        is_open = np.zeros(len(sites), bool)
+        is_open[chosen] = True
+        extra = []
+        for _ in range(max(1, math.ceil((goal - demand @ served) / capacity))):
+            score = np.where(is_open, -1.0, near @ left)
+            j = int(np.argmax(score))
+            if score[j] <= 0:
+                break
+            extra.append(j)
+            is_open[j] = True
+            took = near[j].indices
+            left[took] *= max(0.0, 1 - capacity / left[took].sum())  # what the new site can serve
+        if not extra:
+            warn(f"the capacity of {capacity:g} leaves the target unmet even with {len(chosen)} access points "
+                 f"({100 * demand @ served / demand.sum():.1f}% served within it): every site that could add "
+                 "capacity has an access point; give a larger capacity, a larger radius or a lower target",
+                 logger=log)
+            return chosen
+        chosen = np.union1d(chosen, extra)
+
+
+def _assign(xy, values, aps, radius_m, capacity):
+    """Each point's share served within capacity (min-cost assignment) and the load on each access point.
+
+    A linear programme over the (point, access point) pairs within range:
+    maximise the weight served, the distance breaking ties (each unit of
+    weight costs 1e-3 of itself per radius travelled), with every access
+    point's load at most ``capacity``. Returns the share of each point
+    served within capacity, the load on each access point, and for each
+    point the access point serving most of it (-1 for none).
+    """
+    from scipy import sparse
+    from scipy.optimize import linprog
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(xy).sparse_distance_matrix(cKDTree(aps), radius_m, output_type="ndarray")
+    pairs = pairs[values[pairs["i"]] > 0]
+    p, a, d = pairs["i"], pairs["j"], pairs["v"]
+    served = np.zeros(len(xy))
+    load = np.zeros(len(aps))
+    main = np.full(len(xy), -1, np.int64)
+    if len(pairs) == 0:
+        return served, load, main
+    w = values[p]
+    cost = -w * (1 - 1e-3 * d / radius_m)
+    e = np.arange(len(pairs))
+    a_ub = sparse.vstack([sparse.csr_matrix((np.ones(len(e)), (p, e)), shape=(len(xy), len(e))),
+                          sparse.csr_matrix((w, (a, e)), shape=(len(aps), len(e)))]).tocsr()
+    b_ub = np.r_[np.ones(len(xy)), np.full(len(aps), float(capacity))]
+    x = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=(0, 1), method="highs").x
+    served = np.minimum(np.bincount(p, weights=x, minlength=len(xy)), 1.0)
+    load = np.bincount(a, weights=w * x, minlength=len(aps))
+    order = np.lexsort((-x, p))  # for each point, its pair of largest share first
+    first = order[np.r_[True, p[order][1:] != p[order][:-1]]]
+    main[p[first]] = np.where(x[first] > 0, a[first], -1)
+    return served, load, main
 
 
 def check_access_point_parameters(
@@ -233,6 +420,7 @@ def check_access_point_parameters(
     target_coverage: float = 0.95,
     weight: str | ArrayLike | None = "dwellings",
     capacity: float | None = None,
+    method: Literal["coverage", "gng"] = "coverage",
     study_area: Any = None,
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
@@ -243,9 +431,9 @@ def check_access_point_parameters(
     Takes its keywords (all but ``buildings``), so a caller can check them
     before it reads any data: ``radius_m`` (a positive distance), ``n_aps``
     (an integer >= 3 or None), ``target_coverage`` (a share in (0, 1]),
-    ``weight``, ``capacity`` (a positive weight or None), the kind of
-    ``study_area``, ``random_state``, ``progress`` and the GNG2D parameters
-    (for the search, ``n_aps=None``, at its smallest count, 3).
+    ``weight``, ``capacity`` (a positive weight or None), ``method``, the
+    kind of ``study_area``, ``random_state``, ``progress`` and the GNG2D
+    parameters (for the search, ``n_aps=None``, at its smallest count, 3).
 
     Raises
     ------
@@ -257,6 +445,9 @@ def check_access_point_parameters(
     check_number("target_coverage", target_coverage, low=0.0, high=1.0, low_open=True, what="a share in (0, 1]")
     check_number("capacity", capacity, low=0.0, low_open=True, none=True,
                  what="a positive weight per access point")
+    if method not in ("coverage", "gng"):
+        raise ParameterError(f"method must be 'coverage' (the fewest access points for the coverage) or 'gng' "
+                             f"(GNG2D's nodes as they are), got {method!r}")
     weight_spec("weight", weight)
     check_study_area(study_area)
     check_gng_run("n_aps", 3 if n_aps is None else n_aps, random_state=random_state, progress=progress,
@@ -264,27 +455,32 @@ def check_access_point_parameters(
 
 
 def _meets(cover: dict[str, Any], target: float, capacity: float | None) -> bool:
-    return cover["weight_covered"] >= target and (capacity is None or cover["max_load"] <= capacity)
+    """The target share covered and, with a capacity, served within it."""
+    if capacity is not None:
+        return cover["weight_within_capacity"] >= target * (1 - 1e-9)
+    return cover["weight_covered"] >= target
 
 
-def _search(run, target: float, capacity: float | None, most: int, search: list[dict[str, float]]):
+def _search(run, target: float, capacity: float | None, most: int, search: list[dict[str, float]]) -> _Placement:
     """Doubling from 3 (capped at ``most``), then bisection: the fewest access points found meeting the target."""
     if most < 3:
         raise DataError(f"the buildings of positive weight have {most + 1} distinct centroids: too few to site "
                         "3 access points")
     # Only the run at ``high`` (the fewest found to meet the target) is kept, not every run tried:
     # each holds a mesh of the buildings and its simplification.
-    def attempt(n: int) -> tuple[bool, tuple[Service, dict[str, Any]]]:
-        s, cover = result = run(n)
+    def attempt(n: int) -> tuple[bool, _Placement]:
+        placed = run(n)
+        cover = placed.cover
         search.append({"n_aps": n, "weight_covered": cover["weight_covered"], "max_load": cover["max_load"]})
-        return _meets(cover, target, capacity), result
+        return _meets(cover, target, capacity), placed
 
     low, n = 2, 3  # low: the largest number known to fail
     met, result = attempt(n)
     while not met:
         if n == most:
-            best = result[1]
-            load = f", largest load {best['max_load']:g}" if capacity is not None else ""
+            best = result.cover
+            load = (f", {100 * best['weight_within_capacity']:.1f}% within capacity" if capacity is not None
+                    else "")
             raise DataError(f"the target coverage {100 * target:.1f}% cannot be reached: {most} access points "
                             f"(the most, one fewer than the distinct inhabited buildings) cover "
                             f"{100 * best['weight_covered']:.1f}%{load}; give a larger radius_m or a lower target")
@@ -302,38 +498,57 @@ def _search(run, target: float, capacity: float | None, most: int, search: list[
     return kept
 
 
-def _coverage(s: Service, radius_m: float, capacity: float | None) -> dict[str, Any]:
-    covered = s.distance <= radius_m
-    load = np.bincount(s.node[covered], weights=s.values[covered], minlength=len(s.nodes))
-    return {"covered": covered, "load": load, "weight_covered": float(s.values[covered].sum() / s.values.sum()),
-            "max_load": float(load.max())}
+def _coverage(xy: NDArray[np.float64], values: NDArray[np.float64], aps: NDArray[np.float64],
+              node: NDArray[np.int64], distance: NDArray[np.float64], radius_m: float,
+              capacity: float | None) -> dict[str, Any]:
+    """Who is covered, each access point's load, and each building's access point (``node``).
+
+    Without a capacity a covered building's weight loads its nearest access
+    point. With one, the min-cost assignment (:func:`_assign`) decides, and
+    the weight it cannot hold loads the nearest access point all the same.
+    """
+    covered = distance <= radius_m
+    total = values.sum()
+    if capacity is None:
+        load = np.bincount(node[covered], weights=values[covered], minlength=len(aps))
+        return {"covered": covered, "load": load, "weight_covered": float(values[covered].sum() / total),
+                "max_load": float(load.max()), "node": node}
+    served, load, main = _assign(xy, values, aps, radius_m, capacity)
+    over = covered * values * (1 - served)  # covered, but beyond every capacity in range
+    load = load + np.bincount(node, weights=over, minlength=len(aps))
+    return {"covered": covered, "load": load, "weight_covered": float(values[covered].sum() / total),
+            "max_load": float(load.max()), "node": np.where(main >= 0, main, node),
+            "weight_within_capacity": float(values @ served / total)}
 
 
-def _result(s: Service, cover: dict[str, Any], radius_m: float, weight: str | None, target: float,
-            capacity: float | None, search: list[dict[str, float]]) -> AccessPoints:
+def _result(p: _Placement, radius_m: float, weight: str | None, target: float, capacity: float | None,
+            method: str, search: list[dict[str, float]]) -> AccessPoints:
     import geopandas as gpd
 
-    covered, load, k = cover["covered"], cover["load"], len(s.nodes)
+    cover = p.cover
+    covered, load, k = cover["covered"], cover["load"], len(p.xy)
     # The building figures count inhabited buildings (weight > 0): a shed needs no access point.
-    inhabited = s.values > 0
-    ap_cols: dict[str, Any] = {"ap_id": s.node_ids,
-                               "buildings": np.bincount(s.node[covered & inhabited], minlength=k)}
-    dwellings = optional_column(s.layer, "dwellings")
+    inhabited = p.values > 0
+    ap_cols: dict[str, Any] = {"ap_id": p.ap_ids, "buildings": np.bincount(p.node[covered & inhabited], minlength=k)}
+    dwellings = optional_column(p.layer, "dwellings")
     if dwellings is not None:
-        ap_cols["dwellings"] = np.bincount(s.node[covered], weights=dwellings[covered], minlength=k)
+        ap_cols["dwellings"] = np.bincount(p.node[covered], weights=dwellings[covered], minlength=k)
     ap_cols["load"] = load
     if capacity is not None:
-        ap_cols["over_capacity"] = load > capacity
-    aps = gpd.GeoDataFrame(ap_cols, geometry=shapely.points(s.nodes), crs=s.layer.crs)
+        ap_cols["over_capacity"] = load > capacity * (1 + 1e-9)
+    aps = gpd.GeoDataFrame(ap_cols, geometry=shapely.points(p.xy), crs=p.layer.crs)
     # 32 segments a quarter: the drawn disc is within 0.05% of the true radius.
-    discs = shapely.intersection(shapely.union_all(shapely.buffer(shapely.points(s.nodes), radius_m, quad_segs=32)),
-                                 s.area)
+    discs = shapely.intersection(shapely.union_all(shapely.buffer(shapely.points(p.xy), radius_m, quad_segs=32)),
+                                 p.area)
     coverage = gpd.GeoDataFrame({"radius_m": [float(radius_m)], "area_m2": [float(discs.area)]}, geometry=[discs],
-                                crs=s.layer.crs)
-    served = s.layer.assign(ap_id=s.node_ids[s.node], distance_m=s.distance, covered=covered)
-    gap = s.distance[~covered & inhabited]
+                                crs=p.layer.crs)
+    centroids = shapely.get_coordinates(shapely.centroid(np.asarray(p.layer.geometry.values)))
+    own = np.hypot(*(centroids - p.xy[p.node]).T)  # to the access point serving it (the nearest without capacity)
+    served = p.layer.assign(ap_id=p.ap_ids[p.node], distance_m=own, covered=covered)
+    gap = p.distance[~covered & inhabited]
     metrics: dict[str, Any] = {
         "n_aps": k,
+        "method": method,
         "radius_m": float(radius_m),
         "weight": weight or "buildings",
         "weight_covered": cover["weight_covered"],
@@ -341,14 +556,15 @@ def _result(s: Service, cover: dict[str, Any], radius_m: float, weight: str | No
     }
     if dwellings is not None and dwellings.sum() > 0:
         metrics["dwellings_covered"] = float(dwellings[covered].sum() / dwellings.sum())
+    metrics.update({"mean_load": float(load.mean()), "max_load": float(load.max())})
+    if capacity is not None:
+        metrics["weight_within_capacity"] = cover["weight_within_capacity"]
     metrics.update({
-        "mean_load": float(load.mean()),
-        "max_load": float(load.max()),
-        "aps_per_km2": k / (s.area.area / 1e6),
+        "aps_per_km2": k / (p.area.area / 1e6),
         "uncovered_buildings": int((~covered & inhabited).sum()),
         "uncovered_mean_m": float(gap.mean()) if len(gap) else 0.0,
         "uncovered_max_m": float(gap.max()) if len(gap) else 0.0,
         "target_coverage": float(target),
         "target_met": _meets(cover, target, capacity),
     })
-    return AccessPoints(aps, coverage, served, metrics, search, s.simplification, s.area)
+    return AccessPoints(aps, coverage, served, metrics, search, p.simplification, p.area)
