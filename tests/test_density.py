@@ -313,6 +313,16 @@ def test_walking_share_along_the_streets():
     one = walking_distances(long, UTM33N, np.array([[520.0, 10.0]]), np.array([[499.0, 10.0]]),
                             np.zeros(1, np.int64))
     assert one[0] == pytest.approx(10 + 21 + 10)
+    # A street fragment apart from the network (nearer than any street of it) leads nowhere: not walked.
+    stub = shapely.LineString([(510, 14), (515, 14)])
+    edges = pd.concat([long.streets[["highway", "geometry"]],
+                       gpd.GeoDataFrame({"highway": ["footway"]}, geometry=[stub], crs=long.crs)])
+    from urbangng import load_roads
+
+    with_stub = load_roads(gpd.GeoDataFrame(edges, crs=long.crs))
+    kept = walking_distances(with_stub, UTM33N, np.array([[520.0, 10.0]]), np.array([[499.0, 10.0]]),
+                             np.zeros(1, np.int64))
+    assert kept[0] == pytest.approx(one[0])
 
 
 def test_density_reports_the_walking_share_beside_the_straight_one():

@@ -120,7 +120,7 @@ def test_cli(tmp_path, capsys):
     src = str(datasets.get_path("catastro-tenerife"))
     assert main(["wifi", src, "--radius", "150", "-o", str(out), "--seed", "0", "-q"]) == 0
     printed = capsys.readouterr().out
-    assert "fewest found for 95%" in printed and "covered:     dwellings" in printed
+    assert "fewest found for 95% by the covering search" in printed and "covered:     dwellings" in printed
     assert main(["wifi", src, "--radius", "150", "--aps", "4", "-o", str(tmp_path / "b.gpkg"), "-q"]) == 0
     assert "(asked)" in capsys.readouterr().out
     assert main(["wifi", src, "--radius", "-1", "-o", str(tmp_path / "c.gpkg"), "-q"]) != 0

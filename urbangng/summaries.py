@@ -142,8 +142,9 @@ def wifi_lines(run: AnalysisRun) -> list[str]:
     """Access points, what they cover, their loads and the buildings left out."""
     wifi = run.result
     r = wifi.metrics
+    target = f"fewest found for {100 * run.params['target_coverage']:.0f}%"
     how = ("asked" if run.params.get("n_aps") else
-           f"fewest found for {100 * run.params['target_coverage']:.0f}% ({len(wifi.search)} runs)")
+           f"{target}, {len(wifi.search)} GNG2D runs" if r["method"] == "gng" else f"{target} by the covering search")
     dw = (f", dwellings {100 * r['dwellings_covered']:.1f}%" if "dwellings_covered" in r and r["weight"] != "dwellings"
           else "")
     buildings = "" if r["weight"] == "buildings" else f", buildings {100 * r['buildings_covered']:.1f}%"

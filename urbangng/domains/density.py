@@ -349,13 +349,14 @@ def walking_distances(
     A walk goes in a straight line to the nearest point of the nearest
     street, along the streets (either way, whatever their one-way tags), and
     from the nearest point of the street nearest the node to the node; along
-    one street when both are on it. ``xy`` and ``nodes`` are in ``crs``; the
+    one street when both are on it. Only the largest connected part of the
+    street graph is walked: a fragment cut off from it leads nowhere. ``xy`` and ``nodes`` are in ``crs``; the
     streets are reprojected to it. Only the part along the streets is
     searched up to :data:`WALK_M`, so a walk reported finite may still be
     longer than that in all.
     """
     from pyproj import CRS, Transformer
-    from scipy.sparse.csgraph import dijkstra
+    from scipy.sparse.csgraph import connected_components, dijkstra
 
     from urbangng.domains.bikepaths import street_arrays
 
@@ -365,12 +366,17 @@ def walking_distances(
         move = Transformer.from_crs(streets.crs, crs, always_xy=True)
         lines = shapely.transform(lines, lambda c: np.column_stack(move.transform(c[:, 0], c[:, 1])))
     graph = net.matrix(net.length)
-    tree = shapely.STRtree(lines)
+    # Walks start and end on the largest connected part of the street graph: a fragment the extract's
+    # border or a missing link leaves apart (a footway stub, a courtyard) leads nowhere.
+    _, part = connected_components(graph, directed=False)
+    main = np.flatnonzero(part[net.u] == np.bincount(part).argmax())
+    tree = shapely.STRtree(lines[main])
 
     def on_street(points: NDArray[np.float64]):
         """Nearest street, the distance to it, and the lengths along it to its u and v ends."""
         geoms = shapely.points(points)
-        (_, edge), off = tree.query_nearest(geoms, all_matches=False, return_distance=True)
+        (_, nearest_main), off = tree.query_nearest(geoms, all_matches=False, return_distance=True)
+        edge = main[nearest_main]
         scale = net.length[edge] / np.maximum(shapely.length(lines[edge]), 1e-12)  # to the street's own length
         to_u = shapely.line_locate_point(lines[edge], geoms) * scale
         return edge, off, to_u, net.length[edge] - to_u
