@@ -373,11 +373,17 @@ def _kicks(g, s, n_kicks, target, eps, max_passes, work, near, journal, first=0)
 
 
 @njit(cache=True, nogil=True)
-def _fewest(g, start, target, eps, max_passes, kicks_per_site, min_kicks, seed):
+def _setup(g, start, seed):
+    """The state of ``start`` (sites open), the work arrays, numba's generator seeded."""
     np.random.seed(seed)
     s = _new_state(g, start)
-    state = s[4]
     work, near, journal = _workspace(len(g[2]))
+    return s, s[4], work, near, journal
+
+
+@njit(cache=True, nogil=True)
+def _fewest(g, start, target, eps, max_passes, kicks_per_site, min_kicks, seed):
+    s, state, work, near, journal = _setup(g, start, seed)
     while state[0] < target:
         j = _best_gain(s, near[0], -1)
         if j < 0:  # every site open (a target at the total, short by rounding)
@@ -412,10 +418,7 @@ def _fewest(g, start, target, eps, max_passes, kicks_per_site, min_kicks, seed):
 
 @njit(cache=True, nogil=True)
 def _best_k(g, start, k, eps, max_passes, kicks_per_site, min_kicks, seed):
-    np.random.seed(seed)
-    s = _new_state(g, start)
-    state = s[4]
-    work, near, journal = _workspace(len(g[2]))
+    s, state, work, near, journal = _setup(g, start, seed)
     while state[1] > k:
         _close(_least_loss(s), g, s)
     while state[1] < k:

@@ -173,7 +173,8 @@ def site_access_points(
         target counts only the weight served within capacity: access points
         are added (coverage) or the count raised (gng) until it is met; a
         target that the most access points could not serve at full capacity
-        is refused at once. A building counts whole in ``buildings`` and
+        is refused at once (without a study area; with one, the search
+        warns when it cannot meet it). A building counts whole in ``buildings`` and
         ``dwellings`` of the access point serving most of it; ``load`` is
         the weight as split.
     method : {"coverage", "gng"}
@@ -228,7 +229,7 @@ def site_access_points(
     buildings, weight = with_weight_column(buildings, weight)
     layer = feature_layer(buildings, "buildings")
     values = numeric_column(layer, weight)
-    if capacity is not None and n_aps is None:
+    if capacity is not None and n_aps is None and study_area is None:  # (a study area would leave some out)
         from urbangng._validation import count_distinct
 
         centroids = shapely.get_coordinates(shapely.centroid(np.asarray(layer.geometry.values)))
