@@ -44,10 +44,6 @@ _NEAREST = 8
 _STEP = 0.5
 
 
-def _cv(load: NDArray[np.float64]) -> float:
-    return float(load.std() / load.mean()) if load.mean() > 0 else 0.0
-
-
 def nearest_on_side(
     xy: NDArray[np.float64], nodes: NDArray[np.float64], k: int = 1,
     side_of_feature: NDArray[np.int64] | None = None, side_of_node: NDArray[np.int64] | None = None,
@@ -109,6 +105,8 @@ def balance_loads(
         Distinct positions, in node order; ``nodes`` itself when no
         iteration balances better.
     """
+    from urbangng.domains._catchments import cv as load_cv  # (that module imports this one)
+
     m = len(nodes)
     w = np.asarray(weights, dtype=np.float64)
     if m < 2 or w.sum() <= 0:
@@ -124,7 +122,7 @@ def balance_loads(
     rows = np.arange(len(xy))
     for _ in range(n_iter + 1):
         d, idx = nearest_on_side(xy, current, _NEAREST, side_of_feature if sided else None, side_of_node)
-        cv = _cv(np.bincount(idx[:, 0], weights=w, minlength=m))
+        cv = load_cv(np.bincount(idx[:, 0], weights=w, minlength=m))
         if cv < best_cv:
             best, best_cv = current.copy(), cv
         given = idx[rows, np.argmin(d**2 - offset[idx], axis=1)]

@@ -23,7 +23,7 @@ from scipy.spatial import cKDTree
 from urbangng._errors import DataError, ParameterError
 from urbangng._validation import check_layer, read_weights, warn
 from urbangng.barriers import barrier_geometries, corridor_parts
-from urbangng.domains._balance import balance_loads
+from urbangng.domains._balance import balance_loads, nearest_on_side
 from urbangng.projection import to_metric
 
 if TYPE_CHECKING:
@@ -468,16 +468,8 @@ def served_within_parts(
     across (by the nearest node): it must be served by something.
     """
     side_of_node, side_of_feature = _part_of(nodes, sides), _part_of(centroids, sides)
-    everyone = (np.arange(len(nodes)), cKDTree(nodes))
-    trees = {side: (own, cKDTree(nodes[own])) for side in np.unique(side_of_node)
-             for own in [np.flatnonzero(side_of_node == side)]}
-    node = np.empty(len(centroids), np.int64)
-    dist = np.empty(len(centroids))
-    for side in np.unique(side_of_feature):
-        idx = np.flatnonzero(side_of_feature == side)
-        members, tree = trees.get(side, everyone)
-        dist[idx], j = tree.query(centroids[idx], workers=-1)
-        node[idx] = members[j]
+    dist, node = (a[:, 0] for a in nearest_on_side(centroids, nodes, 1, side_of_feature, side_of_node))
+    members_of = {side: np.flatnonzero(side_of_node == side) for side in np.unique(side_of_node)}
     cells = voronoi_catchments(nodes, area)
     cell, side = shapely.STRtree(sides).query(cells, predicate="intersects")
     pieces = shapely.intersection(cells[cell], sides[side])
@@ -485,10 +477,10 @@ def served_within_parts(
     cell, side, pieces = cell[keep], side[keep], pieces[keep]
     # A piece across a barrier from its node is shared out by the Voronoi cells of the nodes on its own
     # side: the same nearest-node-on-its-side rule that serves the features there.
-    across = (side_of_node[cell] != side) & np.isin(side, list(trees))
+    across = (side_of_node[cell] != side) & np.isin(side, list(members_of))
     owner, parts = list(cell[~across]), list(pieces[~across])
     for s in np.unique(side[across]):
-        members, _ = trees[s]
+        members = members_of[s]
         ground = shapely.union_all(pieces[across & (side == s)])
         if len(members) == 1:
             owner.append(members[0])

@@ -266,6 +266,7 @@ class _Placement:
 
     layer: gpd.GeoDataFrame
     values: NDArray[np.float64]
+    centroids: NDArray[np.float64]  # of the buildings, as served
     area: shapely.Geometry
     simplification: Simplification
     xy: NDArray[np.float64]  # the access points
@@ -281,7 +282,7 @@ def _by_gng(layer, values, radius_m, n_aps, target, capacity, study_area, random
         s = serve(layer, values, n, study_area=study_area, random_state=random_state, progress=progress,
                   gng_params=gng_params, count_name="n_aps")
         cover = _coverage(s.centroids, s.values, s.nodes, s.node, s.distance, radius_m, capacity)
-        return _Placement(s.layer, s.values, s.area, s.simplification, s.nodes, s.node_ids,
+        return _Placement(s.layer, s.values, s.centroids, s.area, s.simplification, s.nodes, s.node_ids,
                           cover.pop("node"), s.distance, cover)
 
     search: list[dict[str, float]] = []
@@ -335,8 +336,8 @@ def _by_coverage(layer, values, radius_m, n_aps, target, capacity, study_area, r
     xy = sites[chosen]
     node, distance = nearest(s.centroids, xy)
     cover = _coverage(s.centroids, s.values, xy, node, distance, radius_m, capacity)
-    return _Placement(s.layer, s.values, s.area, s.simplification, xy, np.arange(len(xy)), cover.pop("node"),
-                      distance, cover), []
+    return _Placement(s.layer, s.values, s.centroids, s.area, s.simplification, xy, np.arange(len(xy)),
+                      cover.pop("node"), distance, cover), []
 
 
 def _add_for_capacity(graph, sites, demand, chosen, goal, radius_m, capacity):
@@ -543,8 +544,7 @@ def _result(p: _Placement, radius_m: float, weight: str | None, target: float, c
                                  p.area)
     coverage = gpd.GeoDataFrame({"radius_m": [float(radius_m)], "area_m2": [float(discs.area)]}, geometry=[discs],
                                 crs=p.layer.crs)
-    centroids = shapely.get_coordinates(shapely.centroid(np.asarray(p.layer.geometry.values)))
-    own = np.hypot(*(centroids - p.xy[p.node]).T)  # to the access point serving it (the nearest without capacity)
+    own = np.hypot(*(p.centroids - p.xy[p.node]).T)  # to the access point serving it (the nearest without capacity)
     served = p.layer.assign(ap_id=p.ap_ids[p.node], distance_m=own, covered=covered)
     gap = p.distance[~covered & inhabited]
     metrics: dict[str, Any] = {
