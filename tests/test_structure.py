@@ -23,7 +23,9 @@ LAYERS: list[tuple[str, ...]] = [
     ("urbangng._errors", "urbangng._lazy"),
     ("urbangng._validation",),
     # Foundations every stage uses: resource limits, safe file operations, CRSs, colours, the bundled data.
-    ("urbangng.resources", "urbangng.safefiles", "urbangng.projection", "urbangng.palette", "urbangng.datasets"),
+    # cluster: where work runs (a Dask client), for the batch runner and the tiled training.
+    ("urbangng.resources", "urbangng.safefiles", "urbangng.projection", "urbangng.palette", "urbangng.datasets",
+     "urbangng.cluster"),
     # The output toolkit. DESIGN.md's data flow writes and draws after the domains, but the writer, the
     # styles and the maps take plain GeoDataFrames, arrays and duck-typed results and import no stage of
     # the pipeline; every stage's result reaches them when called (LayeredResult.to_file -> export,
@@ -39,7 +41,8 @@ LAYERS: list[tuple[str, ...]] = [
     # loaders.meshes reads back a TriangleMesh urbangng wrote: the loader of the mesh stage's own output.
     # barriers: the corridors a mesh must not bridge, cut from it as it is made.
     ("urbangng.mesh", "urbangng.loaders.meshes", "urbangng.barriers"),
-    ("urbangng.gng",),
+    # tiling: GNG2D trained on tiles and stitched, the training stage of a region-sized run.
+    ("urbangng.gng", "urbangng.tiling"),
     ("urbangng.reconstruction", "urbangng.layers"),
     # metrics.evaluate takes a Simplification and Simplification.evaluate calls it: one layer.
     ("urbangng.simplification", "urbangng.metrics"),
@@ -48,7 +51,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("urbangng.analyses", "urbangng.summaries"),
     # The faces, the case-study report, and the package's public facade (``urbangng/__init__.py``,
     # which imports every public name on first use).
-    ("urbangng.cli", "urbangng.casestudy", "urbangng.report", "urbangng"),
+    ("urbangng.cli", "urbangng.casestudy", "urbangng.report", "urbangng.batch", "urbangng"),
 ]
 
 

@@ -23,6 +23,7 @@ from urbangng._lazy import lazy_names
 if TYPE_CHECKING:
     from urbangng import datasets, metrics
     from urbangng._errors import (
+        ClusterError,
         CRSError,
         DataError,
         InputFileError,
@@ -75,6 +76,7 @@ __all__ = [
     "ParameterError",
     "DataError",
     "CRSError",
+    "ClusterError",
     "InputFileError",
     "NotFittedError",
     "OutputBusyError",
@@ -110,6 +112,7 @@ _LAZY = {
     "ParameterError": "urbangng._errors",
     "DataError": "urbangng._errors",
     "CRSError": "urbangng._errors",
+    "ClusterError": "urbangng._errors",
     "InputFileError": "urbangng._errors",
     "NotFittedError": "urbangng._errors",
     "OutputBusyError": "urbangng._errors",

@@ -16,6 +16,7 @@ __all__ = [
     "InputFileError",
     "OutputExistsError",
     "OutputBusyError",
+    "ClusterError",
     "NotFittedError",
     "UrbanGNGWarning",
 ]
@@ -47,6 +48,10 @@ class OutputExistsError(UrbanGNGError):
 
 class OutputBusyError(UrbanGNGError):
     """Another program holds the output file locked for longer than urbangng waits; nothing was written."""
+
+
+class ClusterError(UrbanGNGError):
+    """The Dask cluster cannot be reached or started (a scheduler that does not answer)."""
 
 
 class NotFittedError(UrbanGNGError, AttributeError):

@@ -86,6 +86,7 @@ class Parameter:
     help: str = ""
     required: bool = False
     nullable: bool = False
+    #: The allowed words: of a ``str`` parameter, its values; of a number, the words it takes besides (``"auto"``).
     choices: tuple[str, ...] = ()
     #: Old spellings of the name (CLI flags and TOML keys), and of values (``{"greedy": "greedy_triangulation"}``).
     aliases: tuple[str, ...] = ()
@@ -108,6 +109,8 @@ class Parameter:
             return None
         if isinstance(raw, str) and raw in self.value_aliases:
             raw = self.value_aliases[raw]
+        if self.type is not str and isinstance(raw, str) and raw in self.choices:
+            return raw  # a number's word (tiles = "auto")
         want = self.type
         ok = isinstance(raw, want) and not (want is int and isinstance(raw, bool))
         if want is float:
@@ -116,8 +119,9 @@ class Parameter:
         if not ok:
             names = {int: "a whole number", float: "a number", str: "a string", bool: "true or false"}
             none = ' or "none"' if self.nullable else ""
-            raise ParameterError(f"{where}.{self.name} must be {names[want]}{none}, got {raw!r}")
-        if self.choices and raw not in self.choices:
+            words = "".join(f' or "{c}"' for c in self.choices) if want is not str else ""
+            raise ParameterError(f"{where}.{self.name} must be {names[want]}{words}{none}, got {raw!r}")
+        if self.choices and want is str and raw not in self.choices:
             raise ParameterError(f"{where}.{self.name} must be one of {', '.join(map(repr, self.choices))}, "
                                  f"got {raw!r}")
         return raw
@@ -694,6 +698,14 @@ _SIMPLIFY_OVERRIDES = {
     "lloyd_iter": {"help": f"exact Lloyd (k-means) iterations after training (default here: {SIMPLIFY_LLOYD_ITER} "
                            "with the constrained reconstruction, else 0: the paper's nodes)"},
 }
+#: A tiled run's parameters (urbangng.tiling), for the uses that can train on tiles.
+_TILES = {"tiles": {"choices": ("auto",), "metavar": "auto|N",
+                    "help": "train on N spatial tiles in parallel on Dask and stitch the nodes (auto: one tile per "
+                            "million points); for regions larger than one run should hold"},
+          "scheduler": {"metavar": "ADDRESS", "help": "with --tiles: a running Dask scheduler (tcp://host:8786); "
+                        "default: a LocalCluster on this machine"},
+          "workers": {"metavar": "N", "low": 0, "help": "with --tiles: the LocalCluster's worker processes (default: "
+                      "one per core; 0: in this process)"}}
 _STUDY_AREA = {"type": str, "reference": "features", "metavar": "FILE",
                "help": "polygon layer to tile (default: where the features are); features outside are left out"}
 _SUMMARIES = "urbangng.summaries"
@@ -716,7 +728,7 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
         summary=f"{_SUMMARIES}:simplify_lines",
         check=("urbangng.layers:check_mesh_parameters", "urbangng.simplification:check_simplify_parameters"),
         kind_defaults=_AS_IS, overrides={**_MESH_OVERRIDES, "n_nodes": {"aliases": ("nodes",)},
-                                         **_SIMPLIFY_OVERRIDES},
+                                         **_SIMPLIFY_OVERRIDES, **_TILES},
         runner=_run_simplify, stages_at_info=True, gdfs=_simplify_gdfs),
     Analysis(
         "density", "nodes where a built-up area's density should concentrate, with their catchments",
@@ -724,7 +736,7 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
         layers=lambda p: ["density_nodes", "density_catchments"], summary=f"{_SUMMARIES}:density_lines",
         check=("urbangng.domains:check_concentration_parameters",),
         kind_defaults={"parcels": {"weight": "area_m2"}},
-        overrides={"n_nodes": {"aliases": ("nodes",)}, "study_area": _STUDY_AREA, "barriers": _BARRIERS,
+        overrides={"n_nodes": {"aliases": ("nodes",)}, "study_area": _STUDY_AREA, "barriers": _BARRIERS, **_TILES,
                    "balance": {"help": "move GNG2D's nodes until each serves about the same weight (the "
                                        "default; --no-balance: GNG2D's nodes as trained)"},
                    "streets": {"type": str, "reference": "roads", "metavar": "FILE",

@@ -24,7 +24,8 @@ from urbangng import geopackage
 from urbangng._errors import InputFileError, ParameterError, UrbanGNGError
 from urbangng.analyses import ANALYSES, Parameter, parse_input
 
-__all__ = ["CaseStudy", "example", "given_parameters", "layer_names", "load_case", "prefixes"]
+__all__ = ["CaseStudy", "case_hash", "example", "given_parameters", "layer_names", "load_case", "load_cases",
+           "prefixes"]
 
 _STUDY = {p.name: p for p in (Parameter("name", str), Parameter("output", str), Parameter("seed", int),
                                Parameter("description", str))}
@@ -141,19 +142,22 @@ def _analysis(i: int, spec: Any, inputs: dict[str, dict[str, Any]], seed: int | 
     return {"type": analysis.name, "input": name, **{analysis.parameter(k).name: v for k, v in given.items()}}
 
 
-def load_case(path: str | PathLike[str]) -> CaseStudy:
-    """Read and check a case file; every path in it is resolved against the file's folder."""
-    path = Path(path)
+def _read(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise InputFileError(f"case file {str(path)!r} does not exist")
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputFileError(f"{str(path)!r} is not valid TOML: {exc}") from None
-    unknown = set(raw) - {"study", "inputs", "analyses"}
+    unknown = set(raw) - {"study", "inputs", "analyses", "batch"}
     if unknown:
         raise ParameterError(f"unknown table {sorted(unknown)[0]!r} in {path.name}; the tables are: study, inputs, "
-                             "analyses")
+                             "analyses, batch")
+    return raw
+
+
+def _check(raw: dict[str, Any], path: Path) -> CaseStudy:
+    """The case of a parsed case file (without its ``[batch]`` table), every key checked."""
     study = _study(raw, path)
     output = (path.parent / study["output"]).resolve()
     if output.suffix.lower() != ".gpkg":
@@ -173,6 +177,121 @@ def load_case(path: str | PathLike[str]) -> CaseStudy:
         raise ParameterError(f"two analyses of {path.name} would write the layer {twice[0]!r}: a case holds one "
                              "of them; run the other on its own (urbangng mesh / simplify)")
     return case
+
+
+def load_case(path: str | PathLike[str]) -> CaseStudy:
+    """Read and check a case file; every path in it is resolved against the file's folder.
+
+    A case file with a ``[batch]`` table is many cases: read it with :func:`load_cases`.
+    """
+    path = Path(path)
+    raw = _read(path)
+    if "batch" in raw:
+        raise ParameterError(f"{path.name} has a [batch] table: it is one case per input; run it with urbangng "
+                             "batch (load_cases in Python)")
+    return _check(raw, path)
+
+
+def load_cases(path: str | PathLike[str]) -> list[CaseStudy]:
+    """The cases of a case file: itself, or one per path of its ``[batch]`` table.
+
+    ``[batch]`` names the ``input`` that varies and its sources: ``paths``, a
+    list, or ``glob``, a pattern (both relative to the case file's folder).
+    Case ``i`` is the study with that input's ``path`` replaced, named
+    ``"<name> (<file stem>)"`` and written to ``<output stem>_<file stem>.gpkg``
+    beside the study's output. Every case is checked as a case file is.
+    """
+    import copy
+
+    path = Path(path)
+    raw = _read(path)
+    if "batch" not in raw:
+        return [_check(raw, path)]
+    batch = _table(raw.pop("batch"), "batch")
+    unknown = set(batch) - {"input", "paths", "glob"}
+    if unknown:
+        raise ParameterError(f"unknown key batch.{sorted(unknown)[0]}; the keys are: input, paths, glob")
+    name = batch.get("input")
+    inputs = raw.get("inputs", {})
+    if not isinstance(name, str) or not isinstance(inputs, dict) or name not in inputs:
+        raise ParameterError(f"batch.input must name one of the inputs ({', '.join(inputs)}), got {name!r}")
+    if ("paths" in batch) == ("glob" in batch):
+        raise ParameterError("batch needs exactly one of paths (a list of files) and glob (a pattern such as "
+                             '"towns/*.gpkg")')
+    if "glob" in batch:
+        if not isinstance(batch["glob"], str):
+            raise ParameterError(f"batch.glob must be a string, got {batch['glob']!r}")
+        output = path.resolve().parent / _study(raw, path)["output"]
+        outputs = set(output.parent.glob(f"{output.stem}_*"))  # the cases' own outputs, from an earlier run
+        sources = sorted(str(p) for p in path.resolve().parent.glob(batch["glob"]) if p.is_file() and p not in outputs)
+        if not sources:
+            raise ParameterError(f"batch.glob {batch['glob']!r} matches no file in {str(path.parent)!r}")
+    else:
+        sources = batch["paths"]
+        if not isinstance(sources, list) or not sources or not all(isinstance(p, str) for p in sources):
+            raise ParameterError(f"batch.paths must be a non-empty list of strings, got {sources!r}")
+    stems = [Path(p).stem.removesuffix(".osm") for p in sources]
+    twice = sorted({s for s in stems if stems.count(s) > 1})
+    if twice:
+        raise ParameterError(f"batch: two inputs are named {twice[0]!r}; each case's outputs are named after its "
+                             "input's file, so give them different names")
+    study = _study(raw, path)
+    output = Path(study["output"])
+    cases = []
+    for source, stem in zip(sources, stems, strict=True):
+        one = copy.deepcopy(raw)
+        spec = {k: v for k, v in one["inputs"][name].items() if k != "dataset"}
+        one["inputs"][name] = {**spec, "path": source}
+        one["study"]["name"] = f"{study.get('name', path.stem)} ({stem})"
+        one["study"]["output"] = str(output.with_name(f"{output.stem}_{stem}{output.suffix}"))
+        try:
+            cases.append(_check(one, path))
+        except UrbanGNGError as exc:
+            raise type(exc)(f"batch case {stem!r}: {exc}") from None
+    return cases
+
+
+#: The files beside an input that are part of it (a Shapefile's, a GML's application schema).
+SIBLING_SUFFIXES = (".shx", ".dbf", ".prj", ".cpg", ".qix", ".sbn", ".sbx", ".gfs", ".xsd")
+#: Keys that say where a run goes, not what it computes: not in the content hash.
+_WHERE_KEYS = ("scheduler", "workers")
+
+
+def input_files(path: str | PathLike[str]) -> list[Path]:
+    """The files whose bytes an input is: the file and its siblings (:data:`SIBLING_SUFFIXES`), or a folder's files."""
+    source = Path(path)
+    if source.is_dir():  # a FileGDB
+        return sorted(p for p in source.rglob("*") if p.is_file())
+    siblings = [source.with_suffix(s) for s in SIBLING_SUFFIXES if source.with_suffix(s) != source]
+    return [source] + [p for p in siblings if p.is_file()]
+
+
+def case_hash(case: CaseStudy) -> str:
+    """A content hash of a case: its resolved keys, urbangng's version and every input's bytes (SHA-256).
+
+    An input's bytes are those of its file and siblings (:func:`input_files`).
+    The keys that only say where a tiled run goes (``scheduler``,
+    ``workers``) are left out. Equal hashes mean that a run would read the
+    same case and the same data: ``urbangng batch`` skips a case whose
+    outputs record its hash.
+    """
+    import hashlib
+    import json
+
+    from urbangng import __version__
+
+    digest = hashlib.sha256()
+    analyses = [{k: v for k, v in spec.items() if k not in _WHERE_KEYS} for spec in case.analyses]
+    keys = {"urbangng": __version__, "name": case.name, "output": str(case.output), "seed": case.seed,
+            "inputs": case.inputs, "analyses": analyses, "description": case.description}
+    digest.update(json.dumps(keys, sort_keys=True, default=str).encode())
+    for name in sorted(case.inputs):
+        for part in input_files(case.inputs[name]["path"]):
+            digest.update(f"\0{name}\0{part.name}\0".encode())
+            with part.open("rb") as f:
+                for block in iter(lambda f=f: f.read(1 << 20), b""):
+                    digest.update(block)
+    return digest.hexdigest()
 
 
 def prefixes(case: CaseStudy) -> list[str]:

@@ -18,7 +18,7 @@ from typing import Any
 
 from urbangng._errors import OutputExistsError, ParameterError, UrbanGNGError
 from urbangng.analyses import ANALYSES, AnalysisRun
-from urbangng.casefile import CaseStudy, example, given_parameters, layer_names, load_case, prefixes
+from urbangng.casefile import CaseStudy, case_hash, example, given_parameters, layer_names, load_case, prefixes
 
 __all__ = ["CaseRun", "CaseStudy", "example", "layer_names", "load_case", "run_case"]
 
@@ -30,6 +30,8 @@ class CaseRun:
     case: CaseStudy
     results: list[tuple[str, AnalysisRun]]
     paths: list[str]
+    #: :func:`urbangng.casefile.case_hash` of the case as it ran (recorded in the resolved case).
+    content_hash: str = ""
 
 
 def _run_one(case: CaseStudy, spec: dict[str, Any], loaded: dict[tuple[str, str], Any], progress: bool) -> AnalysisRun:
@@ -73,6 +75,7 @@ def run_case(case: CaseStudy | str | PathLike[str], *, overwrite: bool = False, 
 
     case = case if isinstance(case, CaseStudy) else load_case(case)
     targets = _check_targets(case, overwrite)
+    content_hash = case_hash(case)  # before any input is read: the data this run reads
     loaded: dict[tuple[str, str], Any] = {}
     results: list[tuple[str, AnalysisRun]] = []
     layers: dict[str, Any] = {}
@@ -83,7 +86,7 @@ def run_case(case: CaseStudy | str | PathLike[str], *, overwrite: bool = False, 
             raise type(exc)(f"analyses[{i}] ({spec['type']}): {exc}") from None
         results.append((prefix, run))
         layers.update({layer + prefix[len(spec["type"]):]: gdf for layer, gdf in run.to_gdfs().items()})
-    done = CaseRun(case, results, [str(t) for t in targets])
+    done = CaseRun(case, results, [str(t) for t in targets], content_hash)
     write_layers(layers, case.output, overwrite=overwrite, study=str(case.source),
                  sidecars={targets[1]: report_html(done), targets[2]: resolved_toml(done)})
     return done

@@ -47,12 +47,14 @@ def _value_type(p: Parameter):
         if p.nullable and text.lower() == "none":
             return None
         text = p.value_aliases.get(text, text)
+        if p.type is not str and text in p.choices:
+            return text  # a number's word (--tiles auto)
         try:
             value = p.type(text)
         except ValueError:
-            what = "a whole number" if p.type is int else "a number"
+            what = ("a whole number" if p.type is int else "a number") + "".join(f" or {c}" for c in p.choices)
             raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-        if p.choices and value not in p.choices:
+        if p.choices and p.type is str and value not in p.choices:
             none = ", none" if p.nullable else ""
             raise argparse.ArgumentTypeError(f"choose from {', '.join(p.choices)}{none}; got {text!r}")
         return value
@@ -68,6 +70,16 @@ def _seed(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"a seed is a non-negative whole number, got {text!r}")
+    return value
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, got {text!r}")
     return value
 
 
@@ -148,6 +160,19 @@ def build_parser(commands: set[str] | None = None) -> argparse.ArgumentParser:
                        "an HTML report beside it")
     r.add_argument("case", metavar="CASE.toml", help="the study: inputs, analyses, output (see docs/case_studies.md)")
     r.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier run")
+    b = sub.add_parser("batch", parents=[common], help="run many case studies on a Dask cluster (a LocalCluster "
+                       "on every core by default), one task each, with a summary")
+    b.add_argument("cases", nargs="+", metavar="CASE.toml", help="case files; one with a [batch] table is one case "
+                   "per input it lists")
+    b.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler (tcp://host:8786); default: a "
+                   "LocalCluster on this machine")
+    b.add_argument("--workers", type=_positive, metavar="N", help="the LocalCluster's worker processes (default: "
+                   "one per core)")
+    b.add_argument("--summary", default="batch.gpkg", metavar="GPKG", help="the batch summary (layer cases), with "
+                   "its HTML page beside it (default: batch.gpkg)")
+    b.add_argument("--overwrite", action="store_true", help="replace the outputs of cases that changed since "
+                   "their last run")
+    b.add_argument("--force", action="store_true", help="run the unchanged cases too")
     sub.add_parser("datasets", parents=[common], help="list the bundled city samples and where they are")
     d = sub.add_parser("demo", parents=[common], help="run the Helsinki case study: density, hot points, bike "
                        "network and Wi-Fi, with a report")
@@ -188,6 +213,11 @@ def _cmd_analysis(args: argparse.Namespace) -> int:
         if params.get(p.name) is not None:
             check_input_path(params[p.name], what=p.flag)
     check_writable(analysis.layer_names(values), args.output, driver=args.format, overwrite=args.overwrite)
+    if params.get("tiles") is not None and params.get("scheduler") is not None:
+        from urbangng.cluster import cluster
+
+        with cluster(params["scheduler"], what=f"urbangng {analysis.name} --tiles"):
+            pass  # a scheduler that does not answer is said now, not after the input is read
     source = {p.name: getattr(args, p.name) for p in input_parameters() if hasattr(args, p.name)}
     data = load_input(kind, args.input, **source)
     for p in references:
@@ -239,6 +269,36 @@ def _print_case_run(run: Any, seconds: float) -> None:
     print("written:     " + ", ".join(run.paths))
 
 
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from urbangng.batch import load_batch, run_batch
+
+    start = time.perf_counter()
+    cases = load_batch(args.cases)  # every case checked before any runs
+
+    def report(outcome: Any, finished: int, total: int) -> None:
+        width = len(str(total))
+        what = f" ({outcome.seconds:.1f} s)" if outcome.status == "done" else ""
+        line = f"  [{finished:{width}d}/{total}] {outcome.status:9s} {outcome.name}{what}"
+        if outcome.error:
+            line += f": {outcome.error}"
+        print(line + "".join(f"\n      warning: {w}" for w in outcome.warnings), flush=True)
+
+    print(f"batch:       {len(cases)} cases", flush=True)
+    run = run_batch(cases, scheduler=args.scheduler, workers=args.workers, summary=args.summary,
+                    overwrite=args.overwrite, force=args.force, progress=_progress(args), on_case=report)
+    counts = {s: sum(o.status == s for o in run.outcomes) for s in ("done", "unchanged", "failed")}
+    print("cases:       " + ", ".join(f"{n} {s}" for s, n in counts.items()))
+    if run.dashboard:
+        print(f"dashboard:   {run.dashboard}")
+    print(f"time:        {time.perf_counter() - start:.2f} s")
+    print("written:     " + ", ".join(run.paths))
+    if run.failed:
+        sys.stderr.write(f"urbangng: error: {len(run.failed)} of {len(cases)} cases failed: "
+                         + ", ".join(o.name for o in run.failed) + "\n")
+        return 1
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     import dataclasses
 
@@ -280,7 +340,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from urbangng.safefiles import Terminated, signals_as_exceptions
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    commands = {"evaluate": _cmd_evaluate, "run": _cmd_run, "demo": _cmd_demo, "datasets": _cmd_datasets}
+    commands = {"evaluate": _cmd_evaluate, "run": _cmd_run, "batch": _cmd_batch, "demo": _cmd_demo,
+                "datasets": _cmd_datasets}
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("urbangng: %(message)s"))
     logger = logging.getLogger("urbangng")

@@ -91,6 +91,10 @@ def report_html(run: CaseRun) -> str:
             f"<style>{style}</style></head><body>{''.join(parts)}</body></html>\n")
 
 
+#: The resolved case's line that records the case's content hash (:func:`urbangng.casefile.case_hash`).
+HASH_PREFIX = "# case hash (SHA-256 of the case and its inputs): "
+
+
 def resolved_toml(run: CaseRun) -> str:
     """The case as it ran: every path absolute, the defaults the run used written out."""
     import json
@@ -107,7 +111,8 @@ def resolved_toml(run: CaseRun) -> str:
         return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k, ensure_ascii=False)
 
     case = run.case
-    lines = ["# Resolved by urbangng run: the case exactly as it ran.", "[study]",
+    lines = ["# Resolved by urbangng run: the case exactly as it ran.",
+             *([f"{HASH_PREFIX}{run.content_hash}"] if run.content_hash else []), "[study]",
              f"name = {value(case.name)}", f"output = {value(str(case.output))}"]
     if case.seed is not None:
         lines.append(f"seed = {case.seed}")

@@ -19,6 +19,7 @@ from urbangng.gng.estimator import check_gng_parameters
 from urbangng.mesh import TriangleMesh
 from urbangng.reconstruction import METHODS, reconstruct
 from urbangng.results import LayeredResult
+from urbangng.tiling import check_tiles, fitted_model, n_tiles, train_tiled
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -149,6 +150,9 @@ def simplify(
     random_state: int | np.random.Generator | None = None,
     reconstruction: str = "paper",
     progress: bool = False,
+    tiles: int | str | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
     **gng_params: Any,
 ) -> Simplification:
     """Simplify ``mesh`` to ``n_nodes`` nodes with GNG2D.
@@ -177,6 +181,19 @@ def simplify(
         outline at once (docs/quality.md).
     progress : bool
         Show a progress bar during training.
+    tiles : int, "auto" or None
+        Train on this many spatial tiles in parallel on Dask, for a region
+        larger than one GNG2D run should hold (``"auto"``: one tile per
+        million vertices), and stitch the nodes by the seam rule of
+        :mod:`urbangng.tiling`; the reconstruction runs once over all of
+        them. None or 1: one run, as without tiles.
+    scheduler : str, optional
+        With ``tiles``: the address of the Dask scheduler to train on
+        (default: the current client, or a LocalCluster on every core).
+    workers : int, optional
+        With ``tiles``: the LocalCluster's worker processes; 0 trains the
+        tiles one after another in this process. The nodes are the same, bit
+        for bit, whatever the workers.
     **gng_params
         Any other :class:`GNG2D` parameter (``eps_winner``, ``n_iter``, ...).
 
@@ -193,14 +210,19 @@ def simplify(
     (50, 2)
     """
     check_simplify_parameters(n_nodes, random_state=random_state, reconstruction=reconstruction,
-                              progress=progress, **gng_params)
+                              progress=progress, tiles=tiles, scheduler=scheduler, workers=workers, **gng_params)
     if not isinstance(mesh, TriangleMesh):
         raise DataError(
             f"simplify needs a TriangleMesh, got {type(mesh).__name__}; build one with "
             "TriangleMesh.from_points(...) or TriangleMesh.from_geometries(layer)"
         )
-    model = GNG2D(n_nodes, random_state=random_state, progress=progress, **gng_params)
-    model.fit(mesh.points, sample_weight=mesh.weights)
+    if tiles is not None and n_tiles(tiles, mesh.n_vertices) > 1:
+        training = train_tiled(mesh.points, mesh.weights, n_nodes, tiles=tiles, random_state=random_state,
+                               scheduler=scheduler, workers=workers, progress=progress, **gng_params)
+        model = fitted_model(training, n_nodes, random_state=random_state, **gng_params)
+    else:
+        model = GNG2D(n_nodes, random_state=random_state, progress=progress, **gng_params)
+        model.fit(mesh.points, sample_weight=mesh.weights)
     rec = reconstruct(mesh, model.nodes_, method=reconstruction)
     log.info(
         "simplified %d vertices / %d triangles to %d nodes / %d triangles (%s reconstruction, %d isolated nodes)",
@@ -215,6 +237,9 @@ def check_simplify_parameters(
     random_state: int | np.random.Generator | None = None,
     reconstruction: str = "paper",
     progress: bool = False,
+    tiles: int | str | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
     **gng_params: Any,
 ) -> None:
     """Check every parameter of :func:`simplify` without the mesh; raise ParameterError on the first bad one.
@@ -242,12 +267,15 @@ def check_simplify_parameters(
     urbangng._errors.ParameterError: schedule must be 'constant' or 'exponential', got 'linear'
     """
     check_choice("reconstruction", reconstruction, METHODS, what=f"one of {', '.join(map(repr, METHODS))}")
+    check_tiles(tiles, scheduler=scheduler, workers=workers)
     check_gng_names(gng_params)
     check_gng_parameters(n_nodes, random_state=random_state, progress=progress, **gng_params)
 
 
 #: The GNG2D parameters ``**gng_params`` may hold (the others are simplify's own).
 GNG_PARAMETERS = tuple(sorted(set(inspect.signature(GNG2D).parameters) - {"n_nodes", "random_state", "progress"}))
+#: simplify's keywords for a tiled run (:mod:`urbangng.tiling`), passed on by the planning uses that simplify.
+TILE_PARAMETERS = ("tiles", "scheduler", "workers")
 
 
 def check_gng_names(gng_params: dict[str, Any]) -> None:

@@ -60,13 +60,21 @@ def simplify_lines(run: AnalysisRun) -> list[str]:
         f"{result.reconstruction} reconstruction ({result.n_isolated} isolated nodes {isolated}"
         + (f"; {len(result.outline_vertices):,} outline vertices" if result.reconstruction == "constrained" else "")
         + ")",
-        f"training:    {result.model.n_iter_:,} signals in {result.model.n_epochs_} epochs, "
-        f"last-epoch QE {result.model.history_[-1]:.4g} m²"
-        + (f"; {result.model.n_lloyd_iter_} Lloyd iterations after it" if result.model.n_lloyd_iter_ else ""),
+        _training_line(result.model),
     ]
     if not run.params.get("evaluate", True):
         return lines + ["quality:     not measured (evaluate off: --no-evaluate)"]
     return lines + quality_lines(run.quality())
+
+
+def _training_line(model: Any) -> str:
+    tiled = getattr(model, "tiles_", None)
+    if tiled is not None:
+        return (f"training:    {model.n_iter_:,} signals on {tiled.plan.n_tiles} tiles (halo {tiled.plan.halo_m:,.0f} "
+                f"m; {int(tiled.seam.sum()):,} seam nodes polished), QE {tiled.qe:.4g} m² (urbangng.tiling)")
+    return (f"training:    {model.n_iter_:,} signals in {model.n_epochs_} epochs, last-epoch QE "
+            f"{model.history_[-1]:.4g} m²"
+            + (f"; {model.n_lloyd_iter_} Lloyd iterations after it" if model.n_lloyd_iter_ else ""))
 
 
 def density_lines(run: AnalysisRun) -> list[str]:

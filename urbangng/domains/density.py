@@ -38,6 +38,7 @@ from urbangng.domains._catchments import (
 )
 from urbangng.results import LayeredResult
 from urbangng.simplification import Simplification
+from urbangng.tiling import check_tiles
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -129,6 +130,9 @@ def concentration_nodes(
     streets: RoadNetwork | None = None,
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
+    tiles: int | str | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
     **gng_params: Any,
 ) -> DensityResult:
     """Nodes of density concentration over a built-up area, with their catchments.
@@ -180,6 +184,18 @@ def concentration_nodes(
         Seed: the same seed gives the same nodes.
     progress : bool
         Show a progress bar during training.
+    tiles : int, "auto" or None
+        Train GNG2D on this many spatial tiles in parallel on Dask, for a
+        region larger than one run should hold (``"auto"``: one tile per
+        million buildings), stitched by the seam rule of
+        :mod:`urbangng.tiling`; the balancing and the catchments then run
+        over all the nodes at once. None or 1: one run.
+    scheduler : str, optional
+        With ``tiles``: a Dask scheduler's address (default: the current
+        client, or a LocalCluster on every core).
+    workers : int, optional
+        With ``tiles``: the LocalCluster's worker processes (0: in this
+        process). The nodes are the same whatever the workers.
     **gng_params
         Other :class:`urbangng.GNG2D` parameters.
 
@@ -220,12 +236,14 @@ def concentration_nodes(
 
     check_concentration_parameters(n_nodes, weight=weight, study_area=study_area, barriers=barriers,
                                    balance=balance, streets=streets, random_state=random_state,
-                                   progress=progress, **gng_params)
+                                   progress=progress, tiles=tiles, scheduler=scheduler, workers=workers,
+                                   **gng_params)
+    tiled = {"tiles": tiles, "scheduler": scheduler, "workers": workers} if tiles is not None else {}
     buildings, weight = with_weight_column(buildings, weight)
     layer = feature_layer(buildings, "buildings")
     values = numeric_column(layer, weight)
     s = serve(layer, values, n_nodes, study_area=study_area, random_state=random_state, progress=progress,
-              gng_params=gng_params, barriers=barriers, balance=balance)
+              gng_params={**gng_params, **tiled}, barriers=barriers, balance=balance)
     layer, values, m = s.layer, s.values, len(s.nodes)
     geoms = np.asarray(layer.geometry.values)
     node_cols: dict[str, Any] = {"node_id": s.node_ids, "rank": s.rank, "weight": s.load, "buildings": s.count}
@@ -288,6 +306,9 @@ def check_concentration_parameters(
     streets: RoadNetwork | None = None,
     random_state: int | np.random.Generator | None = None,
     progress: bool = False,
+    tiles: int | str | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
     **gng_params: Any,
 ) -> None:
     """Check every parameter of :func:`concentration_nodes` without the buildings.
@@ -314,6 +335,7 @@ def check_concentration_parameters(
         from urbangng.domains.bikepaths import check_roads
 
         check_roads(streets, "streets")
+    check_tiles(tiles, scheduler=scheduler, workers=workers)
     check_gng_run("n_nodes", n_nodes, random_state=random_state, progress=progress, gng_params=gng_params)
 
 
