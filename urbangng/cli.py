@@ -63,24 +63,23 @@ def _value_type(p: Parameter):
     return convert
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"a seed is a non-negative whole number, got {text!r}")
-    return value
+def _whole_number(low: int, what: str):
+    """Argparse ``type`` of a whole number of at least ``low`` (``what`` names it in the error)."""
+    def convert(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{what}, got {text!r}")
+        return value
+
+    convert.__name__ = "int"
+    return convert
 
 
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, got {text!r}")
-    return value
+_seed = _whole_number(0, "a seed is a non-negative whole number")
+_positive = _whole_number(1, "expected a whole number of at least 1")
 
 
 def _help(p: Parameter, analysis: Analysis | None) -> str:

@@ -355,7 +355,7 @@ class _Runner:
         self.client = client
 
     def put(self, value: Any) -> Any:
-        return value if self.client is None else self.client.scatter(value, direct=True)
+        return value if self.client is None else self.client.scatter(value)
 
     def map(self, function: Any, calls: list[tuple], bar: Any = None) -> list[Any]:
         if self.client is None:
