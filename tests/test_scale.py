@@ -420,10 +420,15 @@ def test_density_takes_tiles_on_the_command_line(tmp_path, capsys):
     assert "expected a whole number or auto, got 'x'" in capsys.readouterr().err
 
 
-def test_a_tiled_run_without_the_dask_extra_names_it(monkeypatch, region_mesh):
+def test_a_tiled_run_or_a_batch_without_the_dask_extra_names_it(monkeypatch, region_mesh, tmp_path, capsys):
     monkeypatch.setitem(sys.modules, "distributed", None)
-    with pytest.raises(ParameterError, match=r'pip install "urbangng\[dask\]"'):
+    with pytest.raises(ParameterError, match=r'a tiled run needs Dask: install it with pip install "urbangng\[dask\]"'):
         simplify(region_mesh, 50, random_state=0, tiles=2, workers=0)
+    case = copy_examples(tmp_path, ["bubenec"])[0]
+    assert main(["batch", str(case), "--summary", str(tmp_path / "s.gpkg")]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        'urbangng: error: urbangng batch needs Dask: install it with pip install "urbangng[dask]" (import of '
+        "distributed halted; None in sys.modules)"]
 
 
 def test_a_tiled_run_checks_its_scheduler_before_it_reads_the_input(tmp_path, capsys, monkeypatch):

@@ -284,9 +284,10 @@ def run_batch(
     BatchRun
         The outcomes in the order of ``cases``, and the summary's files.
     """
-    from urbangng.cluster import cluster
+    from urbangng.cluster import cluster, require_dask
     from urbangng.export import check_writable, write_layers
 
+    require_dask("urbangng batch")
     checked = load_batch(cases)
     summary = Path(summary)
     page = summary.with_suffix(".html")

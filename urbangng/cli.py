@@ -270,8 +270,10 @@ def _print_case_run(run: Any, seconds: float) -> None:
 
 def _cmd_batch(args: argparse.Namespace) -> int:
     from urbangng.batch import load_batch, run_batch
+    from urbangng.cluster import require_dask
 
     start = time.perf_counter()
+    require_dask("urbangng batch")
     cases = load_batch(args.cases)  # every case checked before any runs
 
     def report(outcome: Any, finished: int, total: int) -> None:

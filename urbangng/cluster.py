@@ -40,7 +40,7 @@ def require_dask(what: str) -> None:
         import dask_geopandas  # noqa: F401
         import distributed  # noqa: F401
     except ImportError as exc:
-        raise ParameterError(f"{what} runs on Dask: install it with pip install \"urbangng[dask]\" ({exc})") from None
+        raise ParameterError(f"{what} needs Dask: install it with pip install \"urbangng[dask]\" ({exc})") from None
 
 
 def _current_client() -> Any:
