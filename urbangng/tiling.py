@@ -12,7 +12,8 @@ The seam rule
    ``(floor((x - x0) * S / w), floor((y - y0) * S / h))``, clipped to
    ``[0, S]``, where ``S = 2**L - 1`` and ``w``, ``h`` are the box's sides
    (dask-geopandas' discretisation, whose Hilbert curve orders the cells).
-   ``L`` makes a cell at most half the halo wide (below), within 3 and 10.
+   ``L`` makes a cell at most half the halo wide (below) and the grid at
+   least ``8 * sqrt(N)`` cells a side, within 3 and 10.
 2. **Tiles.** The points in the Hilbert order of their cells are cut into
    ``N`` runs of about equal numbers of points, each cut moved to the start of
    a cell, so that no cell is split: a tile is a run of cells along the
