@@ -23,9 +23,10 @@ LAYERS: list[tuple[str, ...]] = [
     ("urbangng._errors", "urbangng._lazy"),
     ("urbangng._validation",),
     # Foundations every stage uses: resource limits, safe file operations, CRSs, colours, the bundled data.
-    # cluster: where work runs (a Dask client), for the batch runner and the tiled training.
+    # cluster: where work runs (a Dask client), for the batch runner and the tiled training; labels: what each
+    # field means, for the styles and the reports.
     ("urbangng.resources", "urbangng.safefiles", "urbangng.projection", "urbangng.palette", "urbangng.datasets",
-     "urbangng.cluster"),
+     "urbangng.cluster", "urbangng.labels"),
     # The output toolkit. DESIGN.md's data flow writes and draws after the domains, but the writer, the
     # styles and the maps take plain GeoDataFrames, arrays and duck-typed results and import no stage of
     # the pipeline; every stage's result reaches them when called (LayeredResult.to_file -> export,

@@ -138,3 +138,43 @@ def test_a_geojson_style_is_not_overwritten_without_overwrite(tmp_path):
     with pytest.raises(OutputExistsError, match="out_nodes.qml"):
         write_layers({"nodes": points(weight=np.arange(20.0))}, tmp_path / "out.geojson")
     assert (tmp_path / "out_nodes.qml").read_text() == "mine"
+
+
+def test_fields_are_shown_by_their_labels_with_units(tmp_path):
+    out = tmp_path / "out.gpkg"
+    write_layers({"density_catchments": gpd.GeoDataFrame(
+        {"node_id": [0], "dwellings_per_ha": [12.5], "my_column": [1]}, geometry=[shapely.box(0, 0, 9, 9)],
+        crs=UTM33N)}, out)
+    style = pyogrio.read_dataframe(out, layer="layer_styles").styleQML[0]
+    root = ET.fromstring(style.split("\n", 1)[1])
+    assert "Fields" in root.get("styleCategories")  # QGIS applies the aliases with the symbology
+    aliases = {a.get("field"): a.get("name") for a in root.find("aliases")}
+    assert aliases == {"node_id": "Node", "dwellings_per_ha": "Dwellings per ha", "my_column": "My column"}
+
+
+def test_every_field_of_the_examples_has_a_label(tmp_path):
+    """No field of a planning layer falls back to its raw name."""
+    import shutil
+
+    from urbangng.casestudy import example, run_case
+    from urbangng.labels import FIELDS
+
+    seen = set()
+    for name in ("tenerife", "bubenec"):
+        case = tmp_path / f"{name}.toml"
+        shutil.copy(example(name), case)
+        run_case(case)
+        for layer, geometry in pyogrio.list_layers(case.with_suffix(".gpkg")):
+            if geometry is not None:
+                seen |= set(pyogrio.read_info(case.with_suffix(".gpkg"), layer=layer)["fields"])
+    assert seen and not seen - set(FIELDS)
+
+
+def test_geopackages_are_made_in_a_version_every_qgis_in_use_reads(tmp_path):
+    import sqlite3
+
+    out = tmp_path / "out.gpkg"
+    write_layers({"wifi_aps": points(load=np.arange(20.0))}, out)
+    with sqlite3.connect(out) as conn:
+        assert conn.execute("PRAGMA application_id").fetchone()[0] == 0x47504B47  # "GPKG"
+        assert conn.execute("PRAGMA user_version").fetchone()[0] == 10300  # 1.3: GDAL 3.6 warns on 1.4

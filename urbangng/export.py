@@ -59,6 +59,10 @@ log = logging.getLogger(__name__)
 _DRIVERS = {".gpkg": "GPKG", ".geojson": "GeoJSON", ".json": "GeoJSON"}
 
 
+#: The GeoPackage version urbangng creates files in. GDAL 3.6 (QGIS 3.22 to 3.28 as packaged, e.g. Debian 12)
+#: reads 1.4, GDAL's default since 3.7, as "only partially supported", with a warning; 1.3 it reads cleanly.
+GPKG_VERSION = "1.3"
+
 def driver_for(path: str | PathLike[str], driver: str | None = None) -> str:
     """The OGR driver for ``path``: ``"GPKG"`` or ``"GeoJSON"``, from ``driver`` or the suffix."""
     if driver is not None:
@@ -250,8 +254,10 @@ def _write_geopackage(layers: Mapping[str, gpd.GeoDataFrame], path: Path, *, ove
     tmp = temporary_sibling(path, ".gpkg")
     side: list[tuple[Path, Path]] = []
     try:
-        for name, gdf in layers.items():
-            _write_quietly(gdf, tmp, layer=name, driver="GPKG")
+        for i, (name, gdf) in enumerate(layers.items()):
+            # The file is made as GeoPackage GPKG_VERSION, which every QGIS in use reads without a warning.
+            _write_quietly(gdf, tmp, layer=name, driver="GPKG",
+                           dataset_options={"VERSION": GPKG_VERSION} if i == 0 else None)
         _write_styles(tmp, layers)
         geopackage.record_owner(tmp, list(layers), study)
         fsync_file(tmp)

@@ -3,7 +3,9 @@
 Every layer gets a style chosen by its name (:data:`RULES`): graduated colours
 for ranks, scores and loads (five quantile classes, colour-blind-safe ramps),
 line widths for networks, translucent fills for catchments and coverage; any
-other layer a plain style for its geometry type. The colours are the maps'
+other layer a plain style for its geometry type. Each field is shown by its
+label with its unit (:mod:`urbangng.labels`: "Dwellings per ha" for
+``dwellings_per_ha``), as a QGIS alias. The colours are the maps'
 (:mod:`urbangng.palette`): a thing looks the same in QGIS and in the figures. :mod:`urbangng.export` stores
 them in the GeoPackage's ``layer_styles`` table (QGIS applies the default one
 when the layer is opened) and beside GeoJSON files as ``.qml`` sidecars.
@@ -94,8 +96,19 @@ def qml(name: str, gdf: gpd.GeoDataFrame) -> str | None:
                     f'graduatedMethod="GraduatedColor" symbollevels="0" enableorderby="0" forceraster="0">'
                     f'<ranges>{ranges}</ranges><symbols>{symbols}</symbols></renderer-v2>')
     return ("<!DOCTYPE qgis PUBLIC 'http://mrcc.com/qgis.dtd' 'SYSTEM'>\n"
-            f'<qgis version="3.28.0" styleCategories="Symbology|Rendering">{renderer}'
-            f'<layerOpacity>{style.opacity:g}</layerOpacity></qgis>\n')
+            f'<qgis version="3.28.0" styleCategories="Symbology|Rendering|Fields">{renderer}'
+            f'<layerOpacity>{style.opacity:g}</layerOpacity>{_aliases(gdf)}</qgis>\n')
+
+
+def _aliases(gdf: gpd.GeoDataFrame) -> str:
+    """QGIS's field aliases: each field shown by its label (:mod:`urbangng.labels`), "Dwellings per ha"."""
+    from urbangng.labels import field_label
+
+    names = [c for c in gdf.columns if c != gdf.geometry.name]
+    # A GeoPackage layer's field 0 is its fid; QGIS matches an alias by its field's name.
+    aliases = "".join(f'<alias field={quoteattr(str(c))} index="{i}" name={quoteattr(field_label(str(c)))}/>'
+                      for i, c in enumerate(names, start=1))
+    return f"<aliases>{aliases}</aliases>"
 
 
 def _breaks(gdf: gpd.GeoDataFrame, field: str, centred: bool = False) -> np.ndarray | None:
