@@ -10,7 +10,9 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -85,3 +87,210 @@ def test_a_case_studys_layers_open_in_qgis_valid_projected_styled_and_labelled(t
     catchments = seen["layers"]["density_catchments"]["aliases"]
     assert catchments["dwellings_per_ha"] == "Dwellings per ha" and catchments["area_m2"] == "Area (m²)"
     assert seen["layers"]["density_nodes"]["renderer"] == "graduatedSymbol"  # our style, not QGIS's default
+
+
+# ------------------------------------------------------------ the plugin
+PLUGINS = Path(__file__).resolve().parents[1] / "qgis_plugin"
+# Debian 12's qgis_process wrapper passes --noversioncheck, which qgis_process refuses: the binary is called.
+QGIS_PROCESS = next((p for p in ("/usr/bin/qgis_process.bin", shutil.which("qgis_process")) if p and
+                     Path(p).exists()), None)
+
+
+@pytest.fixture(scope="module")
+def qgis_env(tmp_path_factory):
+    """A QGIS profile with the plugin installed from its zip and enabled, running this environment's urbangng."""
+    import zipfile
+
+    sys.path.insert(0, str(PLUGINS))
+    from make_zip import build
+
+    home = tmp_path_factory.mktemp("qgis")
+    runtime = home / "runtime"
+    runtime.mkdir(mode=0o700)
+    plugins = home / "profile" / "profiles" / "default" / "python" / "plugins"
+    with zipfile.ZipFile(build(home / "urbangng_qgis.zip")) as zf:  # what "Install from ZIP" does
+        assert {n.split("/")[0] for n in zf.namelist()} == {"urbangng_qgis"} and "urbangng_qgis/metadata.txt" in \
+            zf.namelist()
+        zf.extractall(plugins)
+    # QGIS's embedded Python finds its home from the first python3 on the PATH: not this environment's.
+    env = {k: v for k, v in os.environ.items() if k not in ("VIRTUAL_ENV", "PYTHONHOME", "PYTHONPATH")}
+    env |= {"PATH": "/usr/bin:/bin:/usr/sbin:/sbin", "QT_QPA_PLATFORM": "offscreen", "XDG_RUNTIME_DIR": str(runtime),
+           "QGIS_CUSTOM_CONFIG_PATH": str(home / "profile"), "UG_PLUGINS": str(plugins),
+           "URBANGNG_COMMAND": str(Path(sys.executable).with_name("urbangng"))}
+    subprocess.run([QGIS_PROCESS, "plugins", "enable", "urbangng_qgis"], env=env, capture_output=True, timeout=300)
+    return env
+
+
+def qgis_process(env, algorithm, **values) -> dict:
+    args = [QGIS_PROCESS, "--json", "run", f"urbangng:{algorithm}", "--", *(f"{k}={v}" for k, v in values.items())]
+    proc = subprocess.run(args, env=env, capture_output=True, text=True, timeout=600)
+    # QGIS 3.22 can crash tearing down after a finished run: the JSON it printed is the answer.
+    start = proc.stdout.find("{")
+    assert start >= 0, proc.stderr[-2000:]
+    return json.loads(proc.stdout[start:])
+
+
+SAMPLES = Path(__file__).resolve().parents[1] / "data_samples"
+RUNS = {
+    "mesh": ({"INPUT": SAMPLES / "bubenec.gpkg|layername=plots"}, {"vertices", "edges", "triangles"}),
+    "simplify": ({"INPUT": SAMPLES / "bubenec.gpkg|layername=plots", "n_nodes": 60},
+                 {"nodes", "edges", "triangles", "outline_vertices"}),
+    "density": ({"INPUT": SAMPLES / "catastro_tenerife" / "cons.shp", "n_nodes": 8, "weight": "dwellings"},
+                {"density_nodes", "density_catchments"}),
+    "hotspots": ({"INPUT": SAMPLES / "catastro_tenerife" / "cons.shp", "n_points": 5, "value": "dwellings",
+                  "gi_star": 2}, {"hotspots", "hotspot_areas"}),
+    "bikepaths": ({"INPUT": SAMPLES / "leeds-its.osm.pbf", "n_nodes": 10}, {"bike_nodes", "bike_links",
+                                                                             "bike_network"}),
+    "wifi": ({"INPUT": SAMPLES / "catastro_tenerife" / "cons.shp", "radius_m": 150}, {"wifi_aps", "wifi_coverage"}),
+}
+
+
+@pytest.mark.parametrize("algorithm", list(RUNS))
+def test_every_algorithm_runs_through_qgis_process(qgis_env, tmp_path, algorithm):
+    import pyogrio
+
+    values, layers = RUNS[algorithm]
+    out = tmp_path / f"{algorithm}.gpkg"
+    answer = qgis_process(qgis_env, algorithm, **values, OUTPUT=out)
+    assert answer["results"]["OUTPUT"] == str(out)
+    written = {n for n, g in pyogrio.list_layers(out) if g is not None}
+    assert written == layers
+    styles = pyogrio.read_dataframe(out, layer="layer_styles")
+    assert set(styles.f_table_name) == layers  # styled as the GeoPackage carries them
+    for name in layers:
+        layer = pyogrio.read_dataframe(out, layer=name)
+        assert len(layer) and layer.crs.is_projected and layer.crs.axis_info[0].unit_name == "metre"
+    if algorithm == "density":
+        assert len(pyogrio.read_dataframe(out, layer="density_nodes")) == 8
+    if algorithm == "simplify":
+        assert len(pyogrio.read_dataframe(out, layer="nodes")) == 60
+
+
+def test_a_case_study_runs_through_qgis_process(qgis_env, tmp_path):
+    import pyogrio
+
+    case = tmp_path / "bubenec.toml"
+    shutil.copy(example("bubenec"), case)
+    answer = qgis_process(qgis_env, "case_study", CASE=case)
+    assert answer["results"]["OUTPUT"] == str(tmp_path / "bubenec.gpkg")
+    assert Path(answer["results"]["REPORT"]).is_file()
+    assert "density_nodes" in {n for n, g in pyogrio.list_layers(tmp_path / "bubenec.gpkg")}
+
+
+def test_an_error_of_urbangng_is_the_algorithms_error_and_writes_nothing(qgis_env, tmp_path):
+    out = tmp_path / "bad.gpkg"
+    args = [QGIS_PROCESS, "run", "urbangng:wifi", "--", f"INPUT={SAMPLES / 'catastro_tenerife' / 'cons.shp'}",
+            "radius_m=0", f"OUTPUT={out}"]
+    proc = subprocess.run(args, env=qgis_env, capture_output=True, text=True, timeout=600)
+    assert "urbangng: error: radius_m" in proc.stdout + proc.stderr
+    assert not out.exists()
+
+
+PROCESSING_RUN = textwrap.dedent('''
+    import json
+    import os
+    import sys
+
+    from qgis.core import QgsApplication
+
+    app = QgsApplication([], False)
+    app.initQgis()
+    sys.path.insert(0, "/usr/share/qgis/python/plugins")
+    sys.path.insert(0, sys.argv[1])
+    from processing.core.Processing import Processing
+    Processing.initialize()
+    import processing
+    from urbangng_qgis.provider import UrbanGNGProvider
+
+    provider = UrbanGNGProvider()  # kept: the registry does not keep a Python object alive
+    QgsApplication.processingRegistry().addProvider(provider)
+    result = processing.run("urbangng:density", {"INPUT": sys.argv[2], "n_nodes": 6, "weight": "dwellings",
+                                                  "OUTPUT": sys.argv[3]})
+    print(json.dumps({k: str(v) for k, v in result.items()}), flush=True)
+    os._exit(0)
+''')
+
+
+def test_processing_run_in_pyqgis(qgis_env, tmp_path):
+    import pyogrio
+
+    out = tmp_path / "density.gpkg"
+    proc = subprocess.run([QGIS_PYTHON, "-c", PROCESSING_RUN, qgis_env["UG_PLUGINS"], str(SAMPLES /
+                           "catastro_tenerife" / "cons.shp"), str(out)], env=qgis_env, capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert json.loads(proc.stdout.strip().splitlines()[-1])["OUTPUT"] == str(out)
+    assert len(pyogrio.read_dataframe(out, layer="density_nodes")) == 6
+
+
+CANCEL = textwrap.dedent('''
+    import json
+    import os
+    import sys
+    import threading
+
+    from qgis.core import QgsApplication, QgsProcessingException, QgsProcessingFeedback
+
+    app = QgsApplication([], False)
+    app.initQgis()
+    sys.path.insert(0, "/usr/share/qgis/python/plugins")
+    sys.path.insert(0, sys.argv[1])
+    from processing.core.Processing import Processing
+    Processing.initialize()
+    import processing
+    from urbangng_qgis.provider import UrbanGNGProvider
+
+    provider = UrbanGNGProvider()
+    QgsApplication.processingRegistry().addProvider(provider)
+    feedback = QgsProcessingFeedback()
+    threading.Timer(float(sys.argv[4]), feedback.cancel).start()
+    try:
+        processing.run("urbangng:simplify", {"INPUT": sys.argv[2], "n_nodes": 200, "n_iter": 2000000000,
+                                              "OUTPUT": sys.argv[3]}, feedback=feedback)
+        said = "finished"
+    except QgsProcessingException as exc:
+        said = str(exc)
+    print(json.dumps({"said": said}), flush=True)
+    os._exit(0)
+''')
+
+
+def test_cancel_stops_the_run_and_leaves_nothing_half_written(qgis_env, tmp_path):
+    out = tmp_path / "simplified.gpkg"
+    proc = subprocess.run([QGIS_PYTHON, "-c", CANCEL, qgis_env["UG_PLUGINS"], str(SAMPLES / "bubenec.gpkg") +
+                           "|layername=plots", str(out), "8"], env=qgis_env, capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "canceled; no output was left half-written" in json.loads(proc.stdout.strip().splitlines()[-1])["said"]
+    assert list(tmp_path.iterdir()) == []  # no output, no temporary file
+
+
+MISSING = textwrap.dedent('''
+    import os
+    import sys
+
+    from qgis.core import QgsApplication
+
+    app = QgsApplication([], False)
+    app.initQgis()
+    said = []
+    QgsApplication.messageLog().messageReceived.connect(lambda text, tag, level: said.append(text))
+    sys.path.insert(0, sys.argv[1])
+    from urbangng_qgis.provider import UrbanGNGProvider
+
+    provider = UrbanGNGProvider()
+    QgsApplication.processingRegistry().addProvider(provider)
+    print(len(provider.algorithms()), "|", " ".join(said), flush=True)
+    os._exit(0)
+''')
+
+
+def test_without_urbangng_the_plugin_says_how_to_install_it(qgis_env):
+    env = {**qgis_env, "URBANGNG_COMMAND": "/nowhere/urbangng"}
+    proc = subprocess.run([QGIS_PYTHON, "-c", MISSING, qgis_env["UG_PLUGINS"]], env=env, capture_output=True,
+                          text=True, timeout=300)
+    count, said = proc.stdout.strip().splitlines()[-1].split("|", 1)
+    assert int(count) == 0
+    for platform in ("Windows", "macOS", "Linux"):
+        assert f"{platform}:" in said
+    assert "pip install urbangng" in said and "Processing > Providers > urbangng" in said

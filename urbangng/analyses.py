@@ -47,8 +47,8 @@ from typing import Any, Literal
 
 from urbangng._errors import ParameterError
 
-__all__ = ["ANALYSES", "KINDS", "Analysis", "AnalysisRun", "Parameter", "input_parameters", "load_input", "parse_input",
-           "run_analysis"]
+__all__ = ["ANALYSES", "KINDS", "Analysis", "AnalysisRun", "Parameter", "describe", "input_parameters", "load_input",
+           "parse_input", "run_analysis"]
 
 #: Input kinds: how a source is read (:func:`load_input`).
 KINDS = {
@@ -467,6 +467,27 @@ class AnalysisRun:
         from urbangng.plot import plot_mesh
 
         return plot_mesh(self.result, ax=ax)
+
+
+def describe() -> dict[str, Any]:
+    """The registry as plain data (JSON): every analysis, its kinds, per-kind defaults and parameters.
+
+    What a face in another process reads (the QGIS provider runs urbangng as a command, out of QGIS's own
+    process, and builds its forms from this), so that no face keeps a parameter list of its own.
+    """
+    def parameter(p: Parameter) -> dict[str, Any]:
+        return {"name": p.name, "flag": p.flag, "type": p.type.__name__, "default": p.default, "help": p.help,
+                "required": p.required, "nullable": p.nullable, "choices": list(p.choices),
+                "reference": p.reference, "group": p.group, "low": p.low, "high": p.high}
+
+    return {
+        "kinds": KINDS,
+        "input": [parameter(p) for p in input_parameters()],
+        "analyses": {name: {"title": a.title, "kinds": list(a.kinds), "count": a.count,
+                            "kind_defaults": {k: dict(v) for k, v in a.kind_defaults.items()},
+                            "parameters": [parameter(p) for p in a.parameters]}
+                     for name, a in ANALYSES.items()},
+    }
 
 
 def load_input(

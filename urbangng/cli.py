@@ -173,6 +173,8 @@ def build_parser(commands: set[str] | None = None) -> argparse.ArgumentParser:
                    "their last run")
     b.add_argument("--force", action="store_true", help="run the unchanged cases too")
     sub.add_parser("datasets", parents=[common], help="list the bundled city samples and where they are")
+    sub.add_parser("registry", parents=[common], help="every analysis and its parameters, as JSON (for other "
+                   "programs: the QGIS plugin builds its forms from it)")
     d = sub.add_parser("demo", parents=[common], help="run the Helsinki case study: density, hot points, bike "
                        "network and Wi-Fi, with a report")
     d.add_argument("--out", default="urbangng-demo", metavar="DIR", help="output folder (default: urbangng-demo)")
@@ -330,6 +332,15 @@ def _cmd_datasets(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_registry(args: argparse.Namespace) -> int:
+    import json
+
+    from urbangng.analyses import describe
+
+    print(json.dumps(describe(), indent=1, default=str))
+    return 0
+
+
 def _command(argv: Sequence[str]) -> str | None:
     """The subcommand named in ``argv``, found without parsing (the first word that is not an option)."""
     return next((a for a in argv if not a.startswith("-")), None)
@@ -342,7 +353,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     argv = list(sys.argv[1:] if argv is None else argv)
     commands = {"evaluate": _cmd_evaluate, "run": _cmd_run, "batch": _cmd_batch, "demo": _cmd_demo,
-                "datasets": _cmd_datasets}
+                "datasets": _cmd_datasets, "registry": _cmd_registry}
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("urbangng: %(message)s"))
     logger = logging.getLogger("urbangng")

@@ -1,0 +1,270 @@
+"""Processing algorithms built from urbangng's registry, each running the urbangng command.
+
+Each registry entry becomes one algorithm: its input (a layer of the project or a file, read as the kind
+chosen from a list), each of its parameters as the matching Processing parameter (numbers, switches, lists
+of choices, layers for the parameters that name one; GNG2D's among the advanced ones), a seed and the
+GeoPackage to write. A run is one ``urbangng <analysis> ... -o OUTPUT`` process: its log lines go to the
+algorithm's log, Cancel stops it (urbangng removes its temporary files on SIGTERM, so nothing is left
+half-written), and the layers it wrote are loaded into the project with the styles the GeoPackage carries.
+"""
+
+import re
+import subprocess
+import threading
+import time
+
+from qgis.core import (
+    QgsProcessing,
+    QgsProcessingAlgorithm,
+    QgsProcessingContext,
+    QgsProcessingException,
+    QgsProcessingParameterBoolean,
+    QgsProcessingParameterDefinition,
+    QgsProcessingParameterEnum,
+    QgsProcessingParameterFeatureSource,
+    QgsProcessingParameterFile,
+    QgsProcessingParameterFileDestination,
+    QgsProcessingParameterNumber,
+    QgsProcessingParameterString,
+)
+
+from .provider import command, install_hint
+
+#: The formats urbangng reads from a path as they are; any other source (a memory layer, a database) is
+#: written to a temporary GeoPackage first.
+_READABLE = ["gpkg", "shp", "geojson", "json", "gml", "fgb", "parquet", "pbf", "osm", "bz2"]
+_OSM = re.compile(r"\.osm(\.pbf|\.bz2)?$|\.pbf$", re.IGNORECASE)
+#: A switch whose default is "decide from the data" (gi_star: when esda is installed): its choices.
+_AUTO_BOOL = ["auto", "yes", "no"]
+
+
+def _label(name):
+    return name.replace("_", " ").capitalize()
+
+
+def _first_sentence(text):
+    match = re.search(r"(?<=[a-z0-9)\]'`])[.;](\s|$)", text)
+    return text[: match.start() + 1] if match else text
+
+
+def _choices(p):
+    return p["choices"] + (["none"] if p["nullable"] else [])
+
+
+def _definition(p, spec):
+    """The Processing parameter of registry parameter ``p`` (a dict of ``urbangng registry``)."""
+    # A default that depends on the input's kind (density weighs parcels by area_m2) is left to the run.
+    per_kind = any(p["name"] in d for d in spec["kind_defaults"].values())
+    default = None if per_kind else p["default"]
+    name, label = p["name"], _label(p["name"])
+    if p["reference"]:
+        d = QgsProcessingParameterFeatureSource(name, label, [QgsProcessing.TypeVectorAnyGeometry], optional=True)
+    elif p["type"] == "bool" and default is None:
+        d = QgsProcessingParameterEnum(name, label, options=_AUTO_BOOL, defaultValue=0, optional=True)
+    elif p["type"] == "bool":
+        d = QgsProcessingParameterBoolean(name, label, defaultValue=bool(default), optional=True)
+    elif p["type"] in ("int", "float") and not p["choices"]:
+        kind = QgsProcessingParameterNumber.Integer if p["type"] == "int" else QgsProcessingParameterNumber.Double
+        d = QgsProcessingParameterNumber(name, label, type=kind, defaultValue=default,
+                                         optional=not (p["required"] and default is None))
+        if p["low"] is not None:
+            d.setMinimum(p["low"])
+        if p["high"] is not None:
+            d.setMaximum(p["high"])
+    elif p["type"] == "str" and p["choices"]:
+        options = _choices(p)
+        index = options.index(default if default is not None else "none") if (
+            default if default is not None else "none") in options else None
+        d = QgsProcessingParameterEnum(name, label, options=options, defaultValue=index, optional=True)
+    else:  # text, and a number that also takes words (tiles: auto or N)
+        d = QgsProcessingParameterString(name, label, defaultValue=None if default is None else str(default),
+                                         optional=True)
+    d.setHelp(_first_sentence(p["help"]))
+    if p["group"] == "gng":
+        d.setFlags(d.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
+    return d
+
+
+def _run(args, feedback, what):
+    """Run the urbangng command ``args``, its log into ``feedback``; stop it on Cancel. Returns its stdout."""
+    found = command()
+    if found is None:
+        raise QgsProcessingException(f"no urbangng command found. {install_hint()}")
+    feedback.pushCommandInfo(" ".join([found, *args]))
+    proc = subprocess.Popen([found, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    errors, out = [], []
+
+    def relay(stream, into, show):
+        for line in stream:
+            into.append(line.rstrip("\n"))
+            if show:
+                feedback.pushInfo(line.rstrip("\n"))
+
+    readers = [threading.Thread(target=relay, args=(proc.stderr, errors, True), daemon=True),
+               threading.Thread(target=relay, args=(proc.stdout, out, True), daemon=True)]
+    for reader in readers:
+        reader.start()
+    while proc.poll() is None:
+        if feedback.isCanceled():
+            proc.terminate()  # SIGTERM: urbangng removes its temporary files and leaves every output whole
+            proc.wait(timeout=60)
+            raise QgsProcessingException(f"{what} canceled; no output was left half-written")
+        feedback.setProgress(min(95.0, feedback.progress() + 0.5))
+        time.sleep(0.2)
+    for reader in readers:
+        reader.join(timeout=10)
+    if proc.returncode != 0:
+        said = [line for line in errors if line.startswith("urbangng: error:")]
+        raise QgsProcessingException(said[-1] if said else "\n".join(errors[-5:]) or
+                                     f"urbangng ended with status {proc.returncode}")
+    return out
+
+
+def _load_layers(gpkg, context, names=None):
+    """Load ``gpkg``'s spatial layers (or ``names``) into the project when the algorithm ends, with their styles."""
+    from osgeo import ogr
+
+    source = ogr.Open(gpkg)
+    found = [source.GetLayer(i) for i in range(source.GetLayerCount())]
+    spatial = [layer.GetName() for layer in found if layer.GetGeomType() != ogr.wkbNone]
+    source = None
+    for name in spatial if names is None else [n for n in spatial if n in names]:
+        context.addLayerToLoadOnCompletion(f"{gpkg}|layername={name}",
+                                           QgsProcessingContext.LayerDetails(name, context.project(), name))
+    return spatial
+
+
+class AnalysisAlgorithm(QgsProcessingAlgorithm):
+    """One planning use of urbangng, as its registry describes it."""
+
+    INPUT, KIND, SEED, OUTPUT = "INPUT", "KIND", "SEED", "OUTPUT"
+
+    def __init__(self, name, spec, kinds):
+        super().__init__()
+        self._name, self._spec, self._kinds = name, spec, kinds
+
+    def name(self):
+        return self._name
+
+    def displayName(self):  # noqa: N802 - QGIS's name
+        return self._name.capitalize()
+
+    def group(self):
+        return "Meshes" if self._name in ("mesh", "simplify") else "Planning uses"
+
+    def groupId(self):  # noqa: N802 - QGIS's name
+        return "meshes" if self._name in ("mesh", "simplify") else "planning"
+
+    def shortHelpString(self):  # noqa: N802 - QGIS's name
+        title = self._spec["title"]
+        lines = [title[:1].upper() + title[1:] + "."]
+        lines += [f"<b>{p['name']}</b>: {_first_sentence(p['help'])}" for p in self._spec["parameters"]
+                  if p["help"] and p["group"] != "gng"]
+        return "<br>".join(lines)
+
+    def createInstance(self):  # noqa: N802 - QGIS's name
+        return AnalysisAlgorithm(self._name, self._spec, self._kinds)
+
+    def initAlgorithm(self, config=None):  # noqa: N802 - QGIS's name
+        self.addParameter(QgsProcessingParameterFeatureSource(self.INPUT, "Input layer or file",
+                                                              [QgsProcessing.TypeVectorAnyGeometry]))
+        kinds = self._spec["kinds"]
+        kind = QgsProcessingParameterEnum(self.KIND, "Read the input as", options=["auto", *kinds], defaultValue=0)
+        kind.setHelp(f"auto: {kinds[0]} (an OpenStreetMap extract: buildings, or roads); "
+                     + "; ".join(f"{k}: {self._kinds[k]}" for k in kinds))
+        self.addParameter(kind)
+        for p in self._spec["parameters"]:
+            self.addParameter(_definition(p, self._spec))
+        self.addParameter(QgsProcessingParameterNumber(self.SEED, "Seed (the same seed, the same output)",
+                                                       type=QgsProcessingParameterNumber.Integer, defaultValue=0,
+                                                       minValue=0))
+        self.addParameter(QgsProcessingParameterFileDestination(self.OUTPUT, "GeoPackage to write",
+                                                                "GeoPackage (*.gpkg)"))
+
+    def _source(self, parameters, name, context, feedback):
+        """A layer parameter as urbangng reads it: a path, and the layer's name in it (None for an OSM extract)."""
+        path, layer = self.parameterAsCompatibleSourceLayerPathAndLayerName(parameters, name, context, _READABLE,
+                                                                            "gpkg", feedback)
+        return path, (None if not layer or _OSM.search(path) else layer)
+
+    def _arguments(self, parameters, context, feedback):
+        """The command line of the run: the input, its kind and layer, every parameter given, the output."""
+        path, layer = self._source(parameters, self.INPUT, context, feedback)
+        args = [self._name, path]
+        chosen = self.parameterAsEnum(parameters, self.KIND, context)
+        if chosen:
+            args += ["--kind", self._spec["kinds"][chosen - 1]]
+        if layer:
+            args += ["--layer", layer]
+        for p in self._spec["parameters"]:
+            name, flag = p["name"], p["flag"]
+            if parameters.get(name) is None:
+                continue
+            if p["reference"]:
+                ref_path, ref_layer = self._source(parameters, name, context, feedback)
+                args += [flag, ref_path] + ([f"{flag}-layer", ref_layer] if ref_layer else [])
+            elif p["type"] == "bool" and p["default"] is None:
+                choice = _AUTO_BOOL[self.parameterAsEnum(parameters, name, context)]
+                args += [] if choice == "auto" else [flag if choice == "yes" else "--no-" + flag[2:]]
+            elif p["type"] == "bool":
+                args += [flag if self.parameterAsBool(parameters, name, context) else "--no-" + flag[2:]]
+            elif p["type"] == "int" and not p["choices"]:
+                args += [flag, str(self.parameterAsInt(parameters, name, context))]
+            elif p["type"] == "float":
+                args += [flag, repr(self.parameterAsDouble(parameters, name, context))]
+            elif p["type"] == "str" and p["choices"]:
+                args += [flag, _choices(p)[self.parameterAsEnum(parameters, name, context)]]
+            else:
+                text = self.parameterAsString(parameters, name, context).strip()
+                args += [flag, text] if text else []
+        output = self.parameterAsFileOutput(parameters, self.OUTPUT, context)
+        args += ["-o", output, "--seed", str(self.parameterAsInt(parameters, self.SEED, context)), "--overwrite",
+                 "--no-progress"]
+        return args, output
+
+    def processAlgorithm(self, parameters, context, feedback):  # noqa: N802 - QGIS's name
+        args, output = self._arguments(parameters, context, feedback)
+        _run(args, feedback, f"urbangng {self._name}")
+        _load_layers(output, context)
+        feedback.setProgress(100)
+        return {self.OUTPUT: output}
+
+
+class CaseStudyAlgorithm(QgsProcessingAlgorithm):
+    """A case study (TOML): every analysis into its GeoPackage, an HTML report beside it."""
+
+    CASE, OVERWRITE, OUTPUT, REPORT = "CASE", "OVERWRITE", "OUTPUT", "REPORT"
+
+    def name(self):
+        return "case_study"
+
+    def displayName(self):  # noqa: N802 - QGIS's name
+        return "Case study"
+
+    def group(self):
+        return "Case studies"
+
+    def groupId(self):  # noqa: N802 - QGIS's name
+        return "case_studies"
+
+    def shortHelpString(self):  # noqa: N802 - QGIS's name
+        return ("Runs every analysis of a case file (TOML) into the GeoPackage it names, with an HTML report and "
+                "the resolved case beside it, and loads the layers.")
+
+    def createInstance(self):  # noqa: N802 - QGIS's name
+        return CaseStudyAlgorithm()
+
+    def initAlgorithm(self, config=None):  # noqa: N802 - QGIS's name
+        self.addParameter(QgsProcessingParameterFile(self.CASE, "Case file", extension="toml"))
+        self.addParameter(QgsProcessingParameterBoolean(self.OVERWRITE, "Replace the outputs of an earlier run",
+                                                        defaultValue=False))
+
+    def processAlgorithm(self, parameters, context, feedback):  # noqa: N802 - QGIS's name
+        args = ["run", self.parameterAsFile(parameters, self.CASE, context), "--no-progress"]
+        if self.parameterAsBool(parameters, self.OVERWRITE, context):
+            args.append("--overwrite")
+        out = _run(args, feedback, "urbangng run")
+        written = next(line for line in out if line.startswith("written:"))
+        gpkg, report = [p.strip() for p in written.split(":", 1)[1].split(",")][:2]
+        _load_layers(gpkg, context)
+        return {self.OUTPUT: gpkg, self.REPORT: report}

@@ -1,0 +1,105 @@
+"""The "urbangng" Processing provider: one algorithm per entry of urbangng's analysis registry, and case studies.
+
+urbangng runs as a command (``urbangng``) of its own Python environment, out of QGIS's process: QGIS's
+Python would load the GEOS library that QGIS links next to the one shapely brings, and their calls mix (a
+Voronoi diagram of 5 points came out as 8 polygons). The provider reads the registry from the command
+(``urbangng registry``, JSON), so that every form is built from it and nothing is written twice.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+
+from qgis.core import Qgis, QgsMessageLog, QgsProcessingProvider
+
+#: The Processing setting (Settings > Options > Processing > Providers > urbangng) and the environment variable
+#: that name the urbangng command to run.
+SETTING = VARIABLE = "URBANGNG_COMMAND"
+
+#: How to install urbangng in a Python environment of its own, one command per platform; then give its
+#: ``urbangng`` command in Settings > Options > Processing > Providers > urbangng (or URBANGNG_COMMAND).
+INSTALL = {
+    "Windows": "py -m venv %USERPROFILE%\\urbangng && %USERPROFILE%\\urbangng\\Scripts\\pip install urbangng "
+               "(command: %USERPROFILE%\\urbangng\\Scripts\\urbangng.exe)",
+    "macOS": "python3 -m venv ~/urbangng && ~/urbangng/bin/pip install urbangng (command: ~/urbangng/bin/urbangng)",
+    "Linux": "python3 -m venv ~/urbangng && ~/urbangng/bin/pip install urbangng (command: ~/urbangng/bin/urbangng)",
+}
+
+
+def _setting():
+    try:
+        from processing.core.ProcessingConfig import ProcessingConfig
+    except ImportError:  # the Processing plugin is off
+        return ""
+    return ProcessingConfig.getSetting(SETTING) or ""
+
+
+def command():
+    """The urbangng command: URBANGNG_COMMAND, the provider's setting, or ``urbangng`` on the PATH (None if none)."""
+    given = os.environ.get(VARIABLE) or _setting()
+    return os.path.expanduser(given) if given else shutil.which("urbangng")
+
+
+def install_hint():
+    """What to do when urbangng cannot be run: one command per platform."""
+    return ("urbangng runs in a Python environment of its own. Install it, then give its urbangng command in "
+            "Settings > Options > Processing > Providers > urbangng (or the environment variable "
+            f"{VARIABLE}): " + "; ".join(f"{k}: {v}" for k, v in INSTALL.items()))
+
+
+def registry():
+    """The registry as the command describes it, or None (and a message in the log) when it cannot be run."""
+    found = command()
+    if not found:
+        QgsMessageLog.logMessage(f"no urbangng command found. {install_hint()}", "urbangng", Qgis.Warning)
+        return None
+    try:
+        proc = subprocess.run([found, "registry"], capture_output=True, text=True, timeout=300)
+        return json.loads(proc.stdout)
+    except (OSError, subprocess.TimeoutExpired, ValueError) as exc:
+        QgsMessageLog.logMessage(f"{found} registry failed ({exc}). {install_hint()}", "urbangng", Qgis.Warning)
+        return None
+
+
+class UrbanGNGProvider(QgsProcessingProvider):
+    """Processing provider ``urbangng``: ``urbangng:density``, ``urbangng:wifi``, ..., ``urbangng:case_study``."""
+
+    def id(self):
+        return "urbangng"
+
+    def name(self):
+        return "urbangng"
+
+    def longName(self):  # noqa: N802 - QGIS's name
+        return "urbangng: GNG2D for urban planning"
+
+    def load(self):
+        """Add the provider's setting (the urbangng command) to Processing's options, then the algorithms."""
+        try:
+            from processing.core.ProcessingConfig import ProcessingConfig, Setting
+        except ImportError:
+            return super().load()
+        ProcessingConfig.addSetting(Setting(self.name(), SETTING, "urbangng command (of its own Python "
+                                            "environment; empty: urbangng on the PATH)", "",
+                                            valuetype=Setting.FILE))
+        ProcessingConfig.readSettings()
+        self.refreshAlgorithms()
+        return True
+
+    def unload(self):
+        try:
+            from processing.core.ProcessingConfig import ProcessingConfig
+        except ImportError:
+            return
+        ProcessingConfig.removeSetting(SETTING)
+
+    def loadAlgorithms(self):  # noqa: N802 - QGIS's name
+        described = registry()
+        if described is None:
+            return
+        from .algorithms import AnalysisAlgorithm, CaseStudyAlgorithm
+
+        for name, spec in described["analyses"].items():
+            self.addAlgorithm(AnalysisAlgorithm(name, spec, described["kinds"]))
+        self.addAlgorithm(CaseStudyAlgorithm())
