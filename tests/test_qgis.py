@@ -191,7 +191,7 @@ PROCESSING_RUN = textwrap.dedent('''
     import os
     import sys
 
-    from qgis.core import QgsApplication
+    from qgis.core import QgsApplication, QgsProcessingContext, QgsProject
 
     app = QgsApplication([], False)
     app.initQgis()
@@ -204,9 +204,12 @@ PROCESSING_RUN = textwrap.dedent('''
 
     provider = UrbanGNGProvider()  # kept: the registry does not keep a Python object alive
     QgsApplication.processingRegistry().addProvider(provider)
+    context = QgsProcessingContext()
+    context.setProject(QgsProject.instance())
     result = processing.run("urbangng:density", {"INPUT": sys.argv[2], "n_nodes": 6, "weight": "dwellings",
-                                                  "OUTPUT": sys.argv[3]})
-    print(json.dumps({k: str(v) for k, v in result.items()}), flush=True)
+                                                  "OUTPUT": sys.argv[3]}, context=context)
+    loads = sorted(details.name for details in context.layersToLoadOnCompletion().values())
+    print(json.dumps({**{k: str(v) for k, v in result.items()}, "loads": loads}), flush=True)
     os._exit(0)
 ''')
 
@@ -219,8 +222,11 @@ def test_processing_run_in_pyqgis(qgis_env, tmp_path):
                            "catastro_tenerife" / "cons.shp"), str(out)], env=qgis_env, capture_output=True, text=True,
                           timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert json.loads(proc.stdout.strip().splitlines()[-1])["OUTPUT"] == str(out)
+    answer = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert answer["OUTPUT"] == str(out)
     assert len(pyogrio.read_dataframe(out, layer="density_nodes")) == 6
+    # The layers this run wrote are loaded into the project, and no other layer of the file.
+    assert answer["loads"] == ["density_catchments", "density_nodes"]
 
 
 CANCEL = textwrap.dedent('''

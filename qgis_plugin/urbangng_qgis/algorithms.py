@@ -34,6 +34,8 @@ from .provider import command, install_hint
 #: written to a temporary GeoPackage first.
 _READABLE = ["gpkg", "shp", "geojson", "json", "gml", "fgb", "parquet", "pbf", "osm", "bz2"]
 _OSM = re.compile(r"\.osm(\.pbf|\.bz2)?$|\.pbf$", re.IGNORECASE)
+#: urbangng's log line that names the layers a run wrote.
+_WROTE = re.compile(r"urbangng: wrote layers (.+) to ")
 #: A switch whose default is "decide from the data" (gi_star: when esda is installed): its choices.
 _AUTO_BOOL = ["auto", "yes", "no"]
 
@@ -86,7 +88,10 @@ def _definition(p, spec):
 
 
 def _run(args, feedback, what):
-    """Run the urbangng command ``args``, its log into ``feedback``; stop it on Cancel. Returns its stdout."""
+    """Run the urbangng command ``args``, its log into ``feedback``; stop it on Cancel.
+
+    Returns its standard output's lines and the layers it wrote (from its log line "wrote layers ... to ...").
+    """
     found = command()
     if found is None:
         raise QgsProcessingException(f"no urbangng command found. {install_hint()}")
@@ -117,11 +122,16 @@ def _run(args, feedback, what):
         said = [line for line in errors if line.startswith("urbangng: error:")]
         raise QgsProcessingException(said[-1] if said else "\n".join(errors[-5:]) or
                                      f"urbangng ended with status {proc.returncode}")
-    return out
+    wrote = [m.group(1) for m in map(_WROTE.match, errors) if m]
+    return out, [name.strip() for line in wrote for name in line.split(",")]
 
 
 def _load_layers(gpkg, context, names=None):
-    """Load ``gpkg``'s spatial layers (or ``names``) into the project when the algorithm ends, with their styles."""
+    """Load ``gpkg``'s spatial layers named ``names`` (all: None) into the project when the algorithm ends.
+
+    Only the layers the run wrote: the GeoPackage may be a project file with layers of its own. QGIS applies
+    the style each carries.
+    """
     from osgeo import ogr
 
     source = ogr.Open(gpkg)
@@ -224,8 +234,8 @@ class AnalysisAlgorithm(QgsProcessingAlgorithm):
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802 - QGIS's name
         args, output = self._arguments(parameters, context, feedback)
-        _run(args, feedback, f"urbangng {self._name}")
-        _load_layers(output, context)
+        _, wrote = _run(args, feedback, f"urbangng {self._name}")
+        _load_layers(output, context, wrote)
         feedback.setProgress(100)
         return {self.OUTPUT: output}
 
@@ -263,8 +273,8 @@ class CaseStudyAlgorithm(QgsProcessingAlgorithm):
         args = ["run", self.parameterAsFile(parameters, self.CASE, context), "--no-progress"]
         if self.parameterAsBool(parameters, self.OVERWRITE, context):
             args.append("--overwrite")
-        out = _run(args, feedback, "urbangng run")
+        out, wrote = _run(args, feedback, "urbangng run")
         written = next(line for line in out if line.startswith("written:"))
         gpkg, report = [p.strip() for p in written.split(":", 1)[1].split(",")][:2]
-        _load_layers(gpkg, context)
+        _load_layers(gpkg, context, wrote)
         return {self.OUTPUT: gpkg, self.REPORT: report}
