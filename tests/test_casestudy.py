@@ -64,6 +64,9 @@ def test_a_case_writes_every_layer_a_report_and_the_resolved_case(tmp_path):
     text = html.read_text(encoding="utf-8")
     assert "Tenerife, small" in text and "Dirección General del Catastro" in text and "load_cv" in text
     assert text.count("data:image/png;base64,") == 3
+    # Where the study lies: its CRS and extent, in metres and in longitude and latitude, and each analysis's.
+    assert text.count("CRS EPSG:32628 (WGS 84 / UTM zone 28N); extent x ") == 4
+    assert re.search(r"longitude -16\.4\d+ to -16\.4\d+, latitude 28\.2\d+ to 28\.2\d+", text)
     assert not re.search(r"""(src|href)=["']https?:""", text)  # one self-contained file to e-mail
     again = load_case(resolved)  # the resolved case is itself a valid case file
     assert [a["type"] for a in again.analyses] == ["density", "density", "wifi"]

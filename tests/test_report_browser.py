@@ -63,8 +63,20 @@ def test_a_screenshot_is_taken(report):
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 50_000  # a page with maps, not a blank one
 
 
-def test_the_report_prints_to_pdf(report):
-    pdf = report.with_name("report.pdf")
-    chromium("--no-pdf-header-footer", f"--print-to-pdf={pdf}", report.as_uri(), cwd=report.parent)
+def pdf_pages(html: Path) -> int:
+    pdf = html.with_suffix(".pdf")
+    chromium("--no-pdf-header-footer", f"--print-to-pdf={pdf}", html.as_uri(), cwd=html.parent)
     data = pdf.read_bytes()
-    assert data[:5] == b"%PDF-" and data.count(b"/Type /Page") - data.count(b"/Type /Pages") >= 1
+    assert data[:5] == b"%PDF-"
+    return data.count(b"/Type /Page") - data.count(b"/Type /Pages")
+
+
+def test_the_report_prints_to_pdf_an_analysis_a_page(report):
+    text = report.read_text(encoding="utf-8")
+    assert "@media print{" in text
+    plain = report.with_name("no_print_css.html")
+    plain.write_text(re.sub(r"@page\{[^}]*\}@media print\{.*?\}\}", "", text), encoding="utf-8")
+    pages = pdf_pages(report)
+    # The study, its inputs, each of the 3 analyses and the software each start a page: more pages than the same
+    # report without the print rules, which runs the sections together.
+    assert pages >= 6 and pages > pdf_pages(plain)

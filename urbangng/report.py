@@ -43,6 +43,24 @@ def _figure(run: Any) -> str:
     return f'<img alt="map" src="data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}"/>'
 
 
+def _where(layers: list[Any]) -> str:
+    """The layers' CRS and extent, in their metres and in longitude and latitude (one line)."""
+    import numpy as np
+    from pyproj import Transformer
+
+    crs = next((g.crs for g in layers if g.crs is not None), None)
+    boxes = [g.total_bounds for g in layers if len(g) and g.crs == crs]
+    if crs is None or not boxes:
+        return "no layer with a CRS and features"
+    lo, hi = np.min([b[:2] for b in boxes], axis=0), np.max([b[2:] for b in boxes], axis=0)
+    w, s, e, n = Transformer.from_crs(crs, 4326, always_xy=True).transform_bounds(lo[0], lo[1], hi[0], hi[1])
+    code = crs.to_string()
+    name = f"{code} ({crs.name})" if code != crs.name else code
+    return (f"CRS {name}; extent x {lo[0]:,.0f} to {hi[0]:,.0f}, y {lo[1]:,.0f} to {hi[1]:,.0f} m "
+            f"({(hi[0] - lo[0]) / 1000:,.2f} × {(hi[1] - lo[1]) / 1000:,.2f} km); longitude {w:.4f} to {e:.4f}, "
+            f"latitude {s:.4f} to {n:.4f}")
+
+
 def _versions() -> list[tuple[str, str]]:
     import platform
     from importlib.metadata import PackageNotFoundError, version
@@ -62,8 +80,9 @@ def _versions() -> list[tuple[str, str]]:
 def report_html(run: CaseRun) -> str:
     """A single self-contained HTML page.
 
-    It holds the inputs and their licences, then each analysis's summary,
-    parameters, metrics and map.
+    It holds where the study lies (its CRS and extent), the inputs and their
+    licences, then each analysis's extent, summary, parameters, metrics and
+    map. It prints on A4, an analysis a page.
     """
     from urbangng import datasets
 
@@ -73,20 +92,27 @@ def report_html(run: CaseRun) -> str:
         source = spec.get("dataset")
         origin = datasets.describe(source) if source else spec["path"]
         inputs.append((name, f"{spec.get('kind', 'read as each analysis takes it')}: {origin}"))
+    layers = {prefix: list(analysis.to_gdfs().values()) for prefix, analysis in run.results}
+    every = [g for group in layers.values() for g in group]
     parts = [f"<h1>{escape(case.name)}</h1>", f"<p>{escape(case.description)}</p>" if case.description else "",
              f"<p>Outputs: <code>{escape(', '.join(run.paths))}</code>; "
              f"{'seed ' + str(case.seed) if case.seed is not None else 'no seed (not reproducible)'}.</p>",
+             f"<p class='where'>Where: {escape(_where(every))}.</p>",
              "<h2>Inputs and their sources</h2>", _table(inputs)]
     for (prefix, analysis), spec in zip(run.results, case.analyses, strict=True):
         params = [("input", f"{spec['input']} ({analysis.kind})")] + [(k, str(v)) for k, v in analysis.params.items()
                                                     if v is not None and not hasattr(v, "geometry")]
         summary = "".join(f"{escape(line)}\n" for line in analysis.summary())
-        parts += [f"<h2>{escape(prefix)}</h2>", f"<pre>{summary}</pre>", "<h3>Parameters</h3>", _table(params),
+        parts += [f"<h2>{escape(prefix)}</h2>", f"<p class='where'>{escape(_where(layers[prefix]))}.</p>",
+                  f"<pre>{summary}</pre>", "<h3>Parameters</h3>", _table(params),
                   "<h3>Metrics</h3>", _table(_scalar_rows(analysis.metrics)), _figure(analysis)]
     parts += ["<h2>Software</h2>", _table(_versions())]
     style = ("body{font-family:sans-serif;max-width:60em;margin:2em auto;color:#222}"
              "table{border-collapse:collapse;margin:0.5em 0}th,td{border:1px solid #ccc;padding:2px 8px;"
-             "text-align:left;font-size:0.9em}th{background:#f3f3f3}img{max-width:100%}")
+             "text-align:left;font-size:0.9em}th{background:#f3f3f3}img{max-width:100%}.where{color:#555}"
+             # On paper: A4, each analysis on a page of its own, no table or map cut in two.
+             "@page{size:A4;margin:15mm}@media print{body{max-width:none;margin:0;font-size:10pt}"
+             "h2{break-before:page}table,img,pre{break-inside:avoid}pre{white-space:pre-wrap}}")
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{escape(case.name)}</title>"
             f"<style>{style}</style></head><body>{''.join(parts)}</body></html>\n")
 
