@@ -157,3 +157,46 @@ def test_every_example_case_study_runs(tmp_path, example):
     run = run_case(copy)
     assert run.paths[0] == str(load_case(copy).output) and all(Path(p).exists() for p in run.paths)
     assert len(spatial_layers(run.paths[0])) >= 2 * len(run.case.analyses)
+
+
+def test_the_report_gives_each_input_its_source_and_licence(tmp_path):
+    shutil.copy(Path(__file__).resolve().parents[1] / "data_samples" / "catastro_tenerife" / "cons.shp", tmp_path)
+    for suffix in (".shx", ".dbf", ".prj", ".cpg"):
+        shutil.copy(Path(__file__).resolve().parents[1] / "data_samples" / "catastro_tenerife" / f"cons{suffix}",
+                    tmp_path)
+    shutil.copy(Path(__file__).resolve().parents[1] / "data_samples" / "leeds-its.osm.pbf", tmp_path)
+    text = """
+[study]
+output = "out.gpkg"
+seed = 0
+
+[inputs.homes]
+path = "cons.shp"
+kind = "buildings"
+source = "Catastro, municipality of La Laguna, 2024"
+licence = "CC BY 4.0, Dirección General del Catastro"
+
+[inputs.streets]
+path = "leeds-its.osm.pbf"
+kind = "roads"
+
+[[analyses]]
+type = "density"
+input = "homes"
+n_nodes = 5
+weight = "dwellings"
+
+[[analyses]]
+type = "bikepaths"
+input = "streets"
+n_nodes = 8
+"""
+    run = run_case(case(tmp_path, text))
+    report = Path(run.paths[1]).read_text(encoding="utf-8")
+    assert "Catastro, municipality of La Laguna, 2024; CC BY 4.0, Dirección General del Catastro" in report
+    assert "© OpenStreetMap contributors, ODbL 1.0" in report  # detected for an OSM extract
+    resolved = load_case(Path(run.paths[2]))  # the keys are kept, and the resolved case still loads
+    assert resolved.inputs["homes"]["licence"] == "CC BY 4.0, Dirección General del Catastro"
+    with pytest.raises(ParameterError, match="inputs.homes.licence must be a non-empty string"):
+        load_case(case(tmp_path, text.replace('licence = "CC BY 4.0, Dirección General del Catastro"',
+                                              "licence = 4")))

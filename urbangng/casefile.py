@@ -83,6 +83,10 @@ def _inputs(raw: Any, path: Path) -> dict[str, dict[str, Any]]:
         source = {k: spec.pop(k) for k in ("path", "dataset") if k in spec}
         if len(source) != 1 or not isinstance(next(iter(source.values())), str):
             raise ParameterError(f"{where} needs exactly one of path and dataset, a string")
+        about = {k: spec.pop(k) for k in ABOUT_KEYS if k in spec}  # for the report; urbangng does not read them
+        for key, value in about.items():
+            if not isinstance(value, str) or not value.strip():
+                raise ParameterError(f"{where}.{key} must be a non-empty string, got {value!r}")
         if "dataset" in source:
             if source["dataset"] not in datasets.names():
                 raise ParameterError(f"{where}.dataset {source['dataset']!r} is not a bundled sample; they are: "
@@ -91,8 +95,12 @@ def _inputs(raw: Any, path: Path) -> dict[str, dict[str, Any]]:
         else:
             source["path"] = str((path.parent / source["path"]).resolve())
             check_input_path(source["path"], what=f"{where}.path:")
-        inputs[name] = {**source, **parse_input(spec, where)}
+        inputs[name] = {**source, **about, **parse_input(spec, where)}
     return inputs
+
+
+#: The keys of an input that describe it for the report (where it comes from, its licence), not how to read it.
+ABOUT_KEYS = ("source", "licence")
 
 
 def given_parameters(spec: dict[str, Any]) -> dict[str, Any]:

@@ -18,7 +18,16 @@ from typing import Any
 
 from urbangng._errors import OutputExistsError, ParameterError, UrbanGNGError
 from urbangng.analyses import ANALYSES, AnalysisRun
-from urbangng.casefile import CaseStudy, case_hash, example, given_parameters, layer_names, load_case, prefixes
+from urbangng.casefile import (
+    ABOUT_KEYS,
+    CaseStudy,
+    case_hash,
+    example,
+    given_parameters,
+    layer_names,
+    load_case,
+    prefixes,
+)
 
 __all__ = ["CaseRun", "CaseStudy", "example", "layer_names", "load_case", "run_case"]
 
@@ -43,7 +52,7 @@ def _run_one(case: CaseStudy, spec: dict[str, Any], loaded: dict[tuple[str, str]
     def load(name: str, kind: str) -> Any:
         source = case.inputs[name]
         if (name, kind) not in loaded:
-            keywords = {k: v for k, v in source.items() if k not in ("path", "dataset", "kind")}
+            keywords = {k: v for k, v in source.items() if k not in ("path", "dataset", "kind", *ABOUT_KEYS)}
             loaded[name, kind] = load_input(kind, source["path"], **keywords)
         return loaded[name, kind]
 

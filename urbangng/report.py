@@ -61,6 +61,27 @@ def _where(layers: list[Any]) -> str:
             f"latitude {s:.4f} to {n:.4f}")
 
 
+#: OpenStreetMap's attribution, which its licence (ODbL 1.0) asks for wherever its data is shown.
+OSM_ATTRIBUTION = "© OpenStreetMap contributors, ODbL 1.0 (openstreetmap.org/copyright)"
+
+
+def _origin(spec: dict[str, Any]) -> str:
+    """Where an input comes from and its licence: the bundled sample's notice, or the case file's words.
+
+    An OpenStreetMap extract without a ``licence`` gets OSM's attribution; any other file without one says
+    that its licence was not given.
+    """
+    from urbangng import datasets
+    from urbangng.loaders.osm import is_osm_file
+
+    if spec.get("dataset"):
+        return datasets.describe(spec["dataset"])
+    source = spec.get("source", spec["path"])
+    licence = spec.get("licence") or (OSM_ATTRIBUTION if is_osm_file(spec["path"]) else
+                                      "licence not given (add licence = \"...\" to the input in the case file)")
+    return f"{source}; {licence}"
+
+
 def _versions() -> list[tuple[str, str]]:
     import platform
     from importlib.metadata import PackageNotFoundError, version
@@ -84,14 +105,9 @@ def report_html(run: CaseRun) -> str:
     licences, then each analysis's extent, summary, parameters, metrics and
     map. It prints on A4, an analysis a page.
     """
-    from urbangng import datasets
-
     case = run.case
-    inputs = []
-    for name, spec in case.inputs.items():
-        source = spec.get("dataset")
-        origin = datasets.describe(source) if source else spec["path"]
-        inputs.append((name, f"{spec.get('kind', 'read as each analysis takes it')}: {origin}"))
+    inputs = [(name, f"{spec.get('kind', 'read as each analysis takes it')}: {_origin(spec)}")
+              for name, spec in case.inputs.items()]
     layers = {prefix: list(analysis.to_gdfs().values()) for prefix, analysis in run.results}
     every = [g for group in layers.values() for g in group]
     parts = [f"<h1>{escape(case.name)}</h1>", f"<p>{escape(case.description)}</p>" if case.description else "",
