@@ -186,12 +186,13 @@ def test_an_error_of_urbangng_is_the_algorithms_error_and_writes_nothing(qgis_en
     assert not out.exists()
 
 
-PROCESSING_RUN = textwrap.dedent('''
+#: PyQGIS with Processing and the plugin's provider (from the folder argv[1]): what both scripts below start with.
+WITH_PROVIDER = textwrap.dedent('''
     import json
     import os
     import sys
 
-    from qgis.core import QgsApplication, QgsProcessingContext, QgsProject
+    from qgis.core import QgsApplication
 
     app = QgsApplication([], False)
     app.initQgis()
@@ -204,6 +205,11 @@ PROCESSING_RUN = textwrap.dedent('''
 
     provider = UrbanGNGProvider()  # kept: the registry does not keep a Python object alive
     QgsApplication.processingRegistry().addProvider(provider)
+''')
+
+PROCESSING_RUN = WITH_PROVIDER + textwrap.dedent('''
+    from qgis.core import QgsProcessingContext, QgsProject
+
     context = QgsProcessingContext()
     context.setProject(QgsProject.instance())
     result = processing.run("urbangng:density", {"INPUT": sys.argv[2], "n_nodes": 6, "weight": "dwellings",
@@ -229,25 +235,11 @@ def test_processing_run_in_pyqgis(qgis_env, tmp_path):
     assert answer["loads"] == ["density_catchments", "density_nodes"]
 
 
-CANCEL = textwrap.dedent('''
-    import json
-    import os
-    import sys
+CANCEL = WITH_PROVIDER + textwrap.dedent('''
     import threading
 
-    from qgis.core import QgsApplication, QgsProcessingException, QgsProcessingFeedback
+    from qgis.core import QgsProcessingException, QgsProcessingFeedback
 
-    app = QgsApplication([], False)
-    app.initQgis()
-    sys.path.insert(0, "/usr/share/qgis/python/plugins")
-    sys.path.insert(0, sys.argv[1])
-    from processing.core.Processing import Processing
-    Processing.initialize()
-    import processing
-    from urbangng_qgis.provider import UrbanGNGProvider
-
-    provider = UrbanGNGProvider()
-    QgsApplication.processingRegistry().addProvider(provider)
     feedback = QgsProcessingFeedback()
     threading.Timer(float(sys.argv[4]), feedback.cancel).start()
     try:
