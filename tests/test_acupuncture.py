@@ -213,6 +213,8 @@ def test_plot_numbers_the_top_points(districts):
     ax = hotspots(districts, 10, random_state=0).plot(label=3)
     assert [t.get_text() for t in ax.texts] == ["1", "2", "3"]
     assert "Gi* hot clusters" in ax.get_title() and ax.get_aspect() == 1.0
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend[0] == "features drawn from" and legend[-1] == "hot point, numbered by rank"
     plt.close("all")
 
 

@@ -221,4 +221,6 @@ def test_plot(grid):
 
     ax = design_network(grid, 8, random_state=0).plot()
     assert "8 key nodes" in ax.get_title() and ax.get_aspect() == 1.0
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "streets", "bike link, along the streets", "key node, sized by weight"]
     plt.close("all")

@@ -24,7 +24,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("urbangng._validation",),
     # Foundations every stage uses: resource limits, safe file operations, CRSs, colours, the bundled data.
     # cluster: where work runs (a Dask client), for the batch runner and the tiled training; labels: what each
-    # field means, for the styles and the reports.
+    # field, measure and layer is called and means, and how a value is rounded, for the styles and the reports.
     ("urbangng.resources", "urbangng.safefiles", "urbangng.projection", "urbangng.palette", "urbangng.datasets",
      "urbangng.cluster", "urbangng.labels"),
     # The output toolkit. DESIGN.md's data flow writes and draws after the domains, but the writer, the
@@ -48,8 +48,8 @@ LAYERS: list[tuple[str, ...]] = [
     # metrics.evaluate takes a Simplification and Simplification.evaluate calls it: one layer.
     ("urbangng.simplification", "urbangng.metrics"),
     ("urbangng.domains",),
-    # The registry of planning uses, and the summary lines it names for each.
-    ("urbangng.analyses", "urbangng.summaries"),
+    # The registry of planning uses, and the summary lines and the findings (a planner's words) it names for each.
+    ("urbangng.analyses", "urbangng.summaries", "urbangng.findings"),
     # The faces, the case-study report, and the package's public facade (``urbangng/__init__.py``,
     # which imports every public name on first use).
     ("urbangng.cli", "urbangng.casestudy", "urbangng.report", "urbangng.batch", "urbangng"),

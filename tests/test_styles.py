@@ -118,7 +118,10 @@ def test_maps_have_one_scale_bar_and_the_input_faint():
     ax = result.plot()
     bars = [a for a in ax.artists if a.get_gid() == "urbangng-scale-bar"]
     assert len(bars) == 1  # drawn once, though every layer set the axes
-    assert ax.lines and ax.lines[0].get_alpha() == 0.5  # the input mesh (triplot draws lines), faint
+    # A legend for every colour, and the buildings themselves underneath (one patch each), not the mesh.
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "buildings", "catchment, by what it serves", "node, sized by its share"]
+    assert not ax.lines and len(ax.collections[0].get_paths()) >= len(result.buildings)
     assert _nice_length(1600) == 200 and _nice_length(430) == 50 and _nice_length(12_000) == 2000
     plt.close("all")
 

@@ -136,6 +136,22 @@ def test_plot(town):
 
     ax = site_access_points(town, radius_m=80, n_aps=8, random_state=0).plot()
     assert "8 access points of 80 m" in ax.get_title() and ax.get_aspect() == 1.0
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend[:2] == ["within reach", "building covered"] and legend[-1] == "access point"
+    plt.close("all")
+
+
+def test_the_map_tells_an_empty_building_from_one_out_of_reach(town):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    empty = town.assign(dwellings=np.where(np.arange(len(town)) >= 400, 0.0, town["dwellings"]))  # no houses
+    result = site_access_points(empty, radius_m=80, target_coverage=1.0, random_state=0)
+    assert result.metrics["uncovered_buildings"] == 0  # every flat is reached; the empty houses need nothing
+    legend = [t.get_text() for t in result.plot().get_legend().get_texts()]
+    assert "building with no dwellings" in legend and "building out of reach" not in legend
     plt.close("all")
 
 

@@ -266,6 +266,9 @@ class Analysis:
         ``layers(params) -> list[str]``: the layers a run writes.
     summary : str
         ``"module:function"`` of ``lines(run) -> list[str]``, its summary lines.
+    findings : str
+        ``"module:function"`` of ``findings(run) -> Findings``, what the run
+        found in a planner's words (:mod:`urbangng.findings`), for the report.
     check : tuple of str
         ``"module:function"`` of the functions' own parameter checks, each
         called with the parameters it names (and GNG2D's, if it takes
@@ -298,6 +301,7 @@ class Analysis:
     count: str | None
     layers: Callable[[Mapping[str, Any]], list[str]]
     summary: str
+    findings: str
     check: tuple[str, ...] = ()
     kind_defaults: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
@@ -439,6 +443,10 @@ class AnalysisRun:
             lines.append(f"dwellings:   estimated for {self.extras['dwellings_estimated']:,} of {len(self.data):,} "
                          f"buildings ({by}): no dwelling count in the data; the rule is in docs/dwellings.md")
         return lines
+
+    def findings(self) -> Any:
+        """What the run found, in a planner's words (:class:`urbangng.findings.Findings`), as the report opens."""
+        return _function(self.analysis.findings)(self)
 
     def quality(self) -> dict[str, Any]:
         """A simplification's quality measures (measured once), or why they were not measured."""
@@ -730,6 +738,7 @@ _TILES = {"tiles": {"choices": ("auto",), "metavar": "auto|N",
 _STUDY_AREA = {"type": str, "reference": "features", "metavar": "FILE",
                "help": "polygon layer to tile (default: where the features are); features outside are left out"}
 _SUMMARIES = "urbangng.summaries"
+_FINDINGS = "urbangng.findings"
 
 #: Every planning use, by name.
 ANALYSES: dict[str, Analysis] = {a.name: a for a in (
@@ -737,6 +746,7 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
         "mesh", "write the triangle mesh of a layer (vertices, edges, triangles)",
         functions=("urbangng.layers:mesh_from",), kinds=_MESH_KINDS, count=None,
         layers=lambda p: ["vertices", "edges", "triangles"], summary=f"{_SUMMARIES}:mesh_lines",
+        findings=f"{_FINDINGS}:mesh_findings",
         check=("urbangng.layers:check_mesh_parameters",), kind_defaults=_AS_IS, overrides=_MESH_OVERRIDES,
         gng=False, runner=_run_mesh, stages_at_info=True),
     Analysis(
@@ -747,6 +757,7 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
         + (["outline_vertices"] if p.get("reconstruction") == "constrained" else [])
         + (["mesh_vertices", "mesh_triangles"] if p.get("with_mesh") else []),
         summary=f"{_SUMMARIES}:simplify_lines",
+        findings=f"{_FINDINGS}:simplify_findings",
         check=("urbangng.layers:check_mesh_parameters", "urbangng.simplification:check_simplify_parameters"),
         kind_defaults=_AS_IS, overrides={**_MESH_OVERRIDES, "n_nodes": {"aliases": ("nodes",)},
                                          **_SIMPLIFY_OVERRIDES, **_TILES},
@@ -755,6 +766,7 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
         "density", "nodes where a built-up area's density should concentrate, with their catchments",
         functions=("urbangng.domains:concentration_nodes",), kinds=("buildings", "parcels"), count="n_nodes",
         layers=lambda p: ["density_nodes", "density_catchments"], summary=f"{_SUMMARIES}:density_lines",
+        findings=f"{_FINDINGS}:density_findings",
         check=("urbangng.domains:check_concentration_parameters",),
         kind_defaults={"parcels": {"weight": "area_m2"}},
         overrides={"n_nodes": {"aliases": ("nodes",)}, "study_area": _STUDY_AREA, "barriers": _BARRIERS, **_TILES,
@@ -771,6 +783,7 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
         extra=(_STABILITY,),
         layers=lambda p: ["hotspots", "hotspot_areas", *_gi_star_cells(p)],
         summary=f"{_SUMMARIES}:hotspot_lines",
+        findings=f"{_FINDINGS}:hotspot_findings",
         check=("urbangng.domains:check_hotspot_parameters", "urbangng.analyses:_check_stability"),
         overrides={"n_points": {"aliases": ("points",)}, "study_area": _STUDY_AREA,
                    "gi_star": {"aliases": ("gi",)},
@@ -784,7 +797,8 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
         functions=("urbangng.domains:design_network",), kinds=("roads",), count="n_nodes", extra=(_BASELINES,),
         layers=lambda p: ["bike_nodes", "bike_links", "bike_network"] + (
             [f"bike_links_{o}" for o in _LINKS if o != p.get("link", "mesh")] if p.get("baselines") else []),
-        summary=f"{_SUMMARIES}:bike_lines", check=("urbangng.domains:check_network_parameters",),
+        summary=f"{_SUMMARIES}:bike_lines",
+        findings=f"{_FINDINGS}:bike_findings", check=("urbangng.domains:check_network_parameters",),
         gdfs=lambda run: run.result.to_gdfs(baselines=run.params["baselines"]),
         overrides={"n_nodes": {"aliases": ("nodes",)}, "link": {"value_aliases": {"greedy": "greedy_triangulation"}},
                    "max_link_m": {"aliases": ("max_link",), "metavar": "METRES", "low": 0.0},
@@ -795,6 +809,7 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
         "wifi", "Wi-Fi access points over the inhabited buildings, denser where housing is denser",
         functions=("urbangng.domains:site_access_points",), kinds=("buildings",), count=None,
         layers=lambda p: ["wifi_aps", "wifi_coverage"], summary=f"{_SUMMARIES}:wifi_lines",
+        findings=f"{_FINDINGS}:wifi_findings",
         check=("urbangng.domains:check_access_point_parameters",),
         overrides={"radius_m": {"aliases": ("radius",), "metavar": "METRES", "low": 0.0},
                    "n_aps": {"aliases": ("aps",), "metavar": "M", "low": 3},

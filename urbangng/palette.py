@@ -21,6 +21,7 @@ __all__ = [
     "BLUE_RED",
     "CIVIDIS",
     "CMAPS",
+    "CONTEXT",
     "COVERAGE",
     "FEATURES",
     "GREY",
@@ -53,6 +54,8 @@ SIMPLIFIED = BLUE
 NODES = VERMILION
 #: The area Wi-Fi access points cover.
 COVERAGE = SKY
+#: The buildings or streets drawn under a map, for where things are.
+CONTEXT = "#CCCCCC"
 #: The features a result is about (buildings, points), drawn under it.
 FEATURES = "#444444"
 #: Features a result leaves out (buildings no access point covers).

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from urbangng.palette import CMAPS, NODES, ORIGINAL, SIMPLIFIED, WEIGHT_RAMP
+from urbangng.palette import CMAPS, CONTEXT, NODES, ORIGINAL, SIMPLIFIED, WEIGHT_RAMP
 
 if TYPE_CHECKING:
     from collections.abc import Mapping
@@ -23,7 +23,8 @@ if TYPE_CHECKING:
     from urbangng.mesh import TriangleMesh
     from urbangng.simplification import Simplification
 
-__all__ = ["plot_mesh", "plot_simplification", "plot_convergence", "explore", "get_axes", "metric_axes"]
+__all__ = ["plot_mesh", "plot_simplification", "plot_convergence", "plot_context", "explore", "get_axes", "legend",
+           "metric_axes"]
 
 
 def get_axes(ax: Axes | None = None, figsize: tuple[float, float] = (8.0, 8.0)) -> Axes:
@@ -71,6 +72,44 @@ def _scale_bar(ax: Axes) -> None:
     bar.patch.set_alpha(0.8)
     bar.set_gid("urbangng-scale-bar")
     ax.add_artist(bar)
+
+
+def legend(ax: Axes, entries: list[tuple[str, str, str]], *, loc: str = "upper right") -> None:
+    """A legend of ``(label, kind, colour)`` entries; ``kind`` is ``"fill"``, ``"line"``, ``"dashed"`` or ``"point"``.
+
+    The maps draw many layers in one call each, so the legend says what each
+    colour is rather than relying on matplotlib's automatic handles.
+    """
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = []
+    for label, kind, color in entries:
+        if kind == "fill":
+            handles.append(Patch(facecolor=color, edgecolor="none", alpha=0.7, label=label))
+        elif kind in ("line", "dashed"):
+            handles.append(Line2D([], [], color=color, linewidth=2 if kind == "line" else 1,
+                                  linestyle="-" if kind == "line" else "--", label=label))
+        elif kind == "point":
+            handles.append(Line2D([], [], marker="o", linestyle="none", markerfacecolor=color,
+                                  markeredgecolor="black", markersize=7, label=label))
+        else:
+            raise ValueError(f"unknown legend kind {kind!r}")
+    ax.legend(handles=handles, loc=loc, fontsize=8, framealpha=0.9)
+
+
+def plot_context(layer: gpd.GeoDataFrame, ax: Axes, *, color: str = CONTEXT, alpha: float = 1.0,
+                 linewidth: float = 0.5) -> Axes:
+    """Draw the buildings, streets or features a result is about under it: polygons filled, lines, points."""
+    kinds = layer.geometry.geom_type.str.removeprefix("Multi")
+    for kind, part in layer.groupby(kinds.to_numpy()):
+        if kind == "Polygon":
+            part.plot(ax=ax, color=color, alpha=alpha, linewidth=0)
+        elif kind == "LineString":
+            part.plot(ax=ax, color=color, alpha=alpha, linewidth=linewidth)
+        else:
+            part.plot(ax=ax, color=color, alpha=alpha, markersize=3, linewidth=0)
+    return ax
 
 
 def plot_mesh(mesh: TriangleMesh, ax: Axes | None = None, *, color: str = ORIGINAL, linewidth: float = 0.3,

@@ -4,29 +4,22 @@ from __future__ import annotations
 
 from html import escape
 from typing import TYPE_CHECKING, Any
+from xml.sax.saxutils import quoteattr
 
 if TYPE_CHECKING:
     from urbangng.casestudy import CaseRun
 
 __all__ = ["report_html", "resolved_toml"]
 
-def _scalar_rows(metrics: dict[str, Any]) -> list[tuple[str, str]]:
-    rows = []
-    for key, value in metrics.items():
-        if key.startswith("_") or isinstance(value, (dict, list, tuple)):
-            continue
-        text = f"{value:.4g}" if isinstance(value, float) else str(value)
-        rows.append((key, text))
-    return rows
+def _table(rows: list[tuple[str, ...]], head: tuple[str, ...] = (), cls: str = "") -> str:
+    header = "<tr>" + "".join(f"<th scope='col'>{escape(h)}</th>" for h in head) + "</tr>" if head else ""
+    body = "".join("<tr><th scope='row'>" + escape(row[0]) + "</th>" + "".join(f"<td>{escape(c)}</td>" for c in row[1:])
+                   + "</tr>" for row in rows)
+    return f"<table{f' class={cls!r}' if cls else ''}>{header}{body}</table>"
 
 
-def _table(rows: list[tuple[str, str]]) -> str:
-    body = "".join(f"<tr><th>{escape(k)}</th><td>{escape(v)}</td></tr>" for k, v in rows)
-    return f"<table>{body}</table>"
-
-
-def _figure(run: Any) -> str:
-    """The result's own map, as an inline PNG (the report stays one file)."""
+def _figure(run: Any, caption: str) -> str:
+    """The result's own map, as an inline PNG (the report stays one file), with its caption."""
     import base64
     import io
 
@@ -40,7 +33,9 @@ def _figure(run: Any) -> str:
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
-    return f'<img alt="map" src="data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}"/>'
+    image = base64.b64encode(buf.getvalue()).decode()
+    return (f"<figure><img alt={quoteattr('map: ' + caption)} src='data:image/png;base64,{image}'/>"
+            f"<figcaption>{escape(caption)}</figcaption></figure>")
 
 
 def _where(layers: list[Any]) -> str:
@@ -98,39 +93,126 @@ def _versions() -> list[tuple[str, str]]:
     return rows
 
 
-def report_html(run: CaseRun) -> str:
-    """A single self-contained HTML page.
+def _count(data: Any, kind: str) -> str:
+    """How much of an input a run used: ``"1,196 buildings"``, ``"6,959 street segments"``."""
+    if hasattr(data, "graph"):  # a RoadNetwork: its streets, each way once
+        return f"{len(data.streets):,} street segments"
+    return f"{len(data):,} {kind}" if hasattr(data, "__len__") else kind
 
-    It holds where the study lies (its CRS and extent), the inputs and their
-    licences, then each analysis's extent, summary, parameters, metrics and
-    map. It prints on A4, an analysis a page.
+
+def _inputs_used(run: CaseRun) -> dict[str, str]:
+    """Each input's name -> how much of it the analyses used, as they read it."""
+    used: dict[str, str] = {}
+    for (_, analysis), spec in zip(run.results, run.case.analyses, strict=True):
+        used.setdefault(spec["input"], _count(analysis.data, analysis.kind))
+        for p in analysis.analysis.parameters:
+            if p.reference and spec.get(p.name) is not None and analysis.params.get(p.name) is not None:
+                used.setdefault(spec[p.name], _count(analysis.params[p.name], p.reference))
+    return used
+
+
+_STYLE = (
+    "body{font-family:system-ui,sans-serif;max-width:60em;margin:2em auto;padding:0 1em;color:#222;line-height:1.45}"
+    "h1{margin-bottom:0.2em}.lead{font-size:1.1em;color:#444}.kind{color:#777;font-weight:normal;font-size:0.8em}"
+    "table{border-collapse:collapse;margin:0.5em 0}th,td{border:1px solid #ccc;padding:3px 8px;text-align:left;"
+    "vertical-align:top;font-size:0.9em}th{background:#f3f3f3}table.figures td:nth-child(2){white-space:nowrap;"
+    "font-weight:600}.meaning{color:#555}figure{margin:1em 0}figcaption{color:#555;font-size:0.9em}"
+    "img{max-width:100%}.where{color:#555;font-size:0.9em}.summary{background:#f6f8fa;border:1px solid #dde;"
+    "padding:0.5em 1.2em;border-radius:6px}code{font-size:0.9em}"
+    "pre{font-size:0.8em;background:#f6f6f6;padding:0.5em;overflow-x:auto}"
+    # On paper: A4; the summary and the inputs first, then each analysis on a page of its own; no table, map or
+    # list item cut in two.
+    "@page{size:A4;margin:15mm}@media print{body{max-width:none;margin:0;font-size:10pt}"
+    "h2{break-before:page}h2.flow{break-before:auto}table,figure,pre,li{break-inside:avoid}"
+    "pre{white-space:pre-wrap}}"
+)
+
+
+def _measure_rows(analysis: Any) -> list[tuple[str, str, str, str]]:
+    """Every scalar measure of a run: its label, its value rounded with its unit, its meaning, its name."""
+    from urbangng.labels import format_measure, measure
+
+    weight = analysis.metrics.get("weight") or analysis.metrics.get("value")
+    rows = []
+    for key, value in analysis.metrics.items():
+        if key.startswith("_") or isinstance(value, (dict, list, tuple)):
+            continue
+        m = measure(key)
+        rows.append((m.label, format_measure(key, value, weight=weight if isinstance(weight, str) else None),
+                     m.meaning, key))
+    return rows
+
+
+def report_html(run: CaseRun) -> str:
+    """A single self-contained HTML page, for a planner to read and forward.
+
+    It opens with a summary in plain language: what was analysed, each
+    analysis's headline figures, and what to look at first. Then where the
+    study lies (its CRS and extent), the inputs with their sources and
+    licences, and a page per analysis: what it found, its figures (each with
+    its label, unit, comparison and meaning; :mod:`urbangng.findings`), its
+    map with a legend and a scale bar over the buildings or streets, and the
+    layers it wrote. Technical details (every measure, the parameters, the
+    software) close it. It prints on A4, an analysis a page.
     """
+    from urbangng.labels import layer_description
+
     case = run.case
-    inputs = [(name, f"{spec.get('kind', 'read as each analysis takes it')}: {_origin(spec)}")
+    findings = [analysis.findings() for _, analysis in run.results]
+    layers = {prefix: analysis.to_gdfs() for prefix, analysis in run.results}
+    every = [g for group in layers.values() for g in group.values()]
+    used = _inputs_used(run)
+    inputs = [(name, spec.get("kind", "read as each analysis takes it"), used.get(name, "not used"), _origin(spec))
               for name, spec in case.inputs.items()]
-    layers = {prefix: list(analysis.to_gdfs().values()) for prefix, analysis in run.results}
-    every = [g for group in layers.values() for g in group]
-    parts = [f"<h1>{escape(case.name)}</h1>", f"<p>{escape(case.description)}</p>" if case.description else "",
-             f"<p>Outputs: <code>{escape(', '.join(run.paths))}</code>; "
-             f"{'seed ' + str(case.seed) if case.seed is not None else 'no seed (not reproducible)'}.</p>",
-             f"<p class='where'>Where: {escape(_where(every))}.</p>",
-             "<h2>Inputs and their sources</h2>", _table(inputs)]
+    parts_used = [used[name] if used[name].endswith(f" {name}") else f"{used[name]} ({name})"
+                  for name in case.inputs if name in used]
+    what = ", ".join(parts_used[:-1]) + " and " + parts_used[-1] if len(parts_used) > 1 else "".join(parts_used)
+    seed = f"seed {case.seed}: the same case gives the same results" if case.seed is not None else \
+        "no seed, so a rerun gives different results"
+    gpkg = run.paths[0] if run.paths else str(case.output)
+    parts = [f"<h1>{escape(case.name)}</h1>",
+             f"<p class='lead'>{escape(case.description)}</p>" if case.description else "",
+             "<section class='summary'><h2 class='flow'>In short</h2>",
+             f"<p>This study analysed {escape(what)}, with {len(findings)} "
+             f"{'analysis' if len(findings) == 1 else 'analyses'}:</p><ul>",
+             *(f"<li><b>{escape(f.title)}.</b> {escape(f.headline)}</li>" for f in findings),
+             "</ul><h3>What to look at first</h3><ol>",
+             *(f"<li><b>{escape(f.title)}:</b> {escape(f.look_first)}</li>" for f in findings),
+             f"</ol><p>The layers are in <code>{escape(gpkg)}</code>: open it in QGIS, where each layer comes "
+             f"styled and each field labelled. Run with {escape(seed)}.</p>",
+             f"<p class='where'>Where: {escape(_where(every))}.</p></section>",
+             "<h2 class='flow'>Inputs and their sources</h2>",
+             _table(inputs, ("Input", "Read as", "Used", "Source and licence"))]
+    for number, ((prefix, analysis), spec, found) in enumerate(zip(run.results, case.analyses, findings,
+                                                                   strict=True), start=1):
+        suffix = prefix[len(spec["type"]):]
+        figures = [(f.label, f.value, f.compared or "—", f.meaning) for f in found.figures]
+        written = [(name, f"{len(gdf):,}", layer_description(name[:len(name) - len(suffix)] if suffix else name))
+                   for name, gdf in ((n + suffix, g) for n, g in layers[prefix].items())]
+        parts += [f"<h2>{number}. {escape(found.title)} <span class='kind'>({escape(prefix)})</span></h2>",
+                  f"<p>{escape(found.headline)}</p>",
+                  f"<p><b>Look first:</b> {escape(found.look_first)}</p>",
+                  _table(figures, ("Figure", "Value", "Compared with", "What it means"), "figures"),
+                  _figure(analysis, found.caption + " North up; the scale bar is in the lower left."),
+                  "<h3>Layers written</h3>", _table(written, ("Layer", "Features", "What it shows")),
+                  f"<p class='where'>{escape(_where(list(layers[prefix].values())))}.</p>"]
+    parts += ["<h2>Technical details</h2>",
+              "<p>Every measure of each analysis, by the name it has in urbangng's Python results, the parameters "
+              "each ran with (as a case file names them), and the software.</p>"]
     for (prefix, analysis), spec in zip(run.results, case.analyses, strict=True):
-        params = [("input", f"{spec['input']} ({analysis.kind})")] + [(k, str(v)) for k, v in analysis.params.items()
-                                                    if v is not None and not hasattr(v, "geometry")]
+        # As a case file writes them: a layer given by reference by its input's name, a switch as true or false.
+        references = {p.name for p in analysis.analysis.parameters if p.reference}
+        params = [("input", f"{spec['input']} ({analysis.kind})")] + [
+            (k, str(spec.get(k, "a layer")) if k in references else str(v).lower() if isinstance(v, bool) else str(v))
+            for k, v in analysis.params.items() if v is not None]
         summary = "".join(f"{escape(line)}\n" for line in analysis.summary())
-        parts += [f"<h2>{escape(prefix)}</h2>", f"<p class='where'>{escape(_where(layers[prefix]))}.</p>",
-                  f"<pre>{summary}</pre>", "<h3>Parameters</h3>", _table(params),
-                  "<h3>Metrics</h3>", _table(_scalar_rows(analysis.metrics)), _figure(analysis)]
-    parts += ["<h2>Software</h2>", _table(_versions())]
-    style = ("body{font-family:sans-serif;max-width:60em;margin:2em auto;color:#222}"
-             "table{border-collapse:collapse;margin:0.5em 0}th,td{border:1px solid #ccc;padding:2px 8px;"
-             "text-align:left;font-size:0.9em}th{background:#f3f3f3}img{max-width:100%}.where{color:#555}"
-             # On paper: A4, each analysis on a page of its own, no table or map cut in two.
-             "@page{size:A4;margin:15mm}@media print{body{max-width:none;margin:0;font-size:10pt}"
-             "h2{break-before:page}table,img,pre{break-inside:avoid}pre{white-space:pre-wrap}}")
-    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{escape(case.name)}</title>"
-            f"<style>{style}</style></head><body>{''.join(parts)}</body></html>\n")
+        parts += [f"<h3>{escape(prefix)}</h3>", f"<pre>{summary}</pre>",
+                  _table(_measure_rows(analysis), ("Measure", "Value", "What it means", "Name")),
+                  "<h4>Parameters</h4>", _table(params, ("Parameter", "Value"))]
+    parts += ["<h3>Software</h3>", _table(_versions(), ("Package", "Version")),
+              f"<p>Outputs: <code>{escape(', '.join(run.paths))}</code>.</p>"]
+    return (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{escape(case.name)}</title>"
+            f"<style>{_STYLE}</style></head><body>{''.join(parts)}</body></html>\n")
 
 
 #: The resolved case's line that records the case's content hash (:func:`urbangng.casefile.case_hash`).

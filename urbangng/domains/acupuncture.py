@@ -126,23 +126,33 @@ class HotspotResult(LayeredResult):
         return layers
 
     def plot(self, ax: Axes | None = None, *, label: int = 10) -> Axes:
-        """Hot-point areas shaded by score, Gi* hot clusters outlined, the top ``label`` points numbered."""
+        """The features under the hot-point areas shaded by score, Gi* hot clusters outlined, the top points numbered.
+
+        North up, in metres, with a legend and a scale bar; ``label`` top points are numbered by rank.
+        """
+        from matplotlib import patheffects
+
         from urbangng.palette import CMAPS, FEATURES, NODES, SCORE_RAMP
-        from urbangng.plot import get_axes, metric_axes, plot_mesh
+        from urbangng.plot import get_axes, legend, metric_axes, plot_context
 
         ax = get_axes(ax)
-        plot_mesh(self.simplification.original, ax, linewidth=0.2, alpha=0.5)  # the input, faint
         self.areas.plot(ax=ax, column="score", cmap=CMAPS[SCORE_RAMP], alpha=0.6, edgecolor="white", linewidth=0.6,
                         legend=True, legend_kwds={"label": "score (1 = an even share)", "shrink": 0.6})
-        self.features.plot(ax=ax, color=FEATURES, markersize=2, linewidth=0)
+        plot_context(self.features, ax, color=FEATURES, alpha=0.45)
+        entries = [("features drawn from", "fill", FEATURES), ("ground drawn from, by score", "fill", SCORE_RAMP[3])]
         if self.gi_cells is not None and self.gi_cells["gi_hot"].any():
             self.gi_cells[self.gi_cells["gi_hot"]].dissolve().boundary.plot(
                 ax=ax, color="black", linewidth=1.0, linestyle="--")
+            entries.append(("significant hot cluster (Gi*)", "dashed", "black"))
         xy = self.points.get_coordinates().to_numpy()
         ax.scatter(xy[:, 0], xy[:, 1], s=40 + 160 * self.points["share"] / self.points["share"].max(),
                    color=NODES, edgecolor="black", linewidth=0.5, zorder=3)
+        entries.append(("hot point, numbered by rank", "point", NODES))
+        halo = [patheffects.withStroke(linewidth=2.5, foreground="white")]  # readable over any fill
         for (x, y), r in zip(xy[:label], self.points["rank"].to_numpy()[:label], strict=False):
-            ax.annotate(str(r), (x, y), xytext=(4, 4), textcoords="offset points", fontsize=9, weight="bold")
+            ax.annotate(str(r), (x, y), xytext=(4, 4), textcoords="offset points", fontsize=9, weight="bold",
+                        path_effects=halo)
+        legend(ax, entries)
         metric_axes(ax, self.points.crs.name)
         gi = " (dashed: Gi* hot clusters)" if self.gi_cells is not None else ""
         ax.set_title(f"{len(self.points)} hot points, numbered by rank{gi}")

@@ -119,9 +119,13 @@ class BikeNetwork(LayeredResult):
         return write_layers(self.to_gdfs(baselines=baselines), path, driver=driver, overwrite=overwrite)
 
     def plot(self, ax: Axes | None = None) -> Axes:
-        """The streets faint, the bike network on top, the key nodes sized by weight; north up, in metres."""
+        """The streets faint, the bike network on top, the key nodes sized by weight.
+
+        North up, in metres, with a legend and a scale bar.
+        """
         from urbangng.palette import NODES, ORIGINAL, SIMPLIFIED
         from urbangng.plot import get_axes as _axes
+        from urbangng.plot import legend
         from urbangng.plot import metric_axes as _metric_axes
 
         ax = _axes(ax)
@@ -129,6 +133,8 @@ class BikeNetwork(LayeredResult):
         self.links.plot(ax=ax, color=SIMPLIFIED, linewidth=2.0)
         size = 15 + 120 * self.nodes["weight"] / max(float(self.nodes["weight"].max()), 1e-12)
         self.nodes.plot(ax=ax, color=NODES, markersize=size, edgecolor="black", linewidth=0.4, zorder=3)
+        legend(ax, [("streets", "line", ORIGINAL), ("bike link, along the streets", "line", SIMPLIFIED),
+                    ("key node, sized by weight", "point", NODES)])
         _metric_axes(ax, self.nodes.crs.name)
         m = self.metrics
         ax.set_title(f"{len(self.nodes)} key nodes, {m['length_km']:.1f} km of bike network ({m['link']})")

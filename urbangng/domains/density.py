@@ -104,16 +104,24 @@ class DensityResult(LayeredResult):
         return balance_sentence(self.metrics)
 
     def plot(self, ax: Axes | None = None) -> Axes:
-        """Catchments shaded by the weight they serve, nodes sized by it, north up, in metres."""
-        from urbangng.palette import CMAPS, NODES, WEIGHT_RAMP
-        from urbangng.plot import get_axes, metric_axes, plot_mesh
+        """The buildings under the catchments, shaded by the weight served, and the nodes sized by their share.
+
+        North up, in metres, with a legend and a scale bar.
+        """
+        from urbangng.labels import weight_unit
+        from urbangng.palette import CMAPS, CONTEXT, NODES, WEIGHT_RAMP
+        from urbangng.plot import get_axes, legend, metric_axes, plot_context
 
         ax = get_axes(ax)
-        plot_mesh(self.simplification.original, ax, linewidth=0.2, alpha=0.5)  # the input, faint
+        plot_context(self.buildings, ax)
+        unit = weight_unit(self.metrics.get("weight"))
         self.catchments.plot(ax=ax, column="weight", cmap=CMAPS[WEIGHT_RAMP], alpha=0.55, edgecolor="white",
-                             linewidth=0.6, legend=True, legend_kwds={"label": "weight served", "shrink": 0.6})
+                             linewidth=0.6, legend=True, legend_kwds={"label": f"served by the node ({unit})",
+                                                                      "shrink": 0.6})
         size = 20 + 180 * self.nodes["share"] / max(self.nodes["share"].max(), 1e-12)
         self.nodes.plot(ax=ax, color=NODES, markersize=size, edgecolor="black", linewidth=0.4)
+        legend(ax, [("buildings", "fill", CONTEXT), ("catchment, by what it serves", "fill", WEIGHT_RAMP[2]),
+                    ("node, sized by its share", "point", NODES)])
         metric_axes(ax, self.nodes.crs.name)
         ax.set_title(f"{len(self.nodes)} density concentration nodes and their catchments")
         return ax
@@ -214,7 +222,8 @@ def concentration_nodes(
         area (:func:`~urbangng.domains._catchments.even_points`, each serving
         about the same area), so the load figures are those of the original
         distribution over equal areas and the rebalancing shows as the
-        difference; ``n_nodes``, ``n_buildings``, ``total_weight``,
+        difference; ``n_nodes``, ``n_buildings``, ``weight`` (the weight
+        column, or ``"buildings"``: each alike), ``total_weight``,
         ``study_area_m2``; ``gng_load_cv`` (GNG2D's nodes before the
         balancing); with ``streets``, ``share_within_400m_walk`` and
         ``baseline_share_within_400m_walk`` (the weight whose walk to its node
@@ -275,6 +284,7 @@ def concentration_nodes(
     metrics = {
         "n_nodes": m,
         "n_buildings": int(len(layer)),
+        "weight": weight or "buildings",
         "total_weight": float(values.sum()),
         "study_area_m2": float(s.area.area),
         "load_cv": cv(s.load),

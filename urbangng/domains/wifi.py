@@ -97,22 +97,35 @@ class AccessPoints(LayeredResult):
         return {"wifi_aps": self.aps, "wifi_coverage": self.coverage}
 
     def plot(self, ax: Axes | None = None) -> Axes:
-        """Coverage translucent, buildings covered or not, access points on top; north up, in metres."""
-        from urbangng.palette import COVERAGE, FEATURES, NODES, SIMPLIFIED, UNSERVED
-        from urbangng.plot import get_axes, metric_axes, plot_mesh
+        """Coverage translucent, buildings covered or not, access points on top.
+
+        North up, in metres, with a legend and a scale bar.
+        """
+        from urbangng.labels import weight_noun
+        from urbangng.palette import CONTEXT, COVERAGE, FEATURES, NODES, SIMPLIFIED, UNSERVED
+        from urbangng.plot import get_axes, legend, metric_axes, plot_context
 
         ax = get_axes(ax)
-        plot_mesh(self.simplification.original, ax, linewidth=0.2, alpha=0.5)  # the input, faint
         self.coverage.plot(ax=ax, color=COVERAGE, alpha=0.3, edgecolor=SIMPLIFIED, linewidth=0.6)
         covered = self.buildings["covered"].to_numpy(bool)
-        self.buildings[covered].plot(ax=ax, color=FEATURES, linewidth=0)
-        if (~covered).any():
-            self.buildings[~covered].plot(ax=ax, color=UNSERVED, linewidth=0)
+        weight = self.metrics["weight"]
+        # Only inhabited buildings (weight > 0) are to be covered: an empty one out of reach is no gap.
+        inhabited = (self.buildings[weight].fillna(0).to_numpy(float) > 0 if weight in self.buildings
+                     else np.ones(len(covered), bool))
+        entries = [("within reach", "fill", COVERAGE), ("building covered", "fill", FEATURES)]
+        if (~inhabited).any():
+            plot_context(self.buildings[~inhabited], ax)
+            entries.append((f"building with no {weight}", "fill", CONTEXT))
+        self.buildings[covered & inhabited].plot(ax=ax, color=FEATURES, linewidth=0)
+        if (~covered & inhabited).any():
+            self.buildings[~covered & inhabited].plot(ax=ax, color=UNSERVED, linewidth=0)
+            entries.append(("building out of reach", "fill", UNSERVED))
         self.aps.plot(ax=ax, color=NODES, markersize=30, edgecolor="black", linewidth=0.5, zorder=3)
+        legend(ax, [*entries, ("access point", "point", NODES)])
         metric_axes(ax, self.aps.crs.name)
         m = self.metrics
         ax.set_title(f"{m['n_aps']} access points of {m['radius_m']:.0f} m: "
-                     f"{100 * m['weight_covered']:.1f}% of the {m['weight']} covered")
+                     f"{100 * m['weight_covered']:.1f}% of the {weight_noun(m['weight'], 'buildings')} covered")
         return ax
 
 

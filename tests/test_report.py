@@ -1,0 +1,228 @@
+"""The case-study report as a planner's document: a summary first, every figure labelled, rounded and explained.
+
+The report is rendered and checked in a real browser in ``test_report_browser.py``; these tests read its text.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import warnings
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+from conftest import spatial_layers
+
+from urbangng.casestudy import example, run_case
+from urbangng.labels import LAYERS, MEASURES, format_measure, format_number, format_value
+
+pytestmark = pytest.mark.slow
+
+
+class _Text(HTMLParser):
+    """The report's visible text, split where the technical details begin, and its second-level headings."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.parts: list[list[str]] = [[]]
+        self.headings: list[str] = []
+        self._tag: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        self._tag.append(tag)
+
+    def handle_endtag(self, tag):
+        if self._tag:
+            self._tag.pop()
+
+    def handle_data(self, data):
+        if self._tag and self._tag[-1] in ("style", "title"):
+            return
+        if self._tag and self._tag[-1] == "h2":
+            self.headings.append(data.strip())
+            if data.strip() == "Technical details":
+                self.parts.append([])
+        self.parts[-1].append(data)
+
+
+def read(html: str) -> tuple[str, str, list[str]]:
+    parser = _Text()
+    parser.feed(html)
+    planner, technical = (" ".join(p) for p in parser.parts)
+    return planner, technical, parser.headings
+
+
+@pytest.fixture(scope="module")
+def examples(tmp_path_factory):
+    """The three example case studies, run once: each run and the text of its report."""
+    runs = {}
+    for name in ("helsinki", "tenerife", "bubenec"):
+        folder = tmp_path_factory.mktemp(name)
+        shutil.copy(example(name), folder)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the samples' missing dwellings: warned about elsewhere
+            run = run_case(folder / f"{name}.toml")
+        runs[name] = (run, Path(run.paths[1]).read_text(encoding="utf-8"))
+    return runs
+
+
+def test_every_measure_of_the_examples_has_a_label_a_unit_and_a_meaning(examples):
+    for run, _ in examples.values():
+        for _, analysis in run.results:
+            for key in analysis.metrics:
+                assert key in MEASURES, f"{analysis.analysis.name}: measure {key!r} has no label"
+                assert MEASURES[key].meaning and MEASURES[key].label
+                if MEASURES[key].unit != "text":
+                    format_measure(key, analysis.metrics[key])  # a known unit
+            for layer in analysis.to_gdfs():
+                assert layer in LAYERS, f"layer {layer!r} has no description"
+
+
+def test_the_report_opens_with_a_plain_summary_and_what_to_look_at_first(examples):
+    run, html = examples["helsinki"]
+    planner, _, headings = read(html)
+    assert headings[0] == "In short" and headings[1] == "Inputs and their sources"
+    summary = planner[:planner.index("Inputs and their sources")]
+    assert summary.index("This study analysed 482 buildings") < summary.index("What to look at first")
+    # One headline and one pointer per analysis, each with a place to find.
+    titles = ["Where density should concentrate", "Hot points for urban acupuncture",
+              "A bike network along the streets", "Wi-Fi access points"]
+    assert all(summary.count(t) >= 2 for t in titles)  # a headline and a pointer
+    assert len(re.findall(r"\d+\.\d{5}° N, \d+\.\d{5}° E", summary)) == 4
+    assert [h.split(" (")[0] for h in headings[2:6]] == [f"{i}. {t}" for i, t in enumerate(titles, start=1)]
+    assert "CRS EPSG:32635 (WGS 84 / UTM zone 35N)" in summary
+    assert "© OpenStreetMap contributors" in planner
+
+
+def test_the_baselines_are_stated_as_comparisons(examples):
+    planner, _, _ = read(examples["helsinki"][1])
+    r = dict(examples["helsinki"][0].results)["density"].metrics
+    better = round(100 * (1 - r["load_cv"] / r["baseline_load_cv"]))
+    assert f"the load is {better}% better balanced than an even spread" in planner
+    assert re.search(r"\d+% shorter than an even spread \(\d+ m\)", planner)
+    assert re.search(r"\d+\.\d points more than an even spread \(\d+\.\d%\)", planner)  # the walking share
+    assert re.search(r"it is \d+% longer and \d+% more efficient at joining every pair of key nodes", planner)
+    assert re.search(r"\d+% fewer than a regular hexagonal layout over the whole study area \(\d+\)", planner)
+    assert re.search(r"1\.\d times an even share \(37\.5%\)", planner)  # the top 3 of 8 hot points
+
+
+def test_no_raw_name_or_unrounded_number_before_the_technical_details(examples):
+    for name, (run, html) in examples.items():
+        planner, technical, _ = read(html)
+        names = {key for _, a in run.results for key in a.metrics if "_" in key}
+        assert names and not {n for n in names if re.search(rf"\b{n}\b", planner)}, name
+        assert names <= {n for n in names if n in technical}  # the names are there, for the Python user
+        bare = re.sub(r"\d+\.\d+° [NSEW]|longitude [-\d., to]+|latitude [-\d., to]+", "", planner)
+        assert not re.search(r"\d\.\d{5,}|\d[eE][+-]\d", bare), name  # no 0.39790225, no 1.398e+06
+        assert "1.40 million m² of floor area" in read(examples["helsinki"][1])[0]
+
+
+def test_every_figure_has_a_value_and_a_meaning(examples):
+    for _, (run, _) in examples.items():
+        for _, analysis in run.results:
+            findings = analysis.findings()
+            assert findings.headline and findings.look_first and len(findings.figures) >= 3
+            for figure in findings.figures:
+                assert figure.label and figure.value and figure.meaning, figure
+                assert "nan" not in figure.value and "None" not in figure.value
+
+
+def test_each_analysis_lists_the_layers_it_wrote_with_their_counts(examples):
+    run, html = examples["tenerife"]
+    layers = spatial_layers(run.paths[0])
+    planner, _, _ = read(html)
+    aps = len(dict(run.results)["wifi"].result.aps)
+    for layer, count in (("density_nodes", 12), ("hotspots", 8), ("wifi_aps", aps)):
+        assert layer in layers
+        assert re.search(rf"{layer}\s+{count}\s+the ", planner), layer
+
+
+def test_the_findings_of_every_variant_of_each_use(tmp_path):
+    """A simplification not evaluated, unweighted unbalanced density, no Gi*, a tree, a set number of APs; a mesh."""
+    data = Path(__file__).resolve().parents[1] / "data_samples"
+    text = f"""
+[study]
+output = "out.gpkg"
+seed = 1
+
+[inputs.homes]
+dataset = "catastro-tenerife"
+kind = "buildings"
+
+[inputs.streets]
+path = "{(data / 'leeds-its.osm.pbf').as_posix()}"
+kind = "roads"
+
+[[analyses]]
+type = "simplify"
+input = "homes"
+n_nodes = 40
+evaluate = false
+
+[[analyses]]
+type = "density"
+input = "homes"
+n_nodes = 6
+weight = "none"
+balance = false
+
+[[analyses]]
+type = "hotspots"
+input = "homes"
+n_points = 5
+gi_star = false
+
+[[analyses]]
+type = "bikepaths"
+input = "streets"
+n_nodes = 10
+link = "mst"
+
+[[analyses]]
+type = "wifi"
+input = "homes"
+radius_m = 120
+n_aps = 5
+"""
+    path = tmp_path / "case.toml"
+    path.write_text(text, encoding="utf-8")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        run = run_case(path)
+    planner, _, headings = read(Path(run.paths[1]).read_text(encoding="utf-8"))
+    assert [h.split(" (")[0] for h in headings[2:7]] == [
+        "1. The simplified mesh", "2. Where density should concentrate", "3. Hot points for urban acupuncture",
+        "4. A bike network along the streets", "5. Wi-Fi access points"]
+    assert "Its quality was not measured" in planner
+    assert "6 nodes where buildings should concentrate" in planner  # unweighted: the buildings themselves
+    hot = planner.split("Hot points for urban acupuncture")[-1].split("A bike network")[0]
+    assert "Gi* finds" not in hot and "hot cluster" not in hot  # no check ran, none is reported
+    assert "The links follow the shortest tree joining the key nodes" in planner
+    assert re.search(r"longer than GNG2D's mesh|shorter than GNG2D's mesh", planner)  # the tree against the others
+    assert "5 access points of 120 m reach cover" in planner
+    # A mesh is a case of its own (its layers are a simplification's names).
+    path.write_text('[study]\noutput = "mesh.gpkg"\n[inputs.homes]\ndataset = "catastro-tenerife"\nkind = "buildings"\n'
+                    '[[analyses]]\ntype = "mesh"\ninput = "homes"\n', encoding="utf-8")
+    planner, _, headings = read(Path(run_case(path).paths[1]).read_text(encoding="utf-8"))
+    assert headings[2].startswith("1. The triangle mesh")
+    assert re.search(r"triangulated into a mesh of [\d,]+ vertices and [\d,]+ triangles covering", planner)
+
+
+@pytest.mark.parametrize(("value", "unit", "text"), [
+    (0.8691946, "share", "86.9%"), (1.0, "share", "100%"), (0.99996, "share", ">99.9%"), (0.0004, "share", "0.04%"),
+    (47.92, "m", "48 m"), (7.349, "m", "7.3 m"), (1363147.7, "m2", "1.36 km²"), (344265.9, "m2", "34.4 ha"),
+    (180.19, "m2", "180 m²"), (11.877, "km", "11.9 km"), (0.39790225, "ratio", "0.40"), (1196, "count", "1,196"),
+    (True, "yes/no", "yes"), (71.5, "weight", "71.5 features"), (float("nan"), "m", "not available"),
+    (None, "m", "not measured"),
+])
+def test_values_are_rounded_for_their_unit(value, unit, text):
+    assert format_value(value, unit) == text
+
+
+def test_numbers_are_rounded_for_a_reader():
+    assert [format_number(x) for x in (1397534.9, 39142.04, 298.0, 47.9, 0.0046)] == [
+        "1.40 million", "39,142", "298", "47.9", "0.0046"]
+    assert format_measure("max_load", 84423.4, weight="floor_area_m2") == "84,423 m² of floor area"
+    assert format_measure("mean_load", 3.5, weight="population") == "3.5 (population)"
+
