@@ -101,7 +101,7 @@ def test_the_baselines_are_stated_as_comparisons(examples):
     better = round(100 * (1 - r["load_cv"] / r["baseline_load_cv"]))
     assert f"the load is {better}% better balanced than an even spread" in planner
     assert re.search(r"\d+% shorter than an even spread \(\d+ m\)", planner)
-    assert re.search(r"\d+\.\d points more than an even spread \(\d+\.\d%\)", planner)  # the walking share
+    assert re.search(r"\d+\.\d points above an even spread \(\d+\.\d%\)", planner)  # the walking share
     assert re.search(r"it is \d+% longer and \d+% more efficient at joining every pair of key nodes", planner)
     assert re.search(r"\d+% fewer than a regular hexagonal layout over the whole study area \(\d+\)", planner)
     assert re.search(r"1\.\d times an even share \(37\.5%\)", planner)  # the top 3 of 8 hot points
@@ -138,10 +138,22 @@ def test_each_analysis_lists_the_layers_it_wrote_with_their_counts(examples):
         assert re.search(rf"{layer}\s+{count}\s+the ", planner), layer
 
 
-def test_the_findings_of_every_variant_of_each_use(tmp_path):
-    """A simplification not evaluated, unweighted unbalanced density, no Gi*, a tree, a set number of APs; a mesh."""
-    data = Path(__file__).resolve().parents[1] / "data_samples"
-    text = f"""
+def run_text(tmp_path: Path, text: str) -> tuple[object, str]:
+    """Run a case study written here; its run and the planner's part of its report."""
+    path = tmp_path / "case.toml"
+    path.write_text(text, encoding="utf-8")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        run = run_case(path, overwrite=True)
+    return run, Path(run.paths[1]).read_text(encoding="utf-8")
+
+
+def section(planner: str, number: int) -> str:
+    """The text of analysis ``number``'s page."""
+    return planner.split(f" {number}. ", 1)[-1].split(f" {number + 1}. ", 1)[0]
+
+
+VARIANTS = """
 [study]
 output = "out.gpkg"
 seed = 1
@@ -151,7 +163,11 @@ dataset = "catastro-tenerife"
 kind = "buildings"
 
 [inputs.streets]
-path = "{(data / 'leeds-its.osm.pbf').as_posix()}"
+path = "{leeds}"
+kind = "roads"
+
+[inputs.centre]
+dataset = "helsinki"
 kind = "roads"
 
 [[analyses]]
@@ -168,10 +184,22 @@ weight = "none"
 balance = false
 
 [[analyses]]
+type = "density"
+input = "homes"
+n_nodes = 12
+weight = "dwellings"
+
+[[analyses]]
 type = "hotspots"
 input = "homes"
 n_points = 5
 gi_star = false
+
+[[analyses]]
+type = "hotspots"
+input = "homes"
+n_points = 3
+value = "dwellings"
 
 [[analyses]]
 type = "bikepaths"
@@ -180,33 +208,105 @@ n_nodes = 10
 link = "mst"
 
 [[analyses]]
+type = "bikepaths"
+input = "centre"
+n_nodes = 20
+max_link_m = 150
+
+[[analyses]]
 type = "wifi"
 input = "homes"
 radius_m = 120
 n_aps = 5
+
+[[analyses]]
+type = "wifi"
+input = "homes"
+radius_m = 250
+n_aps = 5
+capacity = 30
+
+[[analyses]]
+type = "wifi"
+input = "homes"
+radius_m = 2000
 """
-    path = tmp_path / "case.toml"
-    path.write_text(text, encoding="utf-8")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        run = run_case(path)
-    planner, _, headings = read(Path(run.paths[1]).read_text(encoding="utf-8"))
-    assert [h.split(" (")[0] for h in headings[2:7]] == [
-        "1. The simplified mesh", "2. Where density should concentrate", "3. Hot points for urban acupuncture",
-        "4. A bike network along the streets", "5. Wi-Fi access points"]
-    assert "Its quality was not measured" in planner
-    assert "6 nodes where buildings should concentrate" in planner  # unweighted: the buildings themselves
-    hot = planner.split("Hot points for urban acupuncture")[-1].split("A bike network")[0]
-    assert "Gi* finds" not in hot and "hot cluster" not in hot  # no check ran, none is reported
-    assert "The links follow the shortest tree joining the key nodes" in planner
-    assert re.search(r"longer than GNG2D's mesh|shorter than GNG2D's mesh", planner)  # the tree against the others
-    assert "5 access points of 120 m reach cover" in planner
-    # A mesh is a case of its own (its layers are a simplification's names).
-    path.write_text('[study]\noutput = "mesh.gpkg"\n[inputs.homes]\ndataset = "catastro-tenerife"\nkind = "buildings"\n'
-                    '[[analyses]]\ntype = "mesh"\ninput = "homes"\n', encoding="utf-8")
-    planner, _, headings = read(Path(run_case(path).paths[1]).read_text(encoding="utf-8"))
+
+
+def test_the_findings_of_every_variant_of_each_use(tmp_path):
+    data = Path(__file__).resolve().parents[1] / "data_samples"
+    run, html = run_text(tmp_path, VARIANTS.format(leeds=(data / "leeds-its.osm.pbf").as_posix()))
+    planner, _, headings = read(html)
+    assert [h.split(" (")[0] for h in headings[2:12]] == [
+        "1. The simplified mesh", "2. Where density should concentrate", "3. Where density should concentrate",
+        "4. Hot points for urban acupuncture", "5. Hot points for urban acupuncture",
+        "6. A bike network along the streets", "7. A bike network along the streets", "8. Wi-Fi access points",
+        "9. Wi-Fi access points", "10. Wi-Fi access points"]
+    summary = planner[:planner.index("Inputs and their sources")]
+    # A repeated analysis is told apart by its name, and its layers are named as they were written.
+    assert "Where density should concentrate (density_2)." in summary
+    assert "The nodes are in the layer density_nodes_2 (rank 1 serves the most)" in summary
+    assert "in the layer wifi_aps_3, the ground they reach in wifi_coverage_3" in summary
+    assert "Its quality was not measured" in section(planner, 1)
+    unbalanced = section(planner, 2)
+    assert "6 nodes where buildings should concentrate" in unbalanced  # unweighted: the buildings themselves
+    assert "The nodes' loads differ (load spread CV" in unbalanced and "about the same" not in unbalanced
+    assert "Gi* finds" not in section(planner, 4) and "hot cluster" not in section(planner, 4)  # no check ran
+    three = section(planner, 5)
+    assert "The hottest draws" in three and "The top 3 draw" not in three  # the top 3 of 3 is all of them
+    tree = section(planner, 6)
+    assert "The links follow the shortest tree joining the key nodes" in tree
+    assert re.search(r"(longer|shorter) than GNG2D's mesh", tree)  # the tree against the other rules
+    assert "No link could be made between the 20 key nodes" in section(planner, 7)
+    assert "5 access points of 120 m reach cover" in section(planner, 8)
+    capacity = section(planner, 9)
+    assert re.search(r"each serving at most 30 dwellings, serve \d+\.\d% of the dwellings within their capacity "
+                     r"\(the target was 95%: not met\)", capacity)
+    assert "A regular layout of about 9 would reach the whole study area." in capacity  # no saving praised
+    assert re.search(r"Largest load \d+ dwellings \d\.\d times the capacity", capacity)
+    assert "1 access point of 2,000 m reach covers" in section(planner, 10)
+    # An empty network has no extent: the study's stays a number.
+    assert "nan" not in summary and "inf" not in summary
+
+
+def test_parcels_an_estimate_and_a_mesh_are_called_what_they_are(tmp_path):
+    _, html = run_text(tmp_path, """
+[study]
+output = "out.gpkg"
+seed = 0
+
+[inputs.plots]
+dataset = "bubenec"
+layer = "plots"
+kind = "parcels"
+
+[inputs.houses]
+dataset = "bubenec"
+layer = "buildings"
+kind = "buildings"
+
+[[analyses]]
+type = "mesh"
+input = "plots"
+
+[[analyses]]
+type = "density"
+input = "plots"
+n_nodes = 8
+
+[[analyses]]
+type = "wifi"
+input = "houses"
+radius_m = 60
+""")
+    planner, _, headings = read(html)
     assert headings[2].startswith("1. The triangle mesh")
-    assert re.search(r"triangulated into a mesh of [\d,]+ vertices and [\d,]+ triangles covering", planner)
+    assert re.search(r"The parcels were triangulated into a mesh of [\d,]+ vertices and [\d,]+ triangles covering",
+                     planner)
+    assert "8 nodes where parcel area should concentrate, over 407 parcels" in planner  # weighted by area_m2
+    assert "The parcels (light grey) under the catchments" in planner
+    # Bubeneč's buildings carry no dwelling count: every dwelling figure is an estimate, and says so.
+    assert re.search(r"The dwellings of 144 of the 144 buildings are estimated from their floor area", planner)
 
 
 @pytest.mark.parametrize(("value", "unit", "text"), [
@@ -214,15 +314,31 @@ n_aps = 5
     (47.92, "m", "48 m"), (7.349, "m", "7.3 m"), (1363147.7, "m2", "1.36 km²"), (344265.9, "m2", "34.4 ha"),
     (180.19, "m2", "180 m²"), (11.877, "km", "11.9 km"), (0.39790225, "ratio", "0.40"), (1196, "count", "1,196"),
     (True, "yes/no", "yes"), (71.5, "weight", "71.5 features"), (float("nan"), "m", "not available"),
-    (None, "m", "not measured"),
+    (None, "m", "not measured"), (1.7e-16, "share", "<0.01%"), (0.0, "share", "0%"), (-0.004, "ratio", "0.00"),
+    (9.96, "m", "10 m"), (0.04, "km", "40 m"), (999_999.0, "m2", "1.00 km²"), (9_999.6, "m2", "1.0 ha"),
 ])
 def test_values_are_rounded_for_their_unit(value, unit, text):
     assert format_value(value, unit) == text
 
 
 def test_numbers_are_rounded_for_a_reader():
-    assert [format_number(x) for x in (1397534.9, 39142.04, 298.0, 47.9, 0.0046)] == [
-        "1.40 million", "39,142", "298", "47.9", "0.0046"]
+    assert [format_number(x) for x in (1397534.9, 999_999.9, 39142.04, 298.0, 47.9, 0.0046, 1e-12)] == [
+        "1.40 million", "1.00 million", "39,142", "298", "47.9", "0.0046", "<0.001"]
     assert format_measure("max_load", 84423.4, weight="floor_area_m2") == "84,423 m² of floor area"
     assert format_measure("mean_load", 3.5, weight="population") == "3.5 (population)"
 
+
+def test_comparisons_say_which_way_and_how_far():
+    from urbangng.findings import _change, _compare, _share_against
+
+    even = "an even spread"
+    assert _compare(0.19, 0.59, "better balanced", "less balanced", even, lower_is_better=True) == (
+        "68% better balanced than an even spread")
+    assert _compare(0.8, 0.5, "better balanced", "less balanced", even, lower_is_better=True) == (
+        "60% less balanced than an even spread")
+    assert _compare(11.9, 8.0, "longer", "shorter", "the tree", lower_is_better=False) == "49% longer than the tree"
+    assert _compare(1.0, 1.002, "longer", "shorter", "the tree", lower_is_better=False) == "the same as the tree"
+    assert _change(3.0, 0.0, "more", "less", lower_is_better=False) == "more"  # no percentage of nothing
+    assert _change(0.0, 0.0, "more", "less", lower_is_better=False) == ""
+    assert _share_against(0.869, 0.805, even) == "6.4 points above an even spread (80.5%)"
+    assert _share_against(0.5, 0.75, even) == "25.0 points below an even spread (75%)"

@@ -126,6 +126,43 @@ def test_maps_have_one_scale_bar_and_the_input_faint():
     plt.close("all")
 
 
+def test_a_mesh_and_a_simplification_are_drawn_over_their_input_with_a_legend():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from urbangng import datasets, load_parcels
+    from urbangng.analyses import run_analysis
+
+    plots = load_parcels(datasets.get_path("bubenec"), layer="plots")
+    for name, params, last in (("mesh", {}, "mesh: "), ("simplify", {"n_nodes": 30}, "30 nodes")):
+        run = run_analysis(name, plots, kind="parcels", random_state=0, **params)
+        _, ax = plt.subplots()
+        run.plot(ax)
+        legend = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert legend[0] == "parcels" and legend[-1].startswith(last), legend  # the parcels first, underneath
+        assert len(ax.collections[0].get_paths()) >= len(plots)  # one patch per parcel at least
+    plt.close("all")
+
+
+def test_the_hot_point_map_mentions_gi_clusters_only_when_there_are_some():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from urbangng import datasets, load_buildings
+    from urbangng.domains import hotspots
+
+    result = hotspots(load_buildings(datasets.get_path("helsinki")), 8, value="floor_area_m2", random_state=0)
+    assert result.gi_cells is not None and not result.gi_cells["gi_hot"].any()  # Helsinki's floor area: none
+    ax = result.plot()
+    assert "Gi*" not in ax.get_title()
+    assert "significant hot cluster (Gi*)" not in [t.get_text() for t in ax.get_legend().get_texts()]
+    plt.close("all")
+
+
 def test_gi_z_classes_are_centred_on_zero():
     r = renderer(qml("gi_star_cells", gpd.GeoDataFrame({"gi_z": [-1.0, 0.5, 4.0]},
                                                        geometry=[shapely.box(i, 0, i + 1, 1) for i in range(3)],

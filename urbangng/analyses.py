@@ -267,7 +267,7 @@ class Analysis:
     summary : str
         ``"module:function"`` of ``lines(run) -> list[str]``, its summary lines.
     findings : str
-        ``"module:function"`` of ``findings(run) -> Findings``, what the run
+        ``"module:function"`` of ``findings(run, suffix) -> Findings``, what the run
         found in a planner's words (:mod:`urbangng.findings`), for the report.
     check : tuple of str
         ``"module:function"`` of the functions' own parameter checks, each
@@ -292,6 +292,9 @@ class Analysis:
     gdfs : callable, optional
         ``gdfs(run) -> {name: GeoDataFrame}``, the layers of a run, when they
         depend on its parameters; default: ``run.result.to_gdfs()``.
+    context : bool
+        Draw the input under the run's map (a mesh's or a simplification's;
+        the planning uses draw their own buildings or streets).
     """
 
     name: str
@@ -310,6 +313,7 @@ class Analysis:
     runner: Callable[..., Any] | None = None
     stages_at_info: bool = False
     gdfs: Callable[[AnalysisRun], dict[str, Any]] | None = None
+    context: bool = False
 
     @cached_property
     def parameters(self) -> tuple[Parameter, ...]:
@@ -444,9 +448,27 @@ class AnalysisRun:
                          f"buildings ({by}): no dwelling count in the data; the rule is in docs/dwellings.md")
         return lines
 
-    def findings(self) -> Any:
-        """What the run found, in a planner's words (:class:`urbangng.findings.Findings`), as the report opens."""
-        return _function(self.analysis.findings)(self)
+    def findings(self, suffix: str = "") -> Any:
+        """What the run found, in a planner's words (:class:`urbangng.findings.Findings`), as the report opens.
+
+        ``suffix`` is what a case study adds to the names of a repeated
+        analysis's layers (``"_2"``), for the findings to name them right.
+        When the run weighs by dwellings that were estimated, the findings say
+        so.
+        """
+        from dataclasses import replace
+
+        from urbangng.findings import Figure
+
+        found = _function(self.analysis.findings)(self, suffix)
+        if "dwellings_estimated" not in self.extras:
+            return found
+        n, of = self.extras["dwellings_estimated"], len(self.data)
+        note = (f"The dwellings of {n:,} of the {of:,} buildings are estimated from their floor area (no dwelling "
+                "count in the data; the rule is in docs/dwellings.md).")
+        return replace(found, headline=f"{found.headline} {note}", figures=(*found.figures, Figure(
+            "Dwellings estimated", f"{n:,} of {of:,} buildings", "estimated from floor area: the data gives no "
+            "dwelling count for them")))
 
     def quality(self) -> dict[str, Any]:
         """A simplification's quality measures (measured once), or why they were not measured."""
@@ -469,12 +491,22 @@ class AnalysisRun:
         return {**(metrics or {}), **scalars}
 
     def plot(self, ax: Any) -> Any:
-        """The result's map on ``ax``."""
-        if hasattr(self.result, "plot"):
-            return self.result.plot(ax=ax)
-        from urbangng.plot import plot_mesh
+        """The result's map on ``ax``, over the input when the result does not draw it (a mesh, a simplification)."""
+        from urbangng.palette import CONTEXT
+        from urbangng.plot import legend, plot_context, plot_mesh
 
-        return plot_mesh(self.result, ax=ax)
+        context = getattr(self.data, "edges", self.data) if self.analysis.context else None  # a street graph's
+        if context is not None and hasattr(context, "geometry"):
+            plot_context(context, ax)
+        if hasattr(self.result, "plot"):
+            keywords = inspect.signature(self.result.plot).parameters
+            self.result.plot(ax=ax, **({"features": self.kind} if "features" in keywords else {}))
+        else:
+            plot_mesh(self.result, ax=ax, label=f"mesh: {self.result.n_triangles:,} triangles")
+        if context is not None and hasattr(context, "geometry"):
+            legend(ax, [(self.kind, "fill" if self.kind != "roads" else "line", CONTEXT)],
+                   more=zip(*ax.get_legend_handles_labels(), strict=True))
+        return ax
 
 
 def describe() -> dict[str, Any]:
@@ -612,8 +644,19 @@ _KNOWN_DWELLINGS = ("data", "building:flats")
 
 def _estimated_dwellings(data: Any, values: Mapping[str, Any]) -> dict[str, Any]:
     """How many of the dwellings a run weighs by were estimated (OSM rarely tags them), for its summary and report."""
-    columns = getattr(data, "columns", ())
-    if "dwellings" not in (values.get("weight"), values.get("value")) or "dwellings_source" not in columns:
+    if "dwellings" not in (values.get("weight"), values.get("value")):
+        return {}
+    return estimated_dwellings(data)
+
+
+def estimated_dwellings(data: Any) -> dict[str, Any]:
+    """How many of a layer's dwellings were estimated (``dwellings_source``, docs/dwellings.md), and how.
+
+    ``dwellings_estimated`` (buildings), ``dwellings_estimated_share`` and
+    ``dwellings_estimated_by`` (the rule -> its buildings); empty when every
+    count came from the data, or the layer has no ``dwellings_source``.
+    """
+    if "dwellings_source" not in getattr(data, "columns", ()):
         return {}
     sources = data["dwellings_source"].value_counts()
     estimated = sources.drop(list(_KNOWN_DWELLINGS), errors="ignore")
@@ -748,7 +791,7 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
         layers=lambda p: ["vertices", "edges", "triangles"], summary=f"{_SUMMARIES}:mesh_lines",
         findings=f"{_FINDINGS}:mesh_findings",
         check=("urbangng.layers:check_mesh_parameters",), kind_defaults=_AS_IS, overrides=_MESH_OVERRIDES,
-        gng=False, runner=_run_mesh, stages_at_info=True),
+        gng=False, runner=_run_mesh, stages_at_info=True, context=True),
     Analysis(
         "simplify", "simplify the mesh of a layer with GNG2D",
         functions=("urbangng.layers:mesh_from", "urbangng.simplification:simplify"), kinds=_MESH_KINDS,
@@ -761,7 +804,7 @@ ANALYSES: dict[str, Analysis] = {a.name: a for a in (
         check=("urbangng.layers:check_mesh_parameters", "urbangng.simplification:check_simplify_parameters"),
         kind_defaults=_AS_IS, overrides={**_MESH_OVERRIDES, "n_nodes": {"aliases": ("nodes",)},
                                          **_SIMPLIFY_OVERRIDES, **_TILES},
-        runner=_run_simplify, stages_at_info=True, gdfs=_simplify_gdfs),
+        runner=_run_simplify, stages_at_info=True, gdfs=_simplify_gdfs, context=True),
     Analysis(
         "density", "nodes where a built-up area's density should concentrate, with their catchments",
         functions=("urbangng.domains:concentration_nodes",), kinds=("buildings", "parcels"), count="n_nodes",

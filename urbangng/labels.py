@@ -60,7 +60,7 @@ FIELDS: dict[str, str] = {
     "dwellings_per_ha": "Dwellings per ha",
     # Hot points
     "point_id": "Hot point",
-    "score": "Score (0-1)",
+    "score": "Score (1 = an even share)",
     "intensity_per_ha": "Weight per ha",
     "gi_z": "Gi* z-score",
     "gi_p": "Gi* p-value",
@@ -128,6 +128,8 @@ MEASURES: dict[str, Measure] = {
     "balanced": Measure("Balanced", "yes/no", "whether the nodes were moved until each serves about the same"),
     "dwellings_estimated": Measure("Dwellings estimated", "count",
                                    "buildings whose dwellings were estimated from their floor area"),
+    "dwellings_estimated_share": Measure("Dwellings estimated, share", "share",
+                                         "of the buildings have their dwellings estimated from their floor area"),
     # Density
     "load_cv": Measure("Load spread (CV)", "ratio", _LOAD_CV),
     "load_gini": Measure("Load inequality (Gini)", "ratio", _GINI),
@@ -234,7 +236,7 @@ MEASURES: dict[str, Measure] = {
 #: A weight column -> the unit of an amount of it ("dwellings", "m² of floor area").
 WEIGHT_UNITS: dict[str, str] = {
     "dwellings": "dwellings", "floor_area_m2": "m² of floor area", "footprint_m2": "m² of footprint",
-    "area_m2": "m² of area", "buildings": "buildings", "features": "features",
+    "area_m2": "m² of area", "buildings": "buildings", "parcels": "parcels", "features": "features",
 }
 
 
@@ -265,10 +267,12 @@ def format_number(x: float) -> str:
     if not math.isfinite(x):
         return "not available"
     size = abs(x)
-    if size >= 1e6:
+    if round(size / 1e6, 2) >= 1:
         return f"{x / 1e6:,.2f} million"
     if size >= 100 or x == round(x):
         return f"{x:,.0f}"
+    if size < 1e-3:  # not zero, but nothing a reader can use
+        return "<0.001" if x > 0 else ">-0.001"
     return f"{x:.3g}" if size >= 1 else f"{x:.2g}"
 
 
@@ -289,26 +293,28 @@ def format_value(value: Any, unit: str, *, weight: str | None = None) -> str:
         pct = 100 * x
         if pct == round(pct):
             return f"{pct:.0f}%"
+        if abs(pct) < 0.01:  # not zero, but less than the rounding shows
+            return "<0.01%" if pct > 0 else ">-0.01%"
         if abs(pct) < 1:  # a small share keeps two significant figures: 0.05%, not 0.1%
             return f"{pct:.2g}%"
         text = f"{pct:.1f}%"
         return ">99.9%" if text == "100.0%" and pct < 100 else text  # short of all is never shown as all
     if unit == "m":
-        return f"{x:,.0f} m" if abs(x) >= 10 else f"{x:.1f} m"
+        return f"{x:,.0f} m" if round(abs(x), 1) >= 10 else f"{x:.1f} m"
     if unit == "m2":
-        if abs(x) >= 1e6:
+        if round(abs(x) / 1e6, 2) >= 1:
             return f"{x / 1e6:,.2f} km²"
-        return f"{x / 1e4:,.1f} ha" if abs(x) >= 1e4 else f"{x:,.0f} m²"
-    if unit == "km":
-        return f"{x:,.1f} km"
+        return f"{x / 1e4:,.1f} ha" if round(abs(x) / 1e4, 1) >= 1 else f"{x:,.0f} m²"
+    if unit == "km":  # a short network in metres: 40 m, not 0.0 km
+        return f"{x:,.1f} km" if round(abs(x), 1) >= 1 else f"{1000 * x:,.0f} m"
     if unit == "km2":
         return f"{x:,.2f} km²"
     if unit == "per_km2":
         return f"{x:,.1f} per km²"
     if unit == "ratio":
-        return f"{x:.2f}"
+        return f"{round(x, 2) + 0.0:.2f}"  # + 0.0: no "-0.00"
     if unit == "ratio4":
-        return f"{x:.4f}"
+        return f"{round(x, 4) + 0.0:.4f}"
     if unit == "p":
         return f"{x:.2g}"
     if unit == "weight":

@@ -7,14 +7,14 @@ finishes with :func:`metric_axes`, as the functions here do.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from urbangng.palette import CMAPS, CONTEXT, NODES, ORIGINAL, SIMPLIFIED, WEIGHT_RAMP
 
 if TYPE_CHECKING:
-    from collections.abc import Mapping
+    from collections.abc import Iterable, Mapping
 
     import folium
     import geopandas as gpd
@@ -74,11 +74,13 @@ def _scale_bar(ax: Axes) -> None:
     ax.add_artist(bar)
 
 
-def legend(ax: Axes, entries: list[tuple[str, str, str]], *, loc: str = "upper right") -> None:
-    """A legend of ``(label, kind, colour)`` entries; ``kind`` is ``"fill"``, ``"line"``, ``"dashed"`` or ``"point"``.
+def legend(ax: Axes, entries: list[tuple[str, str, str]], *, more: Iterable[tuple[Any, str]] = ()) -> None:
+    """A legend of ``(label, kind, colour)`` entries, then the ``(handle, label)`` pairs of ``more``, under the map.
 
-    The maps draw many layers in one call each, so the legend says what each
-    colour is rather than relying on matplotlib's automatic handles.
+    ``kind`` is ``"fill"``, ``"line"``, ``"dashed"`` or ``"point"``. The maps
+    draw many layers in one call each, so the legend says what each colour is
+    rather than relying on matplotlib's automatic handles; it sits below the
+    axes, where it hides no building.
     """
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -95,7 +97,10 @@ def legend(ax: Axes, entries: list[tuple[str, str, str]], *, loc: str = "upper r
                                   markeredgecolor="black", markersize=7, label=label))
         else:
             raise ValueError(f"unknown legend kind {kind!r}")
-    ax.legend(handles=handles, loc=loc, fontsize=8, framealpha=0.9)
+    for handle, label in more:
+        handle.set_label(label)
+        handles.append(handle)
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize=8, frameon=False)
 
 
 def plot_context(layer: gpd.GeoDataFrame, ax: Axes, *, color: str = CONTEXT, alpha: float = 1.0,
@@ -134,7 +139,7 @@ def plot_simplification(result: Simplification, ax: Axes | None = None, *, show_
               label=f"GNG2D: {result.simplified.n_triangles} triangles")
     ax.scatter(result.nodes[:, 0], result.nodes[:, 1], s=9, color=NODES, zorder=3,
                label=f"{len(result.nodes)} nodes")
-    ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
+    legend(ax, [], more=zip(*ax.get_legend_handles_labels(), strict=True))
     ax.set_title(title or f"GNG2D simplification: {result.original.n_vertices} → {len(result.nodes)} nodes")
     return ax
 

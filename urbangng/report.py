@@ -44,7 +44,9 @@ def _where(layers: list[Any]) -> str:
     from pyproj import Transformer
 
     crs = next((g.crs for g in layers if g.crs is not None), None)
-    boxes = [g.total_bounds for g in layers if len(g) and g.crs == crs]
+    # An empty geometry (a network with no link) has no extent: it does not make the study's nan.
+    boxes = [box for g in layers if g.crs == crs and (~g.geometry.is_empty).any()
+             for box in [g[~g.geometry.is_empty].total_bounds] if np.isfinite(box).all()]
     if crs is None or not boxes:
         return "no layer with a CRS and features"
     lo, hi = np.min([b[:2] for b in boxes], axis=0), np.max([b[2:] for b in boxes], axis=0)
@@ -158,7 +160,12 @@ def report_html(run: CaseRun) -> str:
     from urbangng.labels import layer_description
 
     case = run.case
-    findings = [analysis.findings() for _, analysis in run.results]
+    # A repeated analysis's layers carry its suffix (density_nodes_2), and its title its name.
+    suffixes = [prefix[len(spec["type"]):] for (prefix, _), spec in zip(run.results, case.analyses, strict=True)]
+    findings = [analysis.findings(suffix) for (_, analysis), suffix in zip(run.results, suffixes, strict=True)]
+    titles = [f.title for f in findings]
+    titles = [t if titles.count(t) == 1 else f"{t} ({prefix})" for t, (prefix, _) in zip(titles, run.results,
+                                                                                        strict=True)]
     layers = {prefix: analysis.to_gdfs() for prefix, analysis in run.results}
     every = [g for group in layers.values() for g in group.values()]
     used = _inputs_used(run)
@@ -175,20 +182,18 @@ def report_html(run: CaseRun) -> str:
              "<section class='summary'><h2 class='flow'>In short</h2>",
              f"<p>This study analysed {escape(what)}, with {len(findings)} "
              f"{'analysis' if len(findings) == 1 else 'analyses'}:</p><ul>",
-             *(f"<li><b>{escape(f.title)}.</b> {escape(f.headline)}</li>" for f in findings),
+             *(f"<li><b>{escape(t)}.</b> {escape(f.headline)}</li>" for t, f in zip(titles, findings, strict=True)),
              "</ul><h3>What to look at first</h3><ol>",
-             *(f"<li><b>{escape(f.title)}:</b> {escape(f.look_first)}</li>" for f in findings),
+             *(f"<li><b>{escape(t)}:</b> {escape(f.look_first)}</li>" for t, f in zip(titles, findings, strict=True)),
              f"</ol><p>The layers are in <code>{escape(gpkg)}</code>: open it in QGIS, where each layer comes "
              f"styled and each field labelled. Run with {escape(seed)}.</p>",
              f"<p class='where'>Where: {escape(_where(every))}.</p></section>",
              "<h2 class='flow'>Inputs and their sources</h2>",
              _table(inputs, ("Input", "Read as", "Used", "Source and licence"))]
-    for number, ((prefix, analysis), spec, found) in enumerate(zip(run.results, case.analyses, findings,
-                                                                   strict=True), start=1):
-        suffix = prefix[len(spec["type"]):]
+    for number, ((prefix, analysis), found, suffix) in enumerate(zip(run.results, findings, suffixes,
+                                                                     strict=True), start=1):
         figures = [(f.label, f.value, f.compared or "—", f.meaning) for f in found.figures]
-        written = [(name, f"{len(gdf):,}", layer_description(name[:len(name) - len(suffix)] if suffix else name))
-                   for name, gdf in ((n + suffix, g) for n, g in layers[prefix].items())]
+        written = [(name + suffix, f"{len(gdf):,}", layer_description(name)) for name, gdf in layers[prefix].items()]
         parts += [f"<h2>{number}. {escape(found.title)} <span class='kind'>({escape(prefix)})</span></h2>",
                   f"<p>{escape(found.headline)}</p>",
                   f"<p><b>Look first:</b> {escape(found.look_first)}</p>",

@@ -125,10 +125,11 @@ class HotspotResult(LayeredResult):
             layers["gi_star_cells"] = self.gi_cells
         return layers
 
-    def plot(self, ax: Axes | None = None, *, label: int = 10) -> Axes:
+    def plot(self, ax: Axes | None = None, *, label: int = 10, features: str = "features") -> Axes:
         """The features under the hot-point areas shaded by score, Gi* hot clusters outlined, the top points numbered.
 
-        North up, in metres, with a legend and a scale bar; ``label`` top points are numbered by rank.
+        North up, in metres, with a legend and a scale bar; ``label`` top points are numbered by rank, and
+        ``features`` names the input in the legend (buildings).
         """
         from matplotlib import patheffects
 
@@ -139,8 +140,11 @@ class HotspotResult(LayeredResult):
         self.areas.plot(ax=ax, column="score", cmap=CMAPS[SCORE_RAMP], alpha=0.6, edgecolor="white", linewidth=0.6,
                         legend=True, legend_kwds={"label": "score (1 = an even share)", "shrink": 0.6})
         plot_context(self.features, ax, color=FEATURES, alpha=0.45)
-        entries = [("features drawn from", "fill", FEATURES), ("ground drawn from, by score", "fill", SCORE_RAMP[3])]
-        if self.gi_cells is not None and self.gi_cells["gi_hot"].any():
+        points = self.features.geometry.geom_type.isin(["Point", "MultiPoint"]).all()
+        entries = [(f"{features} drawn from", "point" if points else "fill", FEATURES),
+                   ("ground drawn from, by score", "fill", SCORE_RAMP[3])]
+        hot = self.gi_cells is not None and bool(self.gi_cells["gi_hot"].any())
+        if hot:
             self.gi_cells[self.gi_cells["gi_hot"]].dissolve().boundary.plot(
                 ax=ax, color="black", linewidth=1.0, linestyle="--")
             entries.append(("significant hot cluster (Gi*)", "dashed", "black"))
@@ -154,7 +158,7 @@ class HotspotResult(LayeredResult):
                         path_effects=halo)
         legend(ax, entries)
         metric_axes(ax, self.points.crs.name)
-        gi = " (dashed: Gi* hot clusters)" if self.gi_cells is not None else ""
+        gi = " (dashed: Gi* hot clusters)" if hot else ""
         ax.set_title(f"{len(self.points)} hot points, numbered by rank{gi}")
         return ax
 

@@ -103,10 +103,10 @@ class DensityResult(LayeredResult):
         """One sentence: which balances the load better, the nodes or an even spread, by how much, and why."""
         return balance_sentence(self.metrics)
 
-    def plot(self, ax: Axes | None = None) -> Axes:
+    def plot(self, ax: Axes | None = None, *, features: str = "buildings") -> Axes:
         """The buildings under the catchments, shaded by the weight served, and the nodes sized by their share.
 
-        North up, in metres, with a legend and a scale bar.
+        North up, in metres, with a legend and a scale bar; ``features`` names the input in the legend (parcels).
         """
         from urbangng.labels import weight_unit
         from urbangng.palette import CMAPS, CONTEXT, NODES, WEIGHT_RAMP
@@ -114,13 +114,14 @@ class DensityResult(LayeredResult):
 
         ax = get_axes(ax)
         plot_context(self.buildings, ax)
-        unit = weight_unit(self.metrics.get("weight"))
+        weight = self.metrics.get("weight")
+        unit = features if weight in (None, "none") else weight_unit(weight)
         self.catchments.plot(ax=ax, column="weight", cmap=CMAPS[WEIGHT_RAMP], alpha=0.55, edgecolor="white",
                              linewidth=0.6, legend=True, legend_kwds={"label": f"served by the node ({unit})",
                                                                       "shrink": 0.6})
         size = 20 + 180 * self.nodes["share"] / max(self.nodes["share"].max(), 1e-12)
         self.nodes.plot(ax=ax, color=NODES, markersize=size, edgecolor="black", linewidth=0.4)
-        legend(ax, [("buildings", "fill", CONTEXT), ("catchment, by what it serves", "fill", WEIGHT_RAMP[2]),
+        legend(ax, [(features, "fill", CONTEXT), ("catchment, by what it serves", "fill", WEIGHT_RAMP[2]),
                     ("node, sized by its share", "point", NODES)])
         metric_axes(ax, self.nodes.crs.name)
         ax.set_title(f"{len(self.nodes)} density concentration nodes and their catchments")
@@ -223,7 +224,7 @@ def concentration_nodes(
         about the same area), so the load figures are those of the original
         distribution over equal areas and the rebalancing shows as the
         difference; ``n_nodes``, ``n_buildings``, ``weight`` (the weight
-        column, or ``"buildings"``: each alike), ``total_weight``,
+        column, or ``"none"``: each alike), ``total_weight``,
         ``study_area_m2``; ``gng_load_cv`` (GNG2D's nodes before the
         balancing); with ``streets``, ``share_within_400m_walk`` and
         ``baseline_share_within_400m_walk`` (the weight whose walk to its node
@@ -284,7 +285,7 @@ def concentration_nodes(
     metrics = {
         "n_nodes": m,
         "n_buildings": int(len(layer)),
-        "weight": weight or "buildings",
+        "weight": weight or "none",
         "total_weight": float(values.sum()),
         "study_area_m2": float(s.area.area),
         "load_cv": cv(s.load),

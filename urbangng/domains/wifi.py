@@ -115,7 +115,7 @@ class AccessPoints(LayeredResult):
         entries = [("within reach", "fill", COVERAGE), ("building covered", "fill", FEATURES)]
         if (~inhabited).any():
             plot_context(self.buildings[~inhabited], ax)
-            entries.append((f"building with no {weight}", "fill", CONTEXT))
+            entries.append((f"building with no {weight_noun(weight)}", "fill", CONTEXT))
         self.buildings[covered & inhabited].plot(ax=ax, color=FEATURES, linewidth=0)
         if (~covered & inhabited).any():
             self.buildings[~covered & inhabited].plot(ax=ax, color=UNSERVED, linewidth=0)
