@@ -250,7 +250,7 @@ def test_the_findings_of_every_variant_of_each_use(tmp_path):
     assert "Its quality was not measured" in section(planner, 1)
     unbalanced = section(planner, 2)
     assert "6 nodes where buildings should concentrate" in unbalanced  # unweighted: the buildings themselves
-    assert "The nodes' loads differ (load spread CV" in unbalanced and "about the same" not in unbalanced
+    assert "(GNG2D's nodes as trained, not balanced)" in unbalanced
     assert "Gi* finds" not in section(planner, 4) and "hot cluster" not in section(planner, 4)  # no check ran
     three = section(planner, 5)
     assert "The hottest draws" in three and "The top 3 draw" not in three  # the top 3 of 3 is all of them
@@ -258,10 +258,12 @@ def test_the_findings_of_every_variant_of_each_use(tmp_path):
     assert "The links follow the shortest tree joining the key nodes" in tree
     assert re.search(r"(longer|shorter) than GNG2D's mesh", tree)  # the tree against the other rules
     assert "No link could be made between the 20 key nodes" in section(planner, 7)
+    assert "with no link between them" in section(planner, 7)  # the map's caption shows no link either
     assert "5 access points of 120 m reach cover" in section(planner, 8)
     capacity = section(planner, 9)
-    assert re.search(r"each serving at most 30 dwellings, serve \d+\.\d% of the dwellings within their capacity "
+    assert re.search(r"each with a capacity of 30 dwellings, serve \d+\.\d% of the dwellings within their capacity "
                      r"\(the target was 95%: not met\)", capacity)
+    assert re.search(r"\d access points are over capacity, the busiest at \d\.\d times it", capacity)
     assert "A regular layout of about 9 would reach the whole study area." in capacity  # no saving praised
     assert re.search(r"Largest load \d+ dwellings \d\.\d times the capacity", capacity)
     assert "1 access point of 2,000 m reach covers" in section(planner, 10)

@@ -116,6 +116,8 @@ def test_maps_have_one_scale_bar_and_the_input_faint():
 
     result = concentration_nodes(load_buildings(datasets.get_path("bubenec"), layer="buildings"), 6, random_state=0)
     ax = result.plot()
+    ax.figure.canvas.draw()  # the legend, below the map, stays inside the figure a planner saves or shows
+    assert ax.figure.bbox.contains(*ax.get_legend().get_window_extent().p0)
     bars = [a for a in ax.artists if a.get_gid() == "urbangng-scale-bar"]
     assert len(bars) == 1  # drawn once, though every layer set the axes
     # A legend for every colour, and the buildings themselves underneath (one patch each), not the mesh.
@@ -143,6 +145,29 @@ def test_a_mesh_and_a_simplification_are_drawn_over_their_input_with_a_legend():
         legend = [t.get_text() for t in ax.get_legend().get_texts()]
         assert legend[0] == "parcels" and legend[-1].startswith(last), legend  # the parcels first, underneath
         assert len(ax.collections[0].get_paths()) >= len(plots)  # one patch per parcel at least
+    plt.close("all")
+
+
+def test_a_legend_says_how_the_input_is_drawn_and_can_sit_in_the_map():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    from urbangng.analyses import run_analysis
+    from urbangng.plot import legend
+
+    rng = np.random.default_rng(0)
+    points = gpd.GeoDataFrame(geometry=shapely.points(rng.random((200, 2)) * 500), crs=UTM33N)
+    _, ax = plt.subplots()
+    run_analysis("mesh", points, kind="features").plot(ax)
+    first = ax.get_legend().legend_handles[0]
+    assert isinstance(first, Line2D) and first.get_marker() == "o"  # points, not a filled patch
+    _, ax = plt.subplots()
+    legend(ax, [("x", "fill", "red")], loc="lower left")
+    ax.figure.canvas.draw()
+    assert ax.bbox.contains(*ax.get_legend().get_window_extent().p0)  # in the axes, as asked
     plt.close("all")
 
 

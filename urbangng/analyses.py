@@ -493,7 +493,7 @@ class AnalysisRun:
     def plot(self, ax: Any) -> Any:
         """The result's map on ``ax``, over the input when the result does not draw it (a mesh, a simplification)."""
         from urbangng.palette import CONTEXT
-        from urbangng.plot import legend, plot_context, plot_mesh
+        from urbangng.plot import context_kind, legend, plot_context, plot_mesh
 
         context = getattr(self.data, "edges", self.data) if self.analysis.context else None  # a street graph's
         if context is not None and hasattr(context, "geometry"):
@@ -504,7 +504,7 @@ class AnalysisRun:
         else:
             plot_mesh(self.result, ax=ax, label=f"mesh: {self.result.n_triangles:,} triangles")
         if context is not None and hasattr(context, "geometry"):
-            legend(ax, [(self.kind, "fill" if self.kind != "roads" else "line", CONTEXT)],
+            legend(ax, [(self.kind, context_kind(context), CONTEXT)],
                    more=zip(*ax.get_legend_handles_labels(), strict=True))
         return ax
 

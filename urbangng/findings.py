@@ -214,10 +214,10 @@ def density_findings(run: AnalysisRun, suffix: str = "") -> Findings:
     nearer = _compare(r["mean_distance_m"], r["baseline_mean_distance_m"], "shorter", "longer", even,
                       lower_is_better=True)
     many = _plural(noun)
-    if r["balanced"] and r["load_cv"] <= EVEN_CV:
-        load = f"Each node serves about the same {'number' if many else 'amount'} of {noun}"
-    else:
-        load = f"The nodes' loads differ (load spread CV {r['load_cv']:.2f})"
+    load = (f"Each node serves about the same {'number' if many else 'amount'} of {noun}" if r["load_cv"] <= EVEN_CV
+            else f"The nodes' loads differ (load spread CV {r['load_cv']:.2f})")
+    if not r["balanced"]:
+        load += " (GNG2D's nodes as trained, not balanced)"
     head = (f"{r['n_nodes']} nodes where {noun} should concentrate, over {_count(r['n_buildings'], run.kind)} in "
             f"{format_measure('study_area_m2', r['study_area_m2'])}. {load}: the load is {balance} of as many "
             f"points. {format_measure('share_within_400m', r['share_within_400m'])} of the {noun} "
@@ -333,7 +333,8 @@ def bike_findings(run: AnalysisRun, suffix: str = "") -> Findings:
             f"{LINK_RULES.get(chosen, chosen)}: there is no network to show.",
             (_figure(r, "n_nodes"), _figure(r, "n_links"), _figure(r, "n_unrouted")),
             f"The key nodes in the layer bike_nodes{suffix}, and the street network: check that its streets are "
-            "open to bikes and that the longest link allowed (max_link_m) joins them.", caption)
+            "open to bikes and that the longest link allowed is long enough to join them.",
+            "The streets (grey) and the key nodes (vermilion, sized by weight), with no link between them.")
     pieces = "one connected network" if r["n_components"] == 1 else f"{r['n_components']} separate pieces"
     head = (f"A bike network of {_count(r['n_links'], 'links')} and {format_measure('length_km', r['length_km'])} "
             f"along the streets, joining {r['n_nodes']} key nodes that GNG2D placed where the weighted streets are "
@@ -390,7 +391,7 @@ def wifi_findings(run: AnalysisRun, suffix: str = "") -> Findings:
         head = (f"{aps} {'covers' if n == 1 else 'cover'} {format_measure('weight_covered', r['weight_covered'])} "
                 f"of the {noun} ({target}).")
     else:
-        head = (f"{aps}, each serving at most {_amount(capacity, weight, noun)}, serve "
+        head = (f"{aps}, each with a capacity of {_amount(capacity, weight, noun)}, serve "
                 f"{format_measure('weight_within_capacity', r['weight_within_capacity'])} of the {noun} within their "
                 f"capacity ({target}); {format_measure('weight_covered', r['weight_covered'])} of the {noun} "
                 f"{'lie' if many else 'lies'} within their reach.")
@@ -423,7 +424,11 @@ def wifi_findings(run: AnalysisRun, suffix: str = "") -> Findings:
         figures.append(_figure(r, "buildings_covered"))
     if "dwellings_covered" in r and weight != "dwellings":
         figures.append(_figure(r, "dwellings_covered"))
-    busiest = (f"{_times(r['max_load'], capacity)} the capacity" if capacity and r["max_load"] > capacity else
+    over = int(wifi.aps["over_capacity"].sum()) if capacity is not None and "over_capacity" in wifi.aps else 0
+    if over:
+        head += (f" {_count(over, 'access points')} {'is' if over == 1 else 'are'} over capacity, the busiest at "
+                 f"{_times(r['max_load'], capacity)} it.")
+    busiest = (f"{_times(r['max_load'], capacity)} the capacity" if over else
                "within the capacity" if capacity else
                f"{_times(r['max_load'], r['mean_load'])} the mean" if r["mean_load"] > 0 else "")
     figures += [

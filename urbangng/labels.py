@@ -304,6 +304,8 @@ def format_value(value: Any, unit: str, *, weight: str | None = None) -> str:
     if unit == "m2":
         if round(abs(x) / 1e6, 2) >= 1:
             return f"{x / 1e6:,.2f} km²"
+        if 0 < abs(x) < 0.5:  # not zero, but less than the rounding shows
+            return "<1 m²"
         return f"{x / 1e4:,.1f} ha" if round(abs(x) / 1e4, 1) >= 1 else f"{x:,.0f} m²"
     if unit == "km":  # a short network in metres: 40 m, not 0.0 km
         return f"{x:,.1f} km" if round(abs(x), 1) >= 1 else f"{1000 * x:,.0f} m"

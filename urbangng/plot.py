@@ -23,8 +23,8 @@ if TYPE_CHECKING:
     from urbangng.mesh import TriangleMesh
     from urbangng.simplification import Simplification
 
-__all__ = ["plot_mesh", "plot_simplification", "plot_convergence", "plot_context", "explore", "get_axes", "legend",
-           "metric_axes"]
+__all__ = ["plot_mesh", "plot_simplification", "plot_convergence", "plot_context", "context_kind", "explore",
+           "get_axes", "legend", "metric_axes"]
 
 
 def get_axes(ax: Axes | None = None, figsize: tuple[float, float] = (8.0, 8.0)) -> Axes:
@@ -33,7 +33,8 @@ def get_axes(ax: Axes | None = None, figsize: tuple[float, float] = (8.0, 8.0)) 
         return ax
     import matplotlib.pyplot as plt
 
-    _, ax = plt.subplots(figsize=figsize)
+    # Constrained layout: a legend below the map (see legend) stays inside the saved or shown figure.
+    _, ax = plt.subplots(figsize=figsize, layout="constrained")
     return ax
 
 
@@ -74,13 +75,16 @@ def _scale_bar(ax: Axes) -> None:
     ax.add_artist(bar)
 
 
-def legend(ax: Axes, entries: list[tuple[str, str, str]], *, more: Iterable[tuple[Any, str]] = ()) -> None:
-    """A legend of ``(label, kind, colour)`` entries, then the ``(handle, label)`` pairs of ``more``, under the map.
+def legend(ax: Axes, entries: list[tuple[str, str, str]], *, more: Iterable[tuple[Any, str]] = (),
+           loc: str = "below") -> None:
+    """A legend of ``(label, kind, colour)`` entries, then the ``(handle, label)`` pairs of ``more``.
 
     ``kind`` is ``"fill"``, ``"line"``, ``"dashed"`` or ``"point"``. The maps
     draw many layers in one call each, so the legend says what each colour is
-    rather than relying on matplotlib's automatic handles; it sits below the
-    axes, where it hides no building.
+    rather than relying on matplotlib's automatic handles. By default it sits
+    below the axes, where it hides no building (a figure of
+    :func:`get_axes` makes room for it); any matplotlib ``loc`` puts it in
+    the axes.
     """
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -100,7 +104,16 @@ def legend(ax: Axes, entries: list[tuple[str, str, str]], *, more: Iterable[tupl
     for handle, label in more:
         handle.set_label(label)
         handles.append(handle)
+    if loc != "below":
+        ax.legend(handles=handles, loc=loc, fontsize=8, framealpha=0.9)
+        return
     ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize=8, frameon=False)
+
+
+def context_kind(layer: gpd.GeoDataFrame) -> str:
+    """How a layer drawn by :func:`plot_context` shows in a legend: ``"point"``, ``"line"`` or ``"fill"``."""
+    kinds = set(layer.geometry.geom_type.str.removeprefix("Multi"))
+    return "point" if kinds <= {"Point"} else "line" if kinds <= {"LineString", "LinearRing"} else "fill"
 
 
 def plot_context(layer: gpd.GeoDataFrame, ax: Axes, *, color: str = CONTEXT, alpha: float = 1.0,
@@ -113,7 +126,7 @@ def plot_context(layer: gpd.GeoDataFrame, ax: Axes, *, color: str = CONTEXT, alp
         elif kind == "LineString":
             part.plot(ax=ax, color=color, alpha=alpha, linewidth=linewidth)
         else:
-            part.plot(ax=ax, color=color, alpha=alpha, markersize=3, linewidth=0)
+            part.plot(ax=ax, color=color, alpha=alpha, markersize=6, linewidth=0)
     return ax
 
 

@@ -135,6 +135,8 @@ def _measure_rows(analysis: Any) -> list[tuple[str, str, str, str]]:
     from urbangng.labels import format_measure, measure
 
     weight = analysis.metrics.get("weight") or analysis.metrics.get("value")
+    if weight in (None, "none", "features"):  # unweighted: the features themselves, by their kind
+        weight = analysis.kind
     rows = []
     for key, value in analysis.metrics.items():
         if key.startswith("_") or isinstance(value, (dict, list, tuple)):

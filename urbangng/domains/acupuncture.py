@@ -134,14 +134,13 @@ class HotspotResult(LayeredResult):
         from matplotlib import patheffects
 
         from urbangng.palette import CMAPS, FEATURES, NODES, SCORE_RAMP
-        from urbangng.plot import get_axes, legend, metric_axes, plot_context
+        from urbangng.plot import context_kind, get_axes, legend, metric_axes, plot_context
 
         ax = get_axes(ax)
         self.areas.plot(ax=ax, column="score", cmap=CMAPS[SCORE_RAMP], alpha=0.6, edgecolor="white", linewidth=0.6,
                         legend=True, legend_kwds={"label": "score (1 = an even share)", "shrink": 0.6})
         plot_context(self.features, ax, color=FEATURES, alpha=0.45)
-        points = self.features.geometry.geom_type.isin(["Point", "MultiPoint"]).all()
-        entries = [(f"{features} drawn from", "point" if points else "fill", FEATURES),
+        entries = [(f"{features} drawn from", context_kind(self.features), FEATURES),
                    ("ground drawn from, by score", "fill", SCORE_RAMP[3])]
         hot = self.gi_cells is not None and bool(self.gi_cells["gi_hot"].any())
         if hot:
