@@ -541,9 +541,11 @@ def test_a_signal_during_a_run_leaves_nothing_half_written(tmp_path, signum):
     for _ in range(3):
         # The child starts with the signal's default disposition: under nohup SIGHUP is ignored, and
         # urbangng rightly keeps a signal its caller ignores, so the run would never be interrupted.
+        # PYTHONFAULTHANDLER: a crash (once, in CI, a SIGSEGV that no rerun reproduced) prints where it was.
         proc = subprocess.Popen([sys.executable, "-m", "urbangng.cli", "density", TENERIFE, "-n", "8", "-o",
                                  str(out), "--overwrite"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True, preexec_fn=lambda: signal.signal(signum, signal.SIG_DFL))
+                                text=True, preexec_fn=lambda: signal.signal(signum, signal.SIG_DFL),
+                                env={**os.environ, "PYTHONFAULTHANDLER": "1"})
         proc.stderr.readline()  # its first notice: the input is read, the work under way
         time.sleep(rng.uniform(0, 0.8))  # somewhere in meshing, training or writing (about a second)
         proc.send_signal(signum)

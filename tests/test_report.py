@@ -252,6 +252,7 @@ def test_the_findings_of_every_variant_of_each_use(tmp_path):
     assert "6 nodes where buildings should concentrate" in unbalanced  # unweighted: the buildings themselves
     assert "(GNG2D's nodes as trained, not balanced)" in unbalanced
     assert "Gi* finds" not in section(planner, 4) and "hot cluster" not in section(planner, 4)  # no check ran
+    assert "did not run" not in section(planner, 4)  # and none was asked for (gi_star = false)
     three = section(planner, 5)
     assert "The hottest draws" in three and "The top 3 draw" not in three  # the top 3 of 3 is all of them
     tree = section(planner, 6)
@@ -344,3 +345,12 @@ def test_comparisons_say_which_way_and_how_far():
     assert _change(0.0, 0.0, "more", "less", lower_is_better=False) == ""
     assert _share_against(0.869, 0.805, even) == "6.4 points above an even spread (80.5%)"
     assert _share_against(0.5, 0.75, even) == "25.0 points below an even spread (75%)"
+
+
+def test_a_gi_check_that_could_not_run_is_said_so(examples):
+    from dataclasses import replace
+
+    run = dict(examples["tenerife"][0].results)["hotspots"]
+    metrics = {k: v for k, v in run.result.metrics.items() if not k.startswith("gi_")}  # as without esda
+    without = replace(run, result=replace(run.result, metrics=metrics, gi_cells=None))
+    assert 'it needs esda (pip install "urbangng[stats]")' in without.findings().headline

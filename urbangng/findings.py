@@ -296,6 +296,8 @@ def hotspot_findings(run: AnalysisRun, suffix: str = "") -> Findings:
                  if r["gi_hot_cells"] else
                  f" Gi* finds no significant hot cluster: the {noun} {'are' if _plural(noun) else 'is'} not markedly "
                  "concentrated, so weigh the ranking with care.")
+    elif run.params.get("gi_star") is not False:  # asked for or left to the default, but esda is missing
+        head += " Gi*'s check of the hot points did not run: it needs esda (pip install \"urbangng[stats]\")."
     for key, study in run.extras.items():
         if key.startswith("stability_drop_"):
             what = "from run to run" if study.drop == 0 else f"with {100 * study.drop:.0f}% of the features dropped"
