@@ -118,7 +118,7 @@ _STYLE = (
     "h1{margin-bottom:0.2em}.lead{font-size:1.1em;color:#444}.kind{color:#777;font-weight:normal;font-size:0.8em}"
     "table{border-collapse:collapse;margin:0.5em 0}th,td{border:1px solid #ccc;padding:3px 8px;text-align:left;"
     "vertical-align:top;font-size:0.9em}th{background:#f3f3f3}table.figures td:nth-child(2){white-space:nowrap;"
-    "font-weight:600}.meaning{color:#555}figure{margin:1em 0}figcaption{color:#555;font-size:0.9em}"
+    "font-weight:600}figure{margin:1em 0}figcaption{color:#555;font-size:0.9em}"
     "img{max-width:100%}.where{color:#555;font-size:0.9em}.summary{background:#f6f8fa;border:1px solid #dde;"
     "padding:0.5em 1.2em;border-radius:6px}code{font-size:0.9em}"
     "pre{font-size:0.8em;background:#f6f6f6;padding:0.5em;overflow-x:auto}"
@@ -142,8 +142,7 @@ def _measure_rows(analysis: Any) -> list[tuple[str, str, str, str]]:
         if key.startswith("_") or isinstance(value, (dict, list, tuple)):
             continue
         m = measure(key)
-        rows.append((m.label, format_measure(key, value, weight=weight if isinstance(weight, str) else None),
-                     m.meaning, key))
+        rows.append((m.label, format_measure(key, value, weight=weight), m.meaning, key))
     return rows
 
 
