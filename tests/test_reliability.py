@@ -531,6 +531,66 @@ def test_a_fifo_as_input_is_refused_instead_of_read(tmp_path):
 # 9: signals -------------------------------------------------------------------------------------------------
 
 
+#: A process that takes SIGTERM while scipy's KD-tree query waits for its worker threads.
+DURING_A_QUERY = """
+import os, signal, threading
+import numpy as np
+from scipy.spatial import cKDTree
+from urbangng.safefiles import Terminated, query_on_every_core, signals_as_exceptions
+
+rng = np.random.default_rng(0)
+tree, points = cKDTree(rng.random((2000, 2))), rng.random((4_000_000, 2))
+try:
+    with signals_as_exceptions():
+        threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGTERM)).start()
+        query_on_every_core(tree, points)  # about a second, on threads of scipy's
+except Terminated:  # raised once the query has returned: none of its threads is left running
+    print(sum("_thread_func" in t.name for t in threading.enumerate()), "query threads left")
+"""
+
+
+def test_a_signal_during_a_threaded_query_lands_after_it():
+    # scipy waits for its query threads in Python code: a signal raised there would free the buffers they write.
+    run = subprocess.run([sys.executable, "-c", DURING_A_QUERY], capture_output=True, text=True, timeout=120,
+                         preexec_fn=lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL))
+    assert run.returncode == 0 and run.stdout.strip() == "0 query threads left", (run.returncode, run.stderr)
+
+
+#: A process that takes a signal inside numba's compiler: code whose module is numba's, as the compiler's is.
+INSIDE_THE_COMPILER = """
+import os, signal, time
+from urbangng.safefiles import Terminated, signals_as_exceptions
+
+compiler = {"__name__": "numba.core.compiler_machinery", "os": os, "signal": signal, "time": time}
+exec(
+    "def compile():\\n"
+    "    os.kill(os.getpid(), signal.SIGNAL)\\n"
+    "    end = time.monotonic() + 0.5\\n"
+    "    while time.monotonic() < end:\\n"  # Python code, where a handler would run and raise
+    "        pass\\n"
+    "    return 'compiled'\\n", compiler)
+done, arrived = [], []
+try:
+    with signals_as_exceptions(arrived):
+        done.append(compiler["compile"]())  # not cut through: the module it was building is whole
+        end = time.monotonic() + 10
+        while time.monotonic() < end:  # outside the compiler: here the signal lands
+            pass
+        done.append("no signal")
+except (Terminated, KeyboardInterrupt) as exc:
+    print(done, arrived, type(exc).__name__)
+"""
+
+
+@pytest.mark.parametrize(("signum", "raised"), [("SIGTERM", "Terminated"), ("SIGINT", "KeyboardInterrupt")])
+def test_a_signal_inside_numbas_compiler_lands_once_the_compiler_returns(signum, raised):
+    number = int(getattr(signal, signum))
+    default = signal.default_int_handler if signum == "SIGINT" else signal.SIG_DFL
+    run = subprocess.run([sys.executable, "-c", INSIDE_THE_COMPILER.replace("SIGNAL", signum)], capture_output=True,
+                         text=True, timeout=60, preexec_fn=lambda: signal.signal(number, default))
+    assert run.stdout.strip() == f"['compiled'] [{number}] {raised}", run.stderr
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
 def test_a_signal_during_a_run_leaves_nothing_half_written(tmp_path, signum):
@@ -541,7 +601,8 @@ def test_a_signal_during_a_run_leaves_nothing_half_written(tmp_path, signum):
     for _ in range(3):
         # The child starts with the signal's default disposition: under nohup SIGHUP is ignored, and
         # urbangng rightly keeps a signal its caller ignores, so the run would never be interrupted.
-        # PYTHONFAULTHANDLER: a crash (once, in CI, a SIGSEGV that no rerun reproduced) prints where it was.
+        # PYTHONFAULTHANDLER: a crash prints where it was (one was a signal raised while scipy's query threads
+        # ran: test_a_signal_during_a_threaded_query_lands_after_it).
         proc = subprocess.Popen([sys.executable, "-m", "urbangng.cli", "density", TENERIFE, "-n", "8", "-o",
                                  str(out), "--overwrite"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True, preexec_fn=lambda: signal.signal(signum, signal.SIG_DFL),

@@ -26,6 +26,7 @@ from urbangng.barriers import barrier_geometries, check_barriers, crossed_triang
 from urbangng.loaders.roads import ROAD_CLASS_WEIGHTS
 from urbangng.mesh import TriangleMesh
 from urbangng.projection import to_metric
+from urbangng.safefiles import query_on_every_core
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -313,9 +314,9 @@ def _clip_mask(mesh: TriangleMesh, clip: Any) -> np.ndarray:
         # The exact k-th neighbour, from a KD-tree: a best-first walk over the
         # mesh's own edges finds it only on a whole Delaunay mesh (max_edge may
         # have cut this one), and was slower (docs/mesh_backends.md).
-        # k=[k + 1] returns the k-th distance alone; workers=-1 queries on
-        # every core. The same distances as one core asking for all k + 1.
-        spacing, _ = cKDTree(mesh.points).query(mesh.points, k=[k + 1], workers=-1)
+        # k=[k + 1] returns the k-th distance alone, queried on every core:
+        # the same distances as one core asking for all k + 1.
+        spacing, _ = query_on_every_core(cKDTree(mesh.points), mesh.points, k=[k + 1])
         local = spacing[:, 0][tri].max(axis=1)
         p = mesh.points[tri]
         edges = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]], axis=1)

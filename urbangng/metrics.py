@@ -45,6 +45,7 @@ from scipy.stats import spearmanr
 from urbangng._errors import CRSError, DataError
 from urbangng._validation import as_points, as_weights, check_integer
 from urbangng.mesh import TriangleMesh, non_degenerate
+from urbangng.safefiles import query_on_every_core
 
 if TYPE_CHECKING:
     from urbangng.simplification import Simplification
@@ -361,8 +362,8 @@ def _bounds(xy: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.fl
 
 def _squared_nearest(points: NDArray[np.float64], nodes: NDArray[np.float64]) -> NDArray[np.float64]:
     """Squared distance from each point to its nearest node."""
-    # workers=-1: each point's query is independent, so every core gives the same answer sooner.
-    dist, _ = cKDTree(nodes).query(points, workers=-1)
+    # Each point's query is independent, so every core gives the same answer sooner.
+    dist, _ = query_on_every_core(cKDTree(nodes), points)
     return dist * dist
 
 
@@ -407,7 +408,7 @@ def _farthest(xy: NDArray[np.float64], region: shapely.Geometry) -> float:
     # A piece length far above the rounding of the coordinates, so that 2% of it covers that rounding.
     h = max(outline.length / 65536, 1e4 * float(np.spacing(scale)))
     ends = shapely.get_coordinates(shapely.segmentize(outline, h))
-    k, _ = cKDTree(ends).query(xy, workers=-1)
+    k, _ = query_on_every_core(cKDTree(ends), xy)
     near_farthest = k >= k.max() - 0.51 * h
     return float(shapely.distance(shapely.points(xy[near_farthest]), region).max())
 

@@ -29,6 +29,7 @@ import uuid
 from collections.abc import Iterator, Sequence
 from os import PathLike
 from pathlib import Path
+from typing import Any
 
 from urbangng._errors import InputFileError, OutputExistsError, ParameterError, UrbanGNGError
 
@@ -42,6 +43,7 @@ __all__ = [
     "replace_together",
     "deferred_signals",
     "signals_as_exceptions",
+    "query_on_every_core",
     "describe_os_error",
     "fsync_file",
     "fsync_folder",
@@ -72,6 +74,29 @@ def _in_main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
+#: Packages whose Python code holds native state that an exception must not cut through: numba's compiler
+#: builds LLVM modules (llvmlite) as it goes, and one left half-built can crash the process later.
+NATIVE_STATE = ("numba.", "llvmlite.")
+#: Seconds after which a signal that arrived inside :data:`NATIVE_STATE` code is delivered again.
+REDELIVER_S = 0.05
+
+
+def _inside_native_state(frame: Any) -> bool:
+    """Whether the interrupted ``frame``, or any frame that called it, runs code of :data:`NATIVE_STATE`."""
+    while frame is not None:
+        if frame.f_globals.get("__name__", "").startswith(NATIVE_STATE):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _redeliver(signum: int) -> None:
+    """Send ``signum`` to this process again shortly, from a timer thread (its handler runs in the main one)."""
+    timer = threading.Timer(REDELIVER_S, os.kill, (os.getpid(), signum))
+    timer.daemon = True
+    timer.start()
+
+
 @contextlib.contextmanager
 def signals_as_exceptions(arrived: list[int] | None = None) -> Iterator[None]:
     """Within the block, SIGTERM and SIGHUP raise :class:`Terminated` instead of killing the process.
@@ -82,6 +107,10 @@ def signals_as_exceptions(arrived: list[int] | None = None) -> Iterator[None]:
     Each signal that arrives is appended to ``arrived``: one that lands inside a
     library's module initialisation comes out as another error (``ImportError:
     initialization failed``), and the caller can still tell it was the signal.
+    A signal that lands inside numba's compiler (:data:`NATIVE_STATE`) is not
+    raised there: it is delivered again every :data:`REDELIVER_S` seconds
+    until it lands outside, so the exception never leaves a half-built LLVM
+    module behind (which could crash the process on its way out).
     """
     if not _in_main_thread():
         yield
@@ -90,10 +119,14 @@ def signals_as_exceptions(arrived: list[int] | None = None) -> Iterator[None]:
     record = arrived if arrived is not None else []
 
     def raise_terminated(signum, frame):
+        if _inside_native_state(frame):
+            return _redeliver(signum)
         record.append(signum)
         raise Terminated(signum)
 
     def raise_interrupt(signum, frame):
+        if _inside_native_state(frame):
+            return _redeliver(signum)
         record.append(signum)
         raise KeyboardInterrupt
 
@@ -137,6 +170,20 @@ def deferred_signals() -> Iterator[None]:
             signal.signal(signum, handler)
         for signum in dict.fromkeys(arrived):
             signal.raise_signal(signum)
+
+
+def query_on_every_core(tree: Any, points: Any, **kwargs: Any) -> Any:
+    """``tree.query(points, workers=-1, **kwargs)``: a scipy KD-tree query on every core, never cut short.
+
+    scipy runs the query's workers as Python threads over the call's own
+    buffers, and waits for them in Python code, where a signal handler runs. A
+    signal raised there (SIGTERM as :class:`Terminated`, Ctrl-C) would end the
+    call while its threads still write into buffers being freed: a
+    segmentation fault. So the signals are held back until the query returns
+    (:func:`deferred_signals`; a query takes milliseconds to seconds).
+    """
+    with deferred_signals():
+        return tree.query(points, workers=-1, **kwargs)
 
 
 #: ``os.link`` errors that mean "this file system has no hard links" (FAT, exFAT, some network shares).

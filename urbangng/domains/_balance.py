@@ -34,6 +34,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from urbangng.safefiles import query_on_every_core
+
 __all__ = ["balance_loads", "nearest_on_side", "BALANCE_ITER"]
 
 #: Iterations of the refinement; the loads settle within a few dozen on every sample.
@@ -56,7 +58,7 @@ def nearest_on_side(
     """
     k = min(k, len(nodes))
     if side_of_feature is None or side_of_node is None:
-        d, idx = cKDTree(nodes).query(xy, k=k, workers=-1)
+        d, idx = query_on_every_core(cKDTree(nodes), xy, k=k)
         return d.reshape(len(xy), k), idx.reshape(len(xy), k)
     d = np.empty((len(xy), k))
     idx = np.empty((len(xy), k), np.int64)
@@ -66,7 +68,7 @@ def nearest_on_side(
         if len(members) == 0:
             members = np.arange(len(nodes))
         kk = min(k, len(members))
-        dd, jj = cKDTree(nodes[members]).query(xy[mine], k=kk, workers=-1)
+        dd, jj = query_on_every_core(cKDTree(nodes[members]), xy[mine], k=kk)
         dd, jj = dd.reshape(len(mine), kk), jj.reshape(len(mine), kk)
         d[mine] = np.concatenate([dd, np.repeat(dd[:, -1:], k - kk, axis=1)], axis=1)
         idx[mine] = members[np.concatenate([jj, np.repeat(jj[:, -1:], k - kk, axis=1)], axis=1)]

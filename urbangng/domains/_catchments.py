@@ -25,6 +25,7 @@ from urbangng._validation import check_layer, read_weights, warn
 from urbangng.barriers import barrier_geometries, corridor_parts
 from urbangng.domains._balance import balance_loads, nearest_on_side
 from urbangng.projection import to_metric
+from urbangng.safefiles import query_on_every_core
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -265,7 +266,7 @@ def check_study_area(study_area: Any) -> None:
 
 def nearest(xy: NDArray[np.float64], nodes: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """The nearest node of each point (KD-tree) and the distance to it."""
-    dist, idx = cKDTree(nodes).query(xy, workers=-1)
+    dist, idx = query_on_every_core(cKDTree(nodes), xy)
     return idx.astype(np.int64), dist
 
 
@@ -588,7 +589,7 @@ def even_points(
     samples = np.concatenate(batches)[:want]
     points = samples[:n].copy()
     for _ in range(n_iter):
-        owner = cKDTree(points).query(samples, workers=-1)[1]
+        owner = query_on_every_core(cKDTree(points), samples)[1]
         count = np.bincount(owner, minlength=n)
         used = count > 0  # a point no sample is nearest to stays put
         for axis in (0, 1):

@@ -31,6 +31,7 @@ from urbangng._validation import (
 )
 from urbangng.gng import _kernels
 from urbangng.gng.lloyd import lloyd_polish
+from urbangng.safefiles import query_on_every_core
 
 __all__ = ["GNG2D", "check_gng_parameters"]
 
@@ -612,7 +613,7 @@ class GNG2D:
         """
         self._require_fitted("predict")
         pts = as_points(points, min_points=1)
-        _, idx = cKDTree(self.nodes_).query(pts, workers=-1)
+        _, idx = query_on_every_core(cKDTree(self.nodes_), pts)
         return idx.astype(np.int64)
 
     def quantization_error(self, points: ArrayLike) -> float:
@@ -625,7 +626,7 @@ class GNG2D:
         """
         self._require_fitted("quantization_error")
         pts = as_points(points, min_points=1)
-        d, _ = cKDTree(self.nodes_).query(pts, workers=-1)
+        d, _ = query_on_every_core(cKDTree(self.nodes_), pts)
         return float(np.mean(d * d))
 
 
@@ -749,7 +750,7 @@ def _spread_start(
         sample = np.arange(len(pts))
     sub = pts[sample]
     k = min(_SPREAD_NEIGHBOURS, len(sub) - 1)
-    dist, _ = cKDTree(sub).query(sub, k=k + 1, workers=-1)
+    dist, _ = query_on_every_core(cKDTree(sub), sub, k=k + 1)
     r = dist[:, -1]
     r = np.where(r > 0, r, r[r > 0].min() if (r > 0).any() else 1.0)
     score = r if w is None else r * np.sqrt(w[sample])

@@ -15,6 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from urbangng.safefiles import query_on_every_core
+
 __all__ = ["lloyd_polish"]
 
 
@@ -54,7 +56,7 @@ def lloyd_polish(
         # Every point's nearest node: the query threads over the points, and
         # each point's answer does not depend on the threads, so the result
         # is the same bit for bit on any machine with the same build.
-        _, owner = cKDTree(nodes).query(points, workers=-1)
+        _, owner = query_on_every_core(cKDTree(nodes), points)
         if previous is not None and np.array_equal(owner, previous):
             return done
         mass = np.bincount(owner, weights=weights, minlength=m)
