@@ -496,14 +496,16 @@ class AnalysisRun:
         from urbangng.plot import context_kind, legend, plot_context, plot_mesh
 
         context = getattr(self.data, "edges", self.data) if self.analysis.context else None  # a street graph's
-        if context is not None and hasattr(context, "geometry"):
+        if not hasattr(context, "geometry"):
+            context = None
+        if context is not None:
             plot_context(context, ax)
         if hasattr(self.result, "plot"):
             keywords = inspect.signature(self.result.plot).parameters
             self.result.plot(ax=ax, **({"features": self.kind} if "features" in keywords else {}))
         else:
             plot_mesh(self.result, ax=ax, label=f"mesh: {self.result.n_triangles:,} triangles")
-        if context is not None and hasattr(context, "geometry"):
+        if context is not None:
             legend(ax, [(self.kind, context_kind(context), CONTEXT)],
                    more=zip(*ax.get_legend_handles_labels(), strict=True))
         return ax

@@ -284,7 +284,8 @@ def hotspot_findings(run: AnalysisRun, suffix: str = "") -> Findings:
     figures += [Figure("Score of the hottest point", f"{first['score']:.2f}", "what it draws over an even share of "
                        f"the {noun}", "1 is an even share"),
                 _figure(r, "load_gini")]
-    if "gi_hot_share" in r:
+    gi = "gi_hot_share" in r  # the Gi* check ran
+    if gi:
         figures += [
             Figure("Significant hot cells", f"{r['gi_hot_cells']:,} of {r['gi_cells']:,}",
                    f"cells of {format_measure('gi_cell_m', r['gi_cell_m'])} whose surroundings hold markedly more "
@@ -306,10 +307,9 @@ def hotspot_findings(run: AnalysisRun, suffix: str = "") -> Findings:
                                   f"{study.match_m:.0f} m)",
                                   f"they move {study.match_distance_median_m:.0f} m (median)"))
     cluster = ""
-    if "gi_hot" in points and "gi_hot_share" in r:
+    if "gi_hot" in points and gi:
         cluster = " It lies in a significant hot cluster." if bool(first["gi_hot"]) else \
             " It lies in no significant hot cluster."
-    gi = "gi_hot_share" in r
     look = (f"Hot point 1 at {place(first.geometry, result.points.crs)}: it draws "
             f"{format_value(first['share'], 'share')} of the {noun}, {first['score']:.2f} times an even share, from "
             f"{_count(int(first['features']), run.kind)}.{cluster} The points are in the layer hotspots{suffix} "
@@ -445,9 +445,7 @@ def wifi_findings(run: AnalysisRun, suffix: str = "") -> Findings:
                  f"at most {format_measure('uncovered_max_m', r['uncovered_max_m'])} from an access point.")
         figures += [_figure(r, "uncovered_buildings"),
                     _figure(r, "uncovered_max_m", meaning="how far the farthest of them lies from an access point")]
-        out = wifi.buildings[~wifi.buildings["covered"].to_numpy(bool)]
-        if weight in out:  # the inhabited ones: an empty building needs no access point
-            out = out[out[weight].fillna(0).to_numpy(float) > 0]
+        out = wifi.buildings[~wifi.buildings["covered"].to_numpy(bool) & wifi.inhabited]
         far = out.sort_values("distance_m", ascending=False).iloc[0]
         which = ("The building out of reach (purple on the map), at" if uncovered == 1 else
                  f"The {uncovered:,} buildings out of reach (purple on the map); the farthest, at")

@@ -96,6 +96,14 @@ class AccessPoints(LayeredResult):
         """Layers ``wifi_aps`` and ``wifi_coverage``."""
         return {"wifi_aps": self.aps, "wifi_coverage": self.coverage}
 
+    @property
+    def inhabited(self) -> np.ndarray:
+        """Which of :attr:`buildings` are to be covered: weight > 0 (an empty one out of reach is no gap)."""
+        weight = self.metrics["weight"]
+        if weight not in self.buildings:  # unweighted: every building alike
+            return np.ones(len(self.buildings), bool)
+        return self.buildings[weight].fillna(0).to_numpy(float) > 0
+
     def plot(self, ax: Axes | None = None) -> Axes:
         """Coverage translucent, buildings covered or not, access points on top.
 
@@ -108,10 +116,7 @@ class AccessPoints(LayeredResult):
         ax = get_axes(ax)
         self.coverage.plot(ax=ax, color=COVERAGE, alpha=0.3, edgecolor=SIMPLIFIED, linewidth=0.6)
         covered = self.buildings["covered"].to_numpy(bool)
-        weight = self.metrics["weight"]
-        # Only inhabited buildings (weight > 0) are to be covered: an empty one out of reach is no gap.
-        inhabited = (self.buildings[weight].fillna(0).to_numpy(float) > 0 if weight in self.buildings
-                     else np.ones(len(covered), bool))
+        weight, inhabited = self.metrics["weight"], self.inhabited
         entries = [("within reach", "fill", COVERAGE), ("building covered", "fill", FEATURES)]
         if (~inhabited).any():
             plot_context(self.buildings[~inhabited], ax)
