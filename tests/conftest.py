@@ -72,3 +72,11 @@ def spatial_layers(path) -> dict[str, str]:
     import pyogrio
 
     return {str(name): str(kind) for name, kind in pyogrio.list_layers(path) if kind is not None}
+
+
+def batch_case_file(output: str, path: str, sources: str) -> str:
+    """A case file of one density analysis per file of ``sources`` (a ``[batch]`` line), its input ``path``."""
+    return (f'[study]\nname = "Towns"\noutput = "{output}"\nseed = 0\n\n'
+            f'[inputs.homes]\npath = "{path}"\nlayer = "buildings"\nkind = "buildings"\n\n'
+            f'[batch]\ninput = "homes"\n{sources}\n\n'
+            '[[analyses]]\ntype = "density"\ninput = "homes"\nn_nodes = 5\n')

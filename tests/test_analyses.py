@@ -231,6 +231,8 @@ def test_the_ranges_a_form_offers_agree_with_the_checks(name):
                 base["eps_neighbor"] = 1e-7  # the neighbour step may not exceed the winner's
             if p.name == "eps_neighbor":
                 base["eps_winner"] = 1.0
+            if p.name == "workers":
+                base["tiles"] = 2  # workers belong to a tiled run
             with pytest.raises(ParameterError):
                 analysis.check_parameters({**base, p.name: p.type(bound + outside)}, kind=kind)
             analysis.check_parameters({**base, p.name: p.type(bound + inside) if p.type is float else bound},

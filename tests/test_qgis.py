@@ -39,18 +39,21 @@ OPEN_IN_QGIS = textwrap.dedent('''
     import json
     import sys
     from osgeo import gdal
-    from qgis.core import QgsApplication, QgsUnitTypes, QgsVectorLayer
+    from qgis.core import Qgis, QgsApplication, QgsUnitTypes, QgsVectorLayer
 
-    messages = []
+    messages, logged = [], []
     gdal.PushErrorHandler(lambda level, number, text: messages.append(text))
     gdal.OpenEx(sys.argv[1])
     app = QgsApplication([], False)
     app.initQgis()
-    out = {"gdal": messages, "layers": {}}
+    QgsApplication.messageLog().messageReceived.connect(
+        lambda text, tag, level: logged.append(f"{tag}: {text}") if level >= Qgis.Warning else None)
+    out = {"gdal": messages, "qgis": logged, "layers": {}}
     for name in sys.argv[2:]:
         layer = QgsVectorLayer(f"{sys.argv[1]}|layername={name}", name, "ogr")
+        list(layer.getFeatures())  # read every feature, as drawing them would
         out["layers"][name] = {
-            "valid": layer.isValid(), "features": layer.featureCount(),
+            "valid": layer.isValid(), "features": layer.featureCount(), "crs": layer.crs().authid(),
             "metres": layer.crs().mapUnits() == QgsUnitTypes.DistanceMeters and not layer.crs().isGeographic(),
             "renderer": layer.renderer().type(),
             "aliases": {f.name(): layer.attributeAlias(i) for i, f in enumerate(layer.fields())},
@@ -87,6 +90,62 @@ def test_a_case_studys_layers_open_in_qgis_valid_projected_styled_and_labelled(t
     catchments = seen["layers"]["density_catchments"]["aliases"]
     assert catchments["dwellings_per_ha"] == "Dwellings per ha" and catchments["area_m2"] == "Area (m²)"
     assert seen["layers"]["density_nodes"]["renderer"] == "graduatedSymbol"  # our style, not QGIS's default
+
+
+# ------------------------------------------------------------ GeoPackages QGIS made
+MAKE_WITH_QGIS_GDAL = textwrap.dedent('''
+    import sys
+    from osgeo import gdal, ogr, osr
+
+    gdal.UseExceptions()
+    path, version, wkt2 = sys.argv[1], sys.argv[2], sys.argv[3] == "yes"
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(path, options=[f"VERSION={version}"])
+    for name, epsg, x, y in (("wells", 4326, 14.40, 50.10), *((("parcels", 3993, 50000, 50000),) if wkt2 else ())):
+        srs = osr.SpatialReference()
+        srs.ImportFromEPSG(epsg)
+        srs.SetAxisMappingStrategy(osr.OAMS_TRADITIONAL_GIS_ORDER)
+        layer = ds.CreateLayer(name, srs, ogr.wkbPoint)
+        feature = ogr.Feature(layer.GetLayerDefn())
+        feature.SetGeometry(ogr.CreateGeometryFromWkt(f"POINT ({x} {y})"))
+        layer.CreateFeature(feature)
+    ds = None
+    print(gdal.__version__)
+''')
+
+
+@pytest.mark.parametrize("version", ["1.2", "1.3"])
+@pytest.mark.parametrize("wkt2", ["no", "yes"])  # yes: a layer in Guam SPCS, which GDAL 3.6 writes in WKT2 only,
+def test_layers_written_into_a_geopackage_qgis_made_open_in_qgis_without_a_warning(tmp_path, version, wkt2):
+    """GDAL 3.6 (QGIS 3.22's) makes the file; Krovak East North (EPSG:5516), WKT2 only today, goes in."""
+    import sqlite3
+
+    import geopandas as gpd
+    import shapely
+
+    from urbangng import write_layers
+
+    gpkg = tmp_path / "project.gpkg"
+    made = subprocess.run([QGIS_PYTHON, "-c", MAKE_WITH_QGIS_GDAL, str(gpkg), version, wkt2], capture_output=True,
+                          text=True, timeout=120)
+    assert made.returncode == 0, made.stderr
+    with sqlite3.connect(gpkg) as conn:
+        columns = [r[1] for r in conn.execute("PRAGMA table_info(gpkg_spatial_ref_sys)")]
+    assert ("definition_12_063" in columns) == (wkt2 == "yes")  # so GDAL adds the extension
+    here = gpd.GeoDataFrame({"v": [1, 2]}, geometry=shapely.points([(458000, 5551000), (458500, 5551500)]),
+                            crs=25833)
+    write_layers({"nodes": here, "nodes_krovak": here.to_crs(5516)}, gpkg)
+    with sqlite3.connect(gpkg) as conn:
+        columns = [r[1] for r in conn.execute("PRAGMA table_info(gpkg_spatial_ref_sys)")]
+        assert "definition_12_063" in columns  # added for Krovak when missing, and filled for every CRS
+        assert conn.execute("SELECT count(*) FROM gpkg_spatial_ref_sys WHERE definition_12_063 IS NULL OR "
+                            "definition_12_063 = ''").fetchone() == (0,)
+    names = ["wells", "nodes", "nodes_krovak", *(["parcels"] if wkt2 == "yes" else [])]
+    seen = open_in_qgis(gpkg, names)
+    assert seen["gdal"] == [] and seen["qgis"] == [], seen
+    assert {n: (seen["layers"][n]["valid"], seen["layers"][n]["crs"]) for n in names} == {
+        "wells": (True, "EPSG:4326"), "nodes": (True, "EPSG:25833"), "nodes_krovak": (True, "EPSG:5516"),
+        **({"parcels": (True, "EPSG:3993")} if wkt2 == "yes" else {})}
+    assert all(seen["layers"][n]["features"] == (1 if n in ("wells", "parcels") else 2) for n in names)
 
 
 # ------------------------------------------------------------ the plugin

@@ -174,7 +174,7 @@ def test_the_lock_timeout_comes_from_the_environment(tmp_path, monkeypatch):
     with pytest.raises(OutputBusyError, match="waited 0.2 s"):
         write_layers({"nodes": _points()}, out)
     monkeypatch.setenv("URBANGNG_LOCK_TIMEOUT", "soon")
-    with pytest.raises(ParameterError, match="URBANGNG_LOCK_TIMEOUT must be a number of seconds, got 'soon'"):
+    with pytest.raises(ParameterError, match="URBANGNG_LOCK_TIMEOUT must be a number of seconds from 0 to .*'soon'"):
         write_layers({"nodes": _points()}, out)
     holder.execute("ROLLBACK")
     holder.close()
@@ -696,6 +696,7 @@ except UrbanGNGError as exc:
     run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert run.returncode == 2, run.stderr
     assert "could not write" in run.stdout and "gpkg_contents" not in run.stdout
+    assert "the file grew past the size this process may write" in run.stdout and "nothing was changed" in run.stdout
     assert run.stdout.count("\n") == 1
     assert set(_layers(out)) == {"my_sketch", "layer_styles"} and _integrity(out) == "ok"
     assert _leftovers(tmp_path) == []

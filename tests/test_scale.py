@@ -15,6 +15,7 @@ import numpy as np
 import pyogrio
 import pytest
 import shapely
+from conftest import batch_case_file
 from distributed import Client, LocalCluster
 from pandas.testing import assert_frame_equal
 
@@ -126,28 +127,6 @@ def test_a_run_records_its_content_hash_in_the_resolved_case(tmp_path):
     assert load_case(Path(run.paths[2])).name == "case"  # the comment leaves it a valid case file
 
 
-BATCH = """
-[study]
-name = "Towns"
-output = "out/towns.gpkg"
-seed = 0
-
-[inputs.homes]
-path = "unused.gpkg"
-layer = "buildings"
-kind = "buildings"
-
-[batch]
-input = "homes"
-{sources}
-
-[[analyses]]
-type = "density"
-input = "homes"
-n_nodes = 5
-"""
-
-
 def batch_case(tmp_path: Path, sources: str, towns=("north", "south")) -> Path:
     (tmp_path / "towns").mkdir(exist_ok=True)
     (tmp_path / "out").mkdir(exist_ok=True)
@@ -155,7 +134,7 @@ def batch_case(tmp_path: Path, sources: str, towns=("north", "south")) -> Path:
         shutil.copy(EXAMPLES.parent / "data_samples" / "bubenec.gpkg", tmp_path / "towns" / f"{town}.gpkg")
     shutil.copy(EXAMPLES.parent / "data_samples" / "bubenec.gpkg", tmp_path / "unused.gpkg")
     path = tmp_path / "towns.toml"
-    path.write_text(BATCH.format(sources=sources), encoding="utf-8")
+    path.write_text(batch_case_file("out/towns.gpkg", "unused.gpkg", sources), encoding="utf-8")
     return path
 
 
@@ -222,7 +201,7 @@ def test_a_failed_case_is_reported_by_name_and_the_others_run(tmp_path, local_cl
     out, err = capsys.readouterr()
     assert status == 1
     assert "failed    Towns (broken)" in out and "done      Towns (good)" in out
-    assert err.strip().splitlines()[-1] == "urbangng: error: 1 of 2 cases failed: Towns (broken)"
+    assert err.strip().splitlines()[-1] == f"urbangng: error: 1 of 2 cases failed: Towns (broken) [{path}]"
     summary = pyogrio.read_dataframe(tmp_path / "sum.gpkg", layer="cases")
     assert list(summary.status) == ["failed", "done"] and "broken.gpkg" in summary.error[0]
     assert (tmp_path / "out" / "towns_good.gpkg").is_file() and not (tmp_path / "out" / "towns_broken.gpkg").exists()

@@ -310,6 +310,24 @@ def check_seed(name: str, value: Any, *, none: bool = True) -> None:
 _XY_PAIRS = (("x", "y"), ("lon", "lat"), ("lng", "lat"), ("longitude", "latitude"), ("easting", "northing"))
 
 
+def env_seconds(name: str, default: float, *, high: float, zero: bool = False) -> float:
+    """Seconds from the environment variable ``name``, or ``default`` when it is unset.
+
+    The value must be a number above 0 (from 0 with ``zero``) up to ``high``;
+    anything else is a :class:`ParameterError` naming the variable.
+    """
+    text = os.environ.get(name)
+    if text is None:
+        return default
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not ((0 <= value if zero else 0 < value) and value <= high):  # NaN fails both
+        raise ParameterError(f"{name} must be a number of seconds from 0 to {high:,.0f}, got {text!r}")
+    return value
+
+
 def _geometry_hint(df: Any) -> str:
     """How to make a GeoDataFrame of a plain DataFrame: which column holds geometries, or the x/y columns."""
     import geopandas as gpd

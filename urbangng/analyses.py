@@ -38,7 +38,7 @@ import inspect
 import logging
 import re
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from importlib.util import find_spec
@@ -201,6 +201,18 @@ def parameters_of(function: Callable, *, skip: int = 1, group: str = "analysis",
     return out
 
 
+#: The upper limits the library's checks enforce, by parameter, read from where each is declared (so a form never
+#: offers what the run refuses).
+_HIGHS = {"lloyd_iter": "urbangng.gng.estimator:MAX_LLOYD_ITER",
+          "gi_permutations": "urbangng.domains.acupuncture:GI_MAX_PERMUTATIONS",
+          "stability": "urbangng.domains.acupuncture:STABILITY_MAX_RUNS"}
+
+
+def _high(name: str, given: float | None = None) -> float | None:
+    """The upper limit of parameter ``name``: the library's own (:data:`_HIGHS`), else ``given``."""
+    return _function(_HIGHS[name]) if name in _HIGHS else given
+
+
 def gng_parameters(overrides: Mapping[str, Mapping[str, Any]] | None = None) -> list[Parameter]:
     """GNG2D's own parameters (its keywords but the node count, seed and progress bar)."""
     from urbangng.gng import GNG2D
@@ -208,9 +220,9 @@ def gng_parameters(overrides: Mapping[str, Mapping[str, Any]] | None = None) -> 
     # Unset (None) means the use's own default: GNG2D's, or the one a use sets for itself (hot points train
     # with the exponential schedule). So a face passes only what its user gave.
     ranges = {"eps_winner": (0.0, 1.0), "eps_neighbor": (0.0, 1.0), "final_step_ratio": (0.0, 1.0),
-              "epoch_length": (1, None), "n_iter": (1, None)}
+              "epoch_length": (1, None), "n_iter": (1, None), "lloyd_iter": (0, None)}
     return [replace(p, default=None, nullable=True, low=ranges.get(p.name, (None, None))[0],
-                    high=ranges.get(p.name, (None, None))[1],
+                    high=_high(p.name, ranges.get(p.name, (None, None))[1]),
                     help=p.help if p.default is None or "default" in p.help else f"{p.help} (default {p.default})")
             for p in parameters_of(GNG2D, skip=1, group="gng", overrides=overrides)]
 
@@ -239,12 +251,14 @@ def input_parameters_for(kinds: set[str] | frozenset[str]) -> tuple[Parameter, .
     return tuple(p for p in input_parameters() if INPUT_KINDS.get(p.name, next(iter(kinds), "")) in kinds)
 
 
-def parse_input(values: Mapping[str, Any], where: str) -> dict[str, Any]:
+def parse_input(values: Mapping[str, Any], where: str, *, also: Sequence[str] = ()) -> dict[str, Any]:
     """An input's kind and :func:`load_input` keywords (a case file's ``[inputs.NAME]``), type checked.
 
     The kind may be absent (each analysis then reads the input as its
     default kind) or an old name (``points``). A parameter may be given by an
-    alias (``levels`` for ``levels_column``).
+    alias (``levels`` for ``levels_column``). ``also`` names the keys the
+    caller takes itself (a case file's ``path``, ``source``), for the message
+    that lists the keys.
     """
     params = {key: p for p in input_parameters() for key in (p.name, *p.aliases)}
     parsed: dict[str, Any] = {}
@@ -260,8 +274,8 @@ def parse_input(values: Mapping[str, Any], where: str) -> dict[str, Any]:
                 raise ParameterError(f"{where}.{p.name} is given twice (two names of one key): keep one")
             parsed[p.name] = p.value(value, where)
         else:
-            raise ParameterError(f"unknown key {where}.{key}; the keys are: kind, "
-                                 f"{', '.join(p.name for p in input_parameters())}")
+            raise ParameterError(f"unknown key {where}.{key}; the keys are: {', '.join(also)}{', ' if also else ''}"
+                                 f"kind, {', '.join(p.name for p in input_parameters())}")
     return parsed
 
 
@@ -357,7 +371,8 @@ class Analysis:
                     p = replace(p, required=True, nullable=False, short="-n", metavar="M", low=3)
                 seen[p.name] = p
         first = [seen.pop(self.count)] if self.count in seen else []  # the node count leads every form
-        params = first + list(seen.values()) + list(self.extra)
+        params = [p if p.name not in _HIGHS else replace(p, high=_high(p.name))
+                  for p in first + list(seen.values()) + list(self.extra)]
         if self.gng:
             params += gng_parameters(self.overrides)
         return tuple(params)
@@ -837,8 +852,12 @@ def _check_stability(n_points: int, *, stability: int | None = None, value: Any 
     from urbangng.domains import check_stability_parameters
 
     if stability is not None:
-        check_stability_parameters(n_points, top_k=min(3, n_points), runs=stability, drop=0.05, value=value,
-                                   random_state=random_state or 0, **gng_params)
+        try:
+            check_stability_parameters(n_points, top_k=min(3, n_points), runs=stability, drop=0.05, value=value,
+                                       random_state=random_state or 0, **gng_params)
+        except ParameterError as exc:  # the study's runs are this run's stability
+            text = str(exc)
+            raise ParameterError("stability" + text[len("runs"):] if text.startswith("runs ") else text) from None
 
 
 _LINKS = ("mesh", "mst", "greedy_triangulation")

@@ -20,6 +20,7 @@ all-or-nothing rules as ``urbangng run``. Around the tasks:
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 import uuid
@@ -66,6 +67,14 @@ class CaseOutcome:
     crs: str = ""
     warnings: list[str] = field(default_factory=list)
 
+    @property
+    def label(self) -> str:
+        """The case's name and its case file (two case files may name their studies alike), relative when below here."""
+        source = Path(self.source)
+        with contextlib.suppress(ValueError):
+            source = source.relative_to(Path.cwd())
+        return f"{self.name} [{source}]"
+
 
 @dataclass
 class BatchRun:
@@ -85,12 +94,16 @@ class BatchRun:
         return _summary_gdf(self.outcomes)
 
 
-def load_batch(paths: Sequence[CaseStudy | str | PathLike[str]]) -> list[CaseStudy]:
+def load_batch(paths: Sequence[CaseStudy | str | PathLike[str]],
+               summary: str | PathLike[str] = "batch.gpkg") -> list[CaseStudy]:
     """Every case of the case files ``paths`` (a ``[batch]`` table gives one per input), checked before any work.
 
     A :class:`~urbangng.casefile.CaseStudy` among them is taken as it is. Two
-    cases may not write the same GeoPackage.
+    cases may not write the same GeoPackage, and no case may write what any
+    case reads. A ``[batch]`` glob leaves out the batch's ``summary`` and its
+    page, and the outputs an earlier run of the batch wrote.
     """
+    summary = Path(summary)
     cases = []
     for path in paths:
         if isinstance(path, CaseStudy):
@@ -98,7 +111,7 @@ def load_batch(paths: Sequence[CaseStudy | str | PathLike[str]]) -> list[CaseStu
         elif _is_resolved(Path(path)):  # `urbangng batch cases/*.toml` after a run: the runs' records, no case
             log.info("skipping %s: the resolved case of an earlier run", path)
         else:
-            cases += load_cases(path)
+            cases += load_cases(path, exclude=[summary, summary.with_suffix(".html")])
     if not cases:
         raise ParameterError("a batch needs at least one case file")
     seen: dict[Path, str] = {}
@@ -107,7 +120,39 @@ def load_batch(paths: Sequence[CaseStudy | str | PathLike[str]]) -> list[CaseStu
             raise ParameterError(f"cases {seen[case.output]!r} and {case.name!r} both write {str(case.output)!r}: "
                                  "give each study its own output")
         seen[case.output] = case.name
+    _check_no_case_reads_another_s_output(cases)
     return cases
+
+
+def outputs_of(case: CaseStudy) -> list[Path]:
+    """The files a run of ``case`` writes: its GeoPackage, report and resolved case."""
+    return [case.output, case.output.with_suffix(".html"), case.output.with_suffix(".resolved.toml")]
+
+
+def _check_no_case_reads_another_s_output(cases: Sequence[CaseStudy]) -> None:
+    """No case's output is any case's input (or a file of one): a task would write what another reads."""
+    import os
+
+    from urbangng.casefile import input_files
+
+    def identity(path: Path) -> tuple[int, int] | None:
+        """The file's device and inode (one file under two names, a hard link, is one), or None if absent."""
+        try:
+            found = os.stat(path)
+        except OSError:
+            return None
+        return found.st_dev, found.st_ino
+
+    writes = {p.resolve(): case for case in cases for p in outputs_of(case)}
+    files = {key: case for case in cases for p in outputs_of(case) if (key := identity(p)) is not None}
+    for case in cases:
+        for name, spec in case.inputs.items():
+            for part in input_files(spec["path"]):
+                writer = writes.get(part.resolve()) or files.get(identity(part))
+                if writer is not None:
+                    raise ParameterError(f"case {writer.name!r} writes {str(part)!r}, which case {case.name!r} reads "
+                                         f"as its input {name!r}: a batch never writes what it reads; give the "
+                                         "cases other outputs, or leave that input out of the batch")
 
 
 def _is_resolved(path: Path) -> bool:
@@ -297,7 +342,7 @@ def run_batch(
     from urbangng.export import check_writable, write_layers
 
     require_dask("urbangng batch")
-    checked = load_batch(cases)
+    checked = load_batch(cases, summary)
     summary = Path(summary)
     page = summary.with_suffix(".html")
     for case in checked:
@@ -308,9 +353,11 @@ def run_batch(
                                  "the summary another name")
     own = _own_summary(summary)
     check_writable(["cases"], summary, driver="GPKG", overwrite=overwrite or own, study=BATCH_STUDY)
-    if page.exists() and not (overwrite or own):
-        raise OutputExistsError(f"{str(page)!r} exists already and no batch wrote it; pass overwrite=True "
-                                "(--overwrite) to replace it")
+    for target in (summary, page):  # a planner's GeoPackage takes a summary only when asked
+        if target.exists() and not (overwrite or own):
+            raise OutputExistsError(f"{str(target)!r} exists already and no batch wrote it; nothing was changed: "
+                                    "give the summary another name (--summary), or pass overwrite=True "
+                                    "(--overwrite) to write it there")
     digests = [case_hash(case) for case in checked]
     previous = _previous(summary)
     outcomes: list[CaseOutcome | None] = [None] * len(checked)

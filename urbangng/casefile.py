@@ -14,7 +14,9 @@ key or path. docs/case_studies.md has the whole format.
 
 from __future__ import annotations
 
+import os
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -80,6 +82,10 @@ def _inputs(raw: Any, path: Path) -> dict[str, dict[str, Any]]:
     inputs = {}
     for name, spec in raw.items():
         where, spec = f"inputs.{name}", _table(spec, f"inputs.{name}")
+        if "license" in spec:  # the US spelling, taken as the word it is
+            if "licence" in spec:
+                raise ParameterError(f"{where} gives both licence and license (one word, two spellings): keep one")
+            spec["licence"] = spec.pop("license")
         source = {k: spec.pop(k) for k in ("path", "dataset") if k in spec}
         if len(source) != 1 or not isinstance(next(iter(source.values())), str):
             raise ParameterError(f"{where} needs exactly one of path and dataset, a string")
@@ -95,7 +101,7 @@ def _inputs(raw: Any, path: Path) -> dict[str, dict[str, Any]]:
         else:
             source["path"] = str((path.parent / source["path"]).resolve())
             check_input_path(source["path"], what=f"{where}.path:")
-        inputs[name] = {**source, **about, **parse_input(spec, where)}
+        inputs[name] = {**source, **about, **parse_input(spec, where, also=("path", "dataset", *ABOUT_KEYS))}
     return inputs
 
 
@@ -163,6 +169,9 @@ def _analysis(i: int, spec: Any, inputs: dict[str, dict[str, Any]], seed: int | 
 
 
 def _read(path: Path) -> dict[str, Any]:
+    from urbangng.safefiles import check_path_text
+
+    check_path_text(path.absolute(), what="case file", error=InputFileError)
     if not path.is_file():
         raise InputFileError(f"case file {str(path)!r} does not exist")
     try:
@@ -212,7 +221,7 @@ def load_case(path: str | PathLike[str]) -> CaseStudy:
     return _check(raw, path)
 
 
-def load_cases(path: str | PathLike[str]) -> list[CaseStudy]:
+def load_cases(path: str | PathLike[str], exclude: Sequence[str | PathLike[str]] = ()) -> list[CaseStudy]:
     """The cases of a case file: itself, or one per path of its ``[batch]`` table.
 
     ``[batch]`` names the ``input`` that varies and its sources: ``paths``, a
@@ -220,6 +229,11 @@ def load_cases(path: str | PathLike[str]) -> list[CaseStudy]:
     Case ``i`` is the study with that input's ``path`` replaced, named
     ``"<name> (<file stem>)"`` and written to ``<output stem>_<file stem>.gpkg``
     beside the study's output. Every case is checked as a case file is.
+
+    A glob leaves out exactly the files this batch writes (logged): the
+    ``exclude`` paths (the batch's summary and its page) and the outputs an
+    earlier run of this case file wrote for the files it matches. Any other
+    match is a case, so an input named like an output is read, not skipped.
     """
     import copy
 
@@ -241,11 +255,7 @@ def load_cases(path: str | PathLike[str]) -> list[CaseStudy]:
     if "glob" in batch:
         if not isinstance(batch["glob"], str):
             raise ParameterError(f"batch.glob must be a string, got {batch['glob']!r}")
-        output = path.resolve().parent / _study(raw, path)["output"]
-        outputs = set(output.parent.glob(f"{output.stem}_*"))  # the cases' own outputs, from an earlier run
-        sources = sorted(str(p) for p in path.resolve().parent.glob(batch["glob"]) if p.is_file() and p not in outputs)
-        if not sources:
-            raise ParameterError(f"batch.glob {batch['glob']!r} matches no file in {str(path.parent)!r}")
+        sources = _glob_sources(path, batch["glob"], Path(_study(raw, path)["output"]), exclude)
     else:
         sources = batch["paths"]
         if not isinstance(sources, list) or not sources or not all(isinstance(p, str) for p in sources):
@@ -263,12 +273,57 @@ def load_cases(path: str | PathLike[str]) -> list[CaseStudy]:
         spec = {k: v for k, v in one["inputs"][name].items() if k != "dataset"}
         one["inputs"][name] = {**spec, "path": source}
         one["study"]["name"] = f"{study.get('name', path.stem)} ({stem})"
-        one["study"]["output"] = str(output.with_name(f"{output.stem}_{stem}{output.suffix}"))
+        one["study"]["output"] = str(_case_output(output, stem))
         try:
             cases.append(_check(one, path))
         except UrbanGNGError as exc:
             raise type(exc)(f"batch case {stem!r}: {exc}") from None
     return cases
+
+
+def _case_output(output: Path, stem: str) -> Path:
+    """The GeoPackage of a batch case whose input is named ``stem``: ``<output stem>_<stem>.gpkg``."""
+    return output.with_name(f"{output.stem}_{stem}{output.suffix}")
+
+
+def _glob_sources(path: Path, pattern: str, output: Path, exclude: Sequence[str | PathLike[str]]) -> list[str]:
+    """The files ``pattern`` matches beside the case file ``path``, but for those this batch writes itself."""
+    import logging
+
+    folder = path.resolve().parent
+    output = folder / output
+    found = sorted(p for p in folder.glob(pattern) if p.is_file())
+    if not found:
+        raise ParameterError(f"batch.glob {pattern!r} matches no file in {str(path.parent)!r}")
+    matched = {p.resolve() for p in found}
+    ours = {Path(p).resolve() for p in exclude}
+    for match in found:  # each match's outputs, where an earlier run of this case file wrote them
+        gpkg = _case_output(output, match.stem.removesuffix(".osm")).resolve()
+        for out in (gpkg, gpkg.with_suffix(".html"), gpkg.with_suffix(".resolved.toml")):
+            if out in matched and _written_by(out) == str(path.resolve()):
+                ours.add(out)
+    left = [p for p in found if p.resolve() in ours]
+    if left:
+        logging.getLogger(__name__).info("batch.glob %r: left out %d files this batch writes: %s", pattern,
+                                         len(left), ", ".join(p.name for p in left))
+    sources = [str(p) for p in found if p.resolve() not in ours]
+    if not sources:
+        raise ParameterError(f"batch.glob {pattern!r} matches only files this batch writes (its summary and its "
+                             f"cases' outputs) in {str(path.parent)!r}: give a pattern that matches the inputs")
+    return sources
+
+
+def _written_by(path: Path) -> str | None:
+    """The case file that wrote ``path``: a GeoPackage's recorded study, or a report's or resolved case's own record."""
+    from urbangng.report import written_by
+
+    if path.suffix.lower() != ".gpkg":
+        return written_by(path)
+    try:
+        studies = {s for s in geopackage.inventory(path).owners.values() if s is not None}
+    except UrbanGNGError:
+        return None
+    return studies.pop() if len(studies) == 1 else None
 
 
 #: The files beside an input that are part of it (a Shapefile's, a GML's application schema).
@@ -307,7 +362,7 @@ def case_hash(case: CaseStudy) -> str:
     digest.update(json.dumps(keys, sort_keys=True, default=str).encode())
     for name in sorted(case.inputs):
         for part in input_files(case.inputs[name]["path"]):
-            digest.update(f"\0{name}\0{part.name}\0".encode())
+            digest.update(b"\0" + name.encode() + b"\0" + os.fsencode(part.name) + b"\0")
             with part.open("rb") as f:
                 for block in iter(lambda f=f: f.read(1 << 20), b""):
                     digest.update(block)

@@ -11,6 +11,8 @@ them.
 
 from __future__ import annotations
 
+import os
+import re
 import time
 from dataclasses import dataclass
 from os import PathLike
@@ -67,7 +69,12 @@ def _run_one(case: CaseStudy, spec: dict[str, Any], loaded: dict[tuple[str, str]
         source = case.inputs[name]
         if (name, kind) not in loaded:
             keywords = {k: v for k, v in source.items() if k not in ("path", "dataset", "kind", *ABOUT_KEYS)}
-            loaded[name, kind] = load_input(kind, source["path"], **keywords)
+            try:
+                loaded[name, kind] = load_input(kind, source["path"], **keywords)
+            except UrbanGNGError as exc:  # which input, and its case-file keys in what to do
+                text = re.sub(r"\(?--assume-crs( \S+)? on the command line\)?", f"assume_crs in [inputs.{name}]",
+                              re.sub(r"\(?--layer( on the command line)?\)?", f"layer in [inputs.{name}]", str(exc)))
+                raise type(exc)(f"input {name!r}: {text}") from None
         return loaded[name, kind]
 
     source = case.inputs[spec["input"]]
@@ -114,8 +121,29 @@ def run_case(case: CaseStudy | str | PathLike[str], *, overwrite: bool = False, 
     report = report_html(done)
     done.seconds = time.perf_counter() - start
     write_layers(layers, case.output, overwrite=overwrite, study=str(case.source),
-                 sidecars={targets[1]: report, targets[2]: resolved_toml(done)})
+                 sidecars={targets[1]: report, targets[2]: resolved_toml(done)},
+                 sidecar_check=lambda: _check_reports(case, targets[1:], overwrite))
     return done
+
+
+def _check_reports(case: CaseStudy, reports: list[Path], overwrite: bool) -> None:
+    """The study's report and resolved case may be put in place now: under the GeoPackage's write lock.
+
+    Another study's are never replaced, even with ``overwrite``; without it, neither are ones that appeared
+    since the check before the work (another run of this study, at the same time).
+    """
+    from urbangng.report import written_by
+
+    for target in reports:
+        if not os.path.lexists(target):
+            continue
+        owner = written_by(target)
+        if owner is not None and owner != str(case.source):
+            raise OutputExistsError(f"{str(target)!r} is the report of another study ({owner}), written while this "
+                                    "one ran; nothing was changed: give this study another output")
+        if not overwrite:
+            raise OutputExistsError(f"{str(target)!r} appeared while the study ran (another run wrote it); nothing "
+                                    "was changed: pass overwrite=True (--overwrite) to replace it")
 
 
 def _run_numbered(case: CaseStudy, spec: dict[str, Any], i: int, loaded: dict[tuple[str, str], Any],
@@ -133,25 +161,35 @@ def _run_numbered(case: CaseStudy, spec: dict[str, Any], i: int, loaded: dict[tu
 def _check_targets(case: CaseStudy, overwrite: bool) -> list[Path]:
     """The study's three output files, checked before any work.
 
-    Each is absent or a regular file that can be written, and none is an input.
+    Each is absent or a regular file that can be written, and none is an input or the case file itself. The
+    report and the resolved case of another study (they record their case file) are never replaced.
     Without ``overwrite``, the report and the resolved case must not exist, and
     the GeoPackage may exist only if it holds no earlier run of this study and
     none of its layer names (a planner's project file takes a study's layers
     beside its own; the study's layers are marked with its case file).
     """
-    import os
-
     from urbangng.export import check_writable
     from urbangng.safefiles import check_output_path
 
     targets = [case.output, case.output.with_suffix(".html"), case.output.with_suffix(".resolved.toml")]
     for target in targets:
         check_output_path(target, what="study output", reserve=len("-journal") if target == case.output else 0)
+        if target.resolve() == case.source.resolve() or (target.exists() and os.path.samefile(target, case.source)):
+            raise ParameterError(f"study.output: {str(target)!r} is the case file itself, which a run would replace "
+                                 "with its report; give the output another name (the report is named after it)")
         for name, spec in case.inputs.items():
             source = Path(spec["path"])
             if target.resolve() == source.resolve() or (target.exists() and os.path.samefile(target, source)):
                 raise ParameterError(f"study.output: {str(target)!r} is input {name!r} of the study; write the "
                                      "results to another file, so the input stays as it is")
+    from urbangng.report import written_by
+
+    for target in targets[1:]:
+        owner = written_by(target)
+        if owner is not None and owner != str(case.source):
+            raise OutputExistsError(f"{str(target)!r} is the report of another study ({owner}); it is never replaced, "
+                                    "even with --overwrite: give this study another output (or delete that report, "
+                                    "if the study is the same)")
     existing = [str(t) for t in targets[1:] if t.exists()]
     if existing and not overwrite:
         raise OutputExistsError(f"{existing[0]!r} exists already; pass overwrite=True (--overwrite) to replace the "

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import argparse
 import atexit
+import contextlib
+import io
 import logging
 import os
 import re
@@ -109,6 +111,11 @@ def _help(p: Parameter, analysis: Analysis | None) -> str:
     return text.replace("%", "%%")
 
 
+def with_flags(message: str, *, layer: str, crs: str) -> str:
+    """A loader's message about INPUT's ``--layer`` and ``--assume-crs``, for another layer's own flags."""
+    return re.sub(r"--assume-crs\b", crs, re.sub(r"--layer\b", layer, message))
+
+
 def _word(value: Any) -> str:
     """A default as it is typed on the command line: ``none`` for None."""
     return "none" if value is None else str(value)
@@ -129,6 +136,8 @@ def _add_parameter(group: Any, p: Parameter, analysis: Analysis | None = None) -
     if p.reference:
         group.add_argument(f"{p.flag}-layer", dest=f"{p.name}_layer", metavar="NAME",
                            help=f"layer of {p.flag} (needed when it has several)")
+        group.add_argument(f"{p.flag}-assume-crs", dest=f"{p.name}_assume_crs", metavar="CRS",
+                           help=f"CRS of a {p.flag} file that has none, e.g. EPSG:25830")
 
 
 def _add_analysis(parser: argparse.ArgumentParser, analysis: Analysis) -> None:
@@ -224,8 +233,9 @@ def _cmd_analysis(args: argparse.Namespace) -> int:
     params = {p.name: getattr(args, p.name) for p in analysis.parameters if hasattr(args, p.name)}
     references = [p for p in analysis.parameters if p.reference]
     for p in references:
-        if getattr(args, f"{p.name}_layer") is not None and params.get(p.name) is None:
-            raise UrbanGNGError(f"{p.flag}-layer needs {p.flag} FILE")
+        for option in ("layer", "assume_crs"):
+            if getattr(args, f"{p.name}_{option}") is not None and params.get(p.name) is None:
+                raise UrbanGNGError(f"{p.flag}-{option.replace('_', '-')} needs {p.flag} FILE")
     kind = analysis.resolve_kind(args.kind, args.input, getattr(args, "layer", None), sniff=False)
     progress, start = _progress(args), time.perf_counter()
     values = analysis.check_parameters(params, kind=kind, random_state=args.seed, progress=progress)
@@ -262,9 +272,11 @@ def _cmd_analysis(args: argparse.Namespace) -> int:
         if params.get(p.name) is not None:
             try:
                 params[p.name] = load_input(p.reference, params[p.name], layer=getattr(args, f"{p.name}_layer"),
+                                            assume_crs=getattr(args, f"{p.name}_assume_crs"),
                                             **keywords(p.reference, main=False))
-            except UrbanGNGError as exc:
-                raise type(exc)(f"{p.flag} {params[p.name]!r}: {exc}") from None
+            except UrbanGNGError as exc:  # its flags, not INPUT's, in what to do
+                raise type(exc)(f"{p.flag} {params[p.name]!r}: " + with_flags(str(exc), layer=f"{p.flag}-layer",
+                                                                             crs=f"{p.flag}-assume-crs")) from None
     try:
         run = run_analysis(analysis.name, data, kind=kind, random_state=args.seed, progress=progress, **params)
     except UrbanGNGError:
@@ -321,12 +333,13 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     require_dask("urbangng batch")
-    cases = load_batch(args.cases)  # every case checked before any runs
+    cases = load_batch(args.cases, args.summary)  # every case checked before any runs
 
     def report(outcome: Any, finished: int, total: int) -> None:
         width = len(str(total))
         what = f" ({outcome.seconds:.1f} s)" if outcome.status == "done" else ""
-        line = f"  [{finished:{width}d}/{total}] {outcome.status:9s} {outcome.name}{what}"
+        name = outcome.label if outcome.status == "failed" else outcome.name
+        line = f"  [{finished:{width}d}/{total}] {outcome.status:9s} {name}{what}"
         if outcome.error:
             line += f": {outcome.error}"
         print(line + "".join(f"\n      warning: {w}" for w in outcome.warnings), flush=True)
@@ -342,7 +355,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     print("written:     " + ", ".join(run.paths))
     if run.failed:
         sys.stderr.write(f"urbangng: error: {len(run.failed)} of {len(cases)} cases failed: "
-                         + ", ".join(o.name for o in run.failed) + "\n")
+                         + ", ".join(o.label for o in run.failed) + "\n")
         return 1
     return 0
 
@@ -418,7 +431,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         pass
 
     sys.unraisablehook = quiet_signals
-    verbose = False
+    for stream in (sys.stdout, sys.stderr):  # a name a strict terminal cannot show is escaped, never a traceback
+        with contextlib.suppress(AttributeError, ValueError, io.UnsupportedOperation):
+            stream.reconfigure(errors="backslashreplace")
+    verbose, quieted = False, {}
     try:
         # From the first import on, SIGTERM and SIGHUP clean up as Ctrl-C does.
         with signals_as_exceptions(arrived), warnings.catch_warnings():
@@ -430,8 +446,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             logger.addHandler(handler)
             verbose = getattr(args, "verbose", False)
             logger.setLevel(logging.DEBUG if verbose else logging.WARNING if args.quiet else logging.INFO)
-            # urbangng's warnings are logged too, and the log shows them as one line each, even with -q.
+            if not verbose:  # Dask's own log lines (a task's traceback, a worker's notice) only with -v
+                quieted = {name: logging.getLogger(name).level for name in ("distributed", "bokeh", "tornado")}
+                for name in quieted:
+                    logging.getLogger(name).setLevel(logging.CRITICAL)
+            # urbangng's warnings are logged too, and the log shows them as one line each, even with -q. A
+            # library's own warning (shapely's, pandas') is no line for a planner: it goes to the debugging log.
             warnings.simplefilter("ignore", UrbanGNGWarning)
+            warnings.showwarning = _library_warning
             status = commands.get(args.command, _cmd_analysis)(args)
         if arrived:  # a signal that a library's callback swallowed: the work is done, the process still ends
             sys.stderr.write(f"urbangng: {_signal_text(arrived[-1])} after the outputs were written in full\n")
@@ -462,9 +484,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         logger.removeHandler(handler)  # main() may run again in one process, or inside a caller's
         logger.setLevel(level)
+        for name, old in quieted.items():
+            logging.getLogger(name).setLevel(old)
         sys.unraisablehook = unraisable
         if arrived:  # the process is about to end: quiet only its last collections, after every atexit hook
             atexit.register(setattr, sys, "unraisablehook", after_signal)
+
+
+def _library_warning(message: Any, category: type[Warning], filename: str, lineno: int, file: Any = None,
+                     line: Any = None) -> None:
+    """A library's warning, into urbangng's debugging log (shown with -v) instead of onto the terminal."""
+    logging.getLogger("urbangng").debug("%s: %s (%s:%s)", category.__name__, message, filename, lineno)
 
 
 def _signal_text(signum: int) -> str:

@@ -24,14 +24,19 @@ from collections.abc import Iterator
 from typing import Any
 
 from urbangng._errors import ClusterError, ParameterError
-from urbangng._validation import check_integer
+from urbangng._validation import check_integer, env_seconds
 
-__all__ = ["CONNECT_TIMEOUT", "cluster", "require_dask"]
+__all__ = ["CONNECT_TIMEOUT", "cluster", "connect_timeout", "require_dask"]
 
 log = logging.getLogger(__name__)
 
 #: Seconds to wait for a scheduler to answer (``URBANGNG_CONNECT_TIMEOUT`` overrides it).
 CONNECT_TIMEOUT = 10.0
+
+
+def connect_timeout() -> float:
+    """Seconds to wait for a scheduler: ``URBANGNG_CONNECT_TIMEOUT``, or :data:`CONNECT_TIMEOUT`."""
+    return env_seconds("URBANGNG_CONNECT_TIMEOUT", CONNECT_TIMEOUT, high=3600)
 
 
 def require_dask(what: str) -> None:
@@ -90,7 +95,7 @@ def cluster(scheduler: str | None = None, *, workers: int | None = None, retries
         if workers is not None:
             raise ParameterError(f"workers={workers} starts a LocalCluster, and scheduler={scheduler!r} names a "
                                  "running one: give one of them")
-        timeout = float(os.environ.get("URBANGNG_CONNECT_TIMEOUT", CONNECT_TIMEOUT))
+        timeout = connect_timeout()
         try:
             client = Client(scheduler, timeout=f"{timeout}s")
         except (OSError, ValueError, TypeError) as exc:
@@ -109,7 +114,10 @@ def cluster(scheduler: str | None = None, *, workers: int | None = None, retries
         with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
             # "auto": the memory this process may use (its cgroup's limit, if lower), shared by the workers.
             local = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, memory_limit="auto",
-                                 dashboard_address=":0", silence_logs=logging.ERROR)
+                                 dashboard_address=":0",
+                                 # The workers' own log (a task's traceback) only where urbangng's debugging
+                                 # log is shown (-v): a case's failure is one line of its outcome.
+                                 silence_logs=logging.ERROR if log.isEnabledFor(logging.DEBUG) else logging.CRITICAL)
     except (OSError, RuntimeError) as exc:
         raise ClusterError(f"could not start a LocalCluster of {n} workers ({exc}); a script that starts one must "
                            "run its work under if __name__ == '__main__': (its workers import it)") from None

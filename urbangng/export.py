@@ -23,10 +23,11 @@ guarantee with the test that checks it):
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping
 from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -39,7 +40,6 @@ from urbangng.safefiles import (
     NO_HARD_LINKS,
     as_write_error,
     check_output_path,
-    describe_os_error,
     fsync_file,
     fsync_folder,
     remove_quietly,
@@ -47,6 +47,7 @@ from urbangng.safefiles import (
     replacing,
     signals_as_exceptions,
     temporary_sibling,
+    write_reason,
 )
 
 if TYPE_CHECKING:
@@ -94,6 +95,7 @@ def write_layers(
     lock_timeout: float | None = None,
     sidecars: Mapping[str | PathLike[str], str] | None = None,
     study: str | None = None,
+    sidecar_check: Callable[[], None] | None = None,
 ) -> list[str]:
     """Write named layers to one GeoPackage, or to one GeoJSON file per layer.
 
@@ -115,12 +117,18 @@ def write_layers(
         (default: ``URBANGNG_LOCK_TIMEOUT`` or 30).
     sidecars : mapping of path to str, optional
         Text files to write together with the layers, all or nothing (the
-        case-study runner's report and resolved case). Replaced even when they
-        exist: check them first.
+        case-study runner's report and resolved case). Replaced when they
+        exist, unless ``sidecar_check`` refuses.
     study : str, optional
         GeoPackage: the case study these layers belong to. The layers an
         earlier write of the same study made and this one does not are
         dropped with ``overwrite``, in the same transaction.
+    sidecar_check : callable, optional
+        Called once the write is sure to go ahead, just before the sidecars
+        are put in place: under the GeoPackage's write lock, so that no other
+        urbangng write can change them between the check and the commit. An
+        exception it raises (an :class:`OutputExistsError`: a report that
+        appeared meanwhile, or another study's) leaves every file as it was.
 
     Returns
     -------
@@ -155,8 +163,8 @@ def write_layers(
             check_output_path(p, what="sidecar")
         if fmt == "GPKG":
             return [_write_geopackage(layers, path, overwrite=overwrite, timeout=lock_timeout, texts=texts,
-                                      study=study)]
-        return _write_geojson(layers, path, texts)
+                                      study=study, check=sidecar_check)]
+        return _write_geojson(layers, path, texts, check=sidecar_check)
 
 
 def check_writable(
@@ -249,8 +257,18 @@ def _temporary_texts(texts: Mapping[Path, str]) -> list[tuple[Path, Path]]:
     return moves
 
 
+@contextlib.contextmanager
+def _checked(side: list[tuple[Path, Path]], check: Callable[[], None] | None) -> Iterator[None]:
+    """The sidecars checked (``check``), then renamed into place around the block (:func:`replacing`)."""
+    if check is not None and side:
+        check()
+    with replacing(side):
+        yield
+
+
 def _write_geopackage(layers: Mapping[str, gpd.GeoDataFrame], path: Path, *, overwrite: bool,
-                      timeout: float | None, texts: Mapping[Path, str], study: str | None) -> str:
+                      timeout: float | None, texts: Mapping[Path, str], study: str | None,
+                      check: Callable[[], None] | None = None) -> str:
     tmp = temporary_sibling(path, ".gpkg")
     side: list[tuple[Path, Path]] = []
     try:
@@ -262,30 +280,41 @@ def _write_geopackage(layers: Mapping[str, gpd.GeoDataFrame], path: Path, *, ove
         geopackage.record_owner(tmp, list(layers), study)
         fsync_file(tmp)
         side = _temporary_texts(texts)  # before any lock is taken: nothing slow happens while one is held
-        if not _create_new(tmp, path, side):
+        if not _create_new(tmp, path, side, check):
+            # Under the write lock, the sidecars are checked again: another run may have put its own there.
             geopackage.merge_layers(path, tmp, list(layers), overwrite=overwrite, timeout=timeout, study=study,
-                                    with_commit=lambda: replacing(side))
+                                    with_commit=lambda: _checked(side, check))
     except BaseException as exc:
         if isinstance(exc, (UrbanGNGError, KeyboardInterrupt, SystemExit)):
             raise
-        raise as_write_error(exc, path) from exc
+        raise as_write_error(exc, path, _size(tmp)) from exc
     finally:  # leave no temporary file behind, whatever happened
         remove_quietly(tmp, *(f"{tmp}{s}" for s in ("-journal", "-wal", "-shm")), *(t for t, _ in side))
     log.info("wrote layers %s to %s", ", ".join(layers), path)
     return str(path)
 
 
-def _create_new(tmp: Path, path: Path, side: list[tuple[Path, Path]]) -> bool:
+def _size(path: Path) -> int:
+    """A file's size in bytes, 0 when it is not there."""
+    try:
+        return path.stat().st_size
+    except OSError:
+        return 0
+
+
+def _create_new(tmp: Path, path: Path, side: list[tuple[Path, Path]], check: Callable[[], None] | None = None
+                ) -> bool:
     """Put the finished GeoPackage ``tmp`` at ``path`` if nothing is there; False if something is.
 
     ``os.link`` creates the name only if it is free, in one step, so a file
     another writer created meanwhile is never replaced: then the layers are
-    merged into it instead. The sidecars are renamed with it, all or nothing.
+    merged into it instead (and the sidecars checked again under its lock).
+    The sidecars are checked, then renamed with it, all or nothing.
     """
     if os.path.lexists(path):
         return False
     try:
-        with replacing(side):
+        with _checked(side, check):
             try:
                 os.link(tmp, path)
             except FileExistsError:
@@ -338,7 +367,8 @@ def _write_styles(gpkg: Path, layers: Mapping[str, gpd.GeoDataFrame]) -> None:
         _write_quietly(pd.DataFrame(rows, columns=list(_STYLE_COLUMNS)), gpkg, layer="layer_styles", driver="GPKG")
 
 
-def _write_geojson(layers: Mapping[str, gpd.GeoDataFrame], path: Path, texts: Mapping[Path, str]) -> list[str]:
+def _write_geojson(layers: Mapping[str, gpd.GeoDataFrame], path: Path, texts: Mapping[Path, str],
+                   check: Callable[[], None] | None = None) -> list[str]:
     from urbangng.styles import qml
 
     targets = geojson_files(list(layers), path)
@@ -358,13 +388,15 @@ def _write_geojson(layers: Mapping[str, gpd.GeoDataFrame], path: Path, texts: Ma
             elif sidecar.exists():
                 stale.append(sidecar)  # an old style would not fit the new data
         moves += _temporary_texts(texts)
+        if check is not None and texts:
+            check()
         replace_together(moves)
         remove_quietly(*stale)
     except BaseException as exc:
         if isinstance(exc, (UrbanGNGError, KeyboardInterrupt, SystemExit)):
             raise
-        raise UrbanGNGError(f"could not write GeoJSON beside {str(path)!r}: {describe_os_error(exc)}; nothing was "
-                            "changed") from exc
+        raise UrbanGNGError(f"could not write GeoJSON beside {str(path)!r}: {write_reason(exc, path.parent)}; "
+                            "nothing was changed") from exc
     finally:
         remove_quietly(*(tmp for tmp, _ in moves))
     log.info("wrote %s", ", ".join(str(t) for t in targets.values()))

@@ -45,7 +45,8 @@ from os import PathLike
 from pathlib import Path
 
 from urbangng._errors import OutputBusyError, OutputExistsError, ParameterError, UrbanGNGError
-from urbangng.safefiles import deferred_signals, describe_os_error
+from urbangng._validation import env_seconds
+from urbangng.safefiles import deferred_signals, describe_os_error, write_reason
 
 __all__ = [
     "DEFAULT_LOCK_TIMEOUT",
@@ -68,8 +69,11 @@ DEFAULT_LOCK_TIMEOUT = 30.0
 MAX_LOCK_TIMEOUT = 1_000_000.0
 #: Which layers urbangng wrote, and for which case study: the only layers it ever replaces.
 OWNERS_TABLE = "urbangng_layers"
-_OWNERS_SQL = (f"CREATE TABLE IF NOT EXISTS {OWNERS_TABLE} (table_name TEXT NOT NULL PRIMARY KEY COLLATE NOCASE, "
-               "study TEXT, written TEXT NOT NULL)")
+#: Where that record may live in a file: the first name that is free or holds urbangng's own record (a planner
+#: may have a layer called ``urbangng_layers`` of their own: it is theirs, and the record goes beside it).
+OWNERS_TABLES = (OWNERS_TABLE, "urbangng_written_layers", "urbangng_written_layers_2")
+_OWNERS_COLUMNS = "(table_name TEXT NOT NULL PRIMARY KEY COLLATE NOCASE, study TEXT, written TEXT NOT NULL)"
+_OWNERS_SQL = f"CREATE TABLE IF NOT EXISTS {OWNERS_TABLE} {_OWNERS_COLUMNS}"
 #: Seconds SQLite may wait inside one attempt at a lock. While it waits it holds its place: in
 #: rollback-journal mode its PENDING lock keeps new readers out, so a stream of brief reads cannot
 #: starve the writer. Between attempts Python runs signal handlers, so Ctrl-C waits at most this long.
@@ -88,13 +92,7 @@ _ASCII_LOWER = str.maketrans("ABCDEFGHIJKLMNOPQRSTUVWXYZ", "abcdefghijklmnopqrst
 def lock_timeout(timeout: float | None = None) -> float:
     """``timeout``, or the environment's ``URBANGNG_LOCK_TIMEOUT``, or :data:`DEFAULT_LOCK_TIMEOUT` seconds."""
     if timeout is None:
-        text = os.environ.get("URBANGNG_LOCK_TIMEOUT")
-        if text is None:
-            return DEFAULT_LOCK_TIMEOUT
-        try:
-            timeout = float(text)
-        except ValueError:
-            raise ParameterError(f"URBANGNG_LOCK_TIMEOUT must be a number of seconds, got {text!r}") from None
+        return env_seconds("URBANGNG_LOCK_TIMEOUT", DEFAULT_LOCK_TIMEOUT, high=MAX_LOCK_TIMEOUT, zero=True)
     if not (0 <= timeout <= MAX_LOCK_TIMEOUT):
         raise ParameterError(f"the lock timeout must be a number of seconds from 0 to {MAX_LOCK_TIMEOUT:,.0f}, "
                              f"got {timeout!r}")
@@ -233,6 +231,18 @@ class Inventory:
     owners: dict[str, str | None]  # layer urbangng wrote -> its case study (None: none)
 
 
+def _owners_table(conn: sqlite3.Connection, path: Path) -> tuple[str, bool]:
+    """Main's table of urbangng's record (:data:`OWNERS_TABLES`), and whether it exists already."""
+    registered = {fold(r[0]) for r in conn.execute("SELECT table_name FROM main.gpkg_contents")}
+    for name in OWNERS_TABLES:
+        if not _has_table(conn, "main", name):
+            return name, False
+        if fold(name) not in registered and {"table_name", "study", "written"} <= set(_columns(conn, "main", name)):
+            return name, True
+    raise OutputExistsError(f"{str(path)!r} has tables {', '.join(OWNERS_TABLES)} of its own, where urbangng "
+                            "would record the layers it writes; nothing was changed: choose another output path")
+
+
 def _inventory(conn: sqlite3.Connection, path: Path) -> Inventory:
     for table in ("gpkg_contents", "gpkg_spatial_ref_sys"):
         if not _has_table(conn, "main", table):
@@ -242,8 +252,9 @@ def _inventory(conn: sqlite3.Connection, path: Path) -> Inventory:
     tables = {fold(r[0]): r[0] for r in
               conn.execute("SELECT name FROM main.sqlite_master WHERE type IN ('table', 'view')")}
     owners: dict[str, str | None] = {}
-    if _has_table(conn, "main", OWNERS_TABLE):
-        owners = {fold(r[0]): r[1] for r in conn.execute(f"SELECT table_name, study FROM main.{OWNERS_TABLE}")}
+    record, exists = _owners_table(conn, path)
+    if exists:
+        owners = {fold(r[0]): r[1] for r in conn.execute(f"SELECT table_name, study FROM main.{_quote(record)}")}
     layers = {fold(r[0]): r[0] for r in rows}
     return Inventory(layers, {fold(r[0]): r[1] for r in rows}, tables,
                      {k: v for k, v in owners.items() if k in layers})
@@ -324,8 +335,8 @@ def _with_srs_id(blob: bytes | None, srs_id: int) -> bytes | None:
     return bytes(out)
 
 
-def _drop_layer(conn: sqlite3.Connection, name: str) -> None:
-    """Remove layer ``name`` from main: table or view, R-tree index, metadata rows, styles, ownership."""
+def _drop_layer(conn: sqlite3.Connection, name: str, record: str = OWNERS_TABLE) -> None:
+    """Remove layer ``name`` from main: table or view, R-tree index, metadata rows, styles, ownership (``record``)."""
     if _has_table(conn, "main", "gpkg_extensions"):
         rtrees = conn.execute("SELECT 'rtree_' || table_name || '_' || column_name FROM main.gpkg_extensions "
                               "WHERE lower(table_name) = lower(?) AND extension_name = 'gpkg_rtree_index'",
@@ -339,9 +350,71 @@ def _drop_layer(conn: sqlite3.Connection, name: str) -> None:
     for table, column in (("gpkg_extensions", "table_name"), ("gpkg_data_columns", "table_name"),
                           ("gpkg_metadata_reference", "table_name"), ("gpkg_ogr_contents", "table_name"),
                           ("gpkg_geometry_columns", "table_name"), (_STYLES, "f_table_name"),
-                          (OWNERS_TABLE, "table_name"), ("gpkg_contents", "table_name")):
+                          (record, "table_name"), ("gpkg_contents", "table_name")):
         if _has_table(conn, "main", table) and column in _columns(conn, "main", table):
             conn.execute(f"DELETE FROM main.{table} WHERE lower({column}) = lower(?)", (name,))
+
+
+def wkt2(definition: str | None) -> str:
+    """The WKT2 (ISO 19162:2019) of a CRS given in ``definition`` (WKT1), or ``"undefined"``.
+
+    What the GeoPackage CRS WKT extension's ``definition_12_063`` holds (it allows ``"undefined"``).
+    """
+    from pyproj import CRS
+    from pyproj.exceptions import CRSError as PyprojCRSError
+
+    if not definition or definition.strip().lower() == "undefined":
+        return "undefined"
+    try:
+        return CRS.from_wkt(definition).to_wkt("WKT2_2019")
+    except PyprojCRSError:
+        return "undefined"
+
+
+def _needs_wkt2(conn: sqlite3.Connection, srs_ids: set[int]) -> bool:
+    """Whether one of src's CRSs ``srs_ids`` is described in WKT2 only (WKT1 cannot hold it: S-JTSK/05's Krovak)."""
+    if "definition_12_063" not in _columns(conn, "src", "gpkg_spatial_ref_sys") or not srs_ids:
+        return False
+    marks = ", ".join("?" * len(srs_ids))
+    return conn.execute(f"SELECT 1 FROM src.gpkg_spatial_ref_sys WHERE srs_id IN ({marks}) AND "
+                        "lower(trim(definition)) = 'undefined' AND lower(trim(definition_12_063)) != 'undefined'",
+                        sorted(srs_ids)).fetchone() is not None
+
+
+def _add_crs_wkt_extension(conn: sqlite3.Connection) -> None:
+    """Give main's ``gpkg_spatial_ref_sys`` the OGC CRS WKT extension, as GDAL does when a CRS needs WKT2.
+
+    The table is made anew with the extension's columns (GeoPackage 1.4: the
+    WKT 1.1 extension, with ``epoch``), its rows kept and their WKT2 filled
+    in, and the extension registered in ``gpkg_extensions``. Inside the
+    caller's transaction: a failure leaves the file as it was.
+    """
+    version = conn.execute("PRAGMA main.user_version").fetchone()[0]
+    epoch = version >= 10400
+    columns = _columns(conn, "main", "gpkg_spatial_ref_sys")
+    conn.execute("CREATE TABLE main.urbangng_srs_new (srs_name TEXT NOT NULL, srs_id INTEGER NOT NULL PRIMARY KEY, "
+                 "organization TEXT NOT NULL, organization_coordsys_id INTEGER NOT NULL, definition TEXT NOT NULL, "
+                 f"description TEXT, definition_12_063 TEXT NOT NULL{', epoch DOUBLE' if epoch else ''})")
+    kept = [c for c in ("srs_name", "srs_id", "organization", "organization_coordsys_id", "definition",
+                        "description") if c in columns]
+    names = ", ".join(kept)
+    rows = conn.execute(f"SELECT {names} FROM main.gpkg_spatial_ref_sys").fetchall()
+    conn.executemany(f"INSERT INTO main.urbangng_srs_new ({names}, definition_12_063) VALUES "
+                     f"({', '.join('?' * (len(kept) + 1))})",
+                     [(*row, wkt2(row[kept.index("definition")])) for row in rows])
+    conn.execute("DROP TABLE main.gpkg_spatial_ref_sys")
+    conn.execute("ALTER TABLE main.urbangng_srs_new RENAME TO gpkg_spatial_ref_sys")
+    if not _has_table(conn, "main", "gpkg_extensions"):
+        conn.execute("CREATE TABLE main.gpkg_extensions (table_name TEXT, column_name TEXT, extension_name TEXT "
+                     "NOT NULL, definition TEXT NOT NULL, scope TEXT NOT NULL, CONSTRAINT ge_tce UNIQUE "
+                     "(table_name, column_name, extension_name))")
+    name = "gpkg_crs_wkt_1_1" if epoch else "gpkg_crs_wkt"
+    rows = [("definition_12_063", "http://www.geopackage.org/spec120/#extension_crs_wkt")]  # as GDAL writes them
+    if epoch:
+        rows.append(("epoch", "http://www.geopackage.org/spec/#extension_crs_wkt"))
+    for column, spec in rows:
+        conn.execute("INSERT OR IGNORE INTO main.gpkg_extensions VALUES ('gpkg_spatial_ref_sys', ?, ?, ?, "
+                     "'read-write')", (column, name, spec))
 
 
 def _srs_map(conn: sqlite3.Connection, srs_ids: set[int]) -> dict[int, int]:
@@ -351,9 +424,19 @@ def _srs_map(conn: sqlite3.Connection, srs_ids: set[int]) -> dict[int, int]:
     (organisation ``NONE``) by its definition, so writing the same layer again
     adds no row. A custom CRS numbered like another one in main is renumbered.
     """
+    if _needs_wkt2(conn, srs_ids) and "definition_12_063" not in _columns(conn, "main", "gpkg_spatial_ref_sys"):
+        _add_crs_wkt_extension(conn)
     common = [c for c in _columns(conn, "src", "gpkg_spatial_ref_sys")
               if c in _columns(conn, "main", "gpkg_spatial_ref_sys")]
     cols = ", ".join(_quote(c) for c in common)
+    # Columns main requires that src lacks: the OGC CRS WKT extension's definition_12_063 (GDAL adds it for
+    # CRSs beyond WKT1; so do QGIS and the bundled Bubeneč sample), which a new row must fill.
+    required = [row[1] for row in conn.execute("PRAGMA main.table_info(gpkg_spatial_ref_sys)")
+                if row[3] and row[4] is None and row[1] not in common and row[5] == 0]
+    unknown = [c for c in required if c != "definition_12_063"]
+    if unknown:
+        raise OutputExistsError(f"the GeoPackage's CRS table requires column(s) {', '.join(unknown)} of an "
+                                "extension urbangng does not know; nothing was changed: choose another output path")
     mapping = {}
     for srs_id in sorted(srs_ids):
         row = conn.execute(f"SELECT {cols} FROM src.gpkg_spatial_ref_sys WHERE srs_id = ?", (srs_id,)).fetchone()
@@ -378,8 +461,10 @@ def _srs_map(conn: sqlite3.Connection, srs_ids: set[int]) -> dict[int, int]:
             if custom:
                 rec["organization_coordsys_id"] = new_id
         rec["srs_id"] = new_id
-        conn.execute(f"INSERT INTO main.gpkg_spatial_ref_sys ({cols}) VALUES ({', '.join('?' * len(common))})",
-                     [rec[c] for c in common])
+        names = [*common, *required]
+        values = [rec[c] for c in common] + [wkt2(rec["definition"]) for _ in required]
+        conn.execute(f"INSERT INTO main.gpkg_spatial_ref_sys ({', '.join(_quote(c) for c in names)}) "
+                     f"VALUES ({', '.join('?' * len(names))})", values)
         mapping[srs_id] = new_id
     return mapping
 
@@ -481,16 +566,17 @@ def _merge(conn: sqlite3.Connection, target: Path, names: Sequence[str], *, over
                                       if owner == study and k not in {fold(n) for n in names}]
     # Every name is cleared, not only the layers found: a layer deleted by hand can leave its R-tree and
     # metadata rows behind, and those would clash with the new ones. (A table that is not a layer was refused.)
+    record, _ = _owners_table(conn, target)
     for name in [inv.layers.get(fold(n), n) for n in names] + stale:
-        _drop_layer(conn, name)
+        _drop_layer(conn, name, record)
     srs_ids = {row[0] for row in conn.execute(
         f"SELECT srs_id FROM src.gpkg_geometry_columns WHERE table_name IN ({', '.join('?' * len(names))})", names)}
     srs = _srs_map(conn, srs_ids)
     for name in names:
         _copy_layer(conn, name, srs)
     _copy_styles(conn, names)
-    conn.execute(_OWNERS_SQL)
-    conn.execute(f"INSERT OR REPLACE INTO main.{OWNERS_TABLE} SELECT * FROM src.{OWNERS_TABLE}")
+    conn.execute(f"CREATE TABLE IF NOT EXISTS main.{_quote(record)} {_OWNERS_COLUMNS}")
+    conn.execute(f"INSERT OR REPLACE INTO main.{_quote(record)} SELECT * FROM src.{OWNERS_TABLE}")
 
 
 def merge_layers(
@@ -555,5 +641,6 @@ def merge_layers(
     except sqlite3.Error as exc:
         if _is_lock_error(exc):
             raise _busy(target, timeout) from None
-        raise UrbanGNGError(f"could not write into {str(target)!r}: {describe_os_error(exc)}; nothing was changed") \
-            from None
+        need = Path(source).stat().st_size if Path(source).exists() else 0
+        raise UrbanGNGError(f"could not write into {str(target)!r}: {write_reason(exc, target.parent, need)}; "
+                            "nothing was changed") from None

@@ -240,7 +240,9 @@ def report_html(run: CaseRun) -> str:
     parts += ["<h3>Software</h3>", _table(_versions(), ("Package", "Version")),
               f"<p>Outputs, beside this page: <code>{escape(', '.join(relative(p, here) for p in run.paths))}</code>."
               "</p>"]
-    return (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{escape(case.name)}</title>"
+    return (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+            f"<meta name='{CASE_META}' content={quoteattr(relative(case.source, here))}>"
+            f"<title>{escape(case.name)}</title>"
             f"<style>{_STYLE}</style></head><body>{''.join(parts)}</body></html>\n")
 
 
@@ -248,6 +250,29 @@ def report_html(run: CaseRun) -> str:
 HASH_PREFIX = "# case hash (SHA-256 of the case and its inputs): "
 #: The resolved case's line that records the run: its seconds and key metrics (JSON), for a batch's summary.
 RUN_PREFIX = "# run (JSON): "
+#: The resolved case's line, and the report's ``<meta>`` name, that record which case file wrote them.
+CASE_PREFIX, CASE_META = "# case file: ", "urbangng-case"
+
+
+def written_by(path: Any) -> str | None:
+    """The case file (absolute) a report or resolved case at ``path`` records (None: none recorded, or no file)."""
+    import re
+    from html import unescape
+    from pathlib import Path
+
+    try:
+        with Path(path).open(encoding="utf-8", errors="surrogateescape") as f:
+            head = f.read(8192)
+    except OSError:
+        return None
+    for line in head.splitlines()[:6]:
+        if line.startswith(CASE_PREFIX):
+            return line[len(CASE_PREFIX):]
+    found = re.search(rf"<meta name='{CASE_META}' content=(\"[^\"]*\"|'[^']*')", head)
+    if not found:
+        return None
+    # The report names its case file from its own folder, as it names every file.
+    return str((Path(path).parent / unescape(found.group(1)[1:-1])).resolve())
 
 
 def resolved_toml(run: CaseRun) -> str:
@@ -269,7 +294,7 @@ def resolved_toml(run: CaseRun) -> str:
     record = json.dumps({"seconds": round(run.seconds, 2), "metrics": run.key_metrics()}, ensure_ascii=False)
     lines = ["# Resolved by urbangng run: the case exactly as it ran.",
              *([f"{HASH_PREFIX}{run.content_hash}"] if run.content_hash else []), f"{RUN_PREFIX}{record}",
-             "[study]",
+             f"{CASE_PREFIX}{run.case.source}", "[study]",
              f"name = {value(case.name)}", f"output = {value(str(case.output))}"]
     if case.seed is not None:
         lines.append(f"seed = {case.seed}")

@@ -3,6 +3,8 @@
 What every writer in urbangng relies on (the guarantees are listed in
 ``docs/reliability.md``):
 
+* :func:`check_path_text` refuses a path that is not valid UTF-8 or holds a
+  control character (both checks below call it);
 * :func:`check_input_path` refuses a missing, unreadable or non-regular input;
 * :func:`check_output_path` refuses, before any work, an output whose folder is
   missing or not writable, whose name is too long for the file system, or which
@@ -22,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import re
 import signal
 import stat
 import threading
@@ -37,6 +40,7 @@ __all__ = [
     "Terminated",
     "check_output_path",
     "check_input_path",
+    "check_path_text",
     "temporary_sibling",
     "remove_quietly",
     "replacing",
@@ -49,6 +53,8 @@ __all__ = [
     "fsync_folder",
     "NO_HARD_LINKS",
     "as_write_error",
+    "storage_trouble",
+    "write_reason",
 ]
 
 #: The signals a terminal or a scheduler sends to end a process.
@@ -248,6 +254,34 @@ def _name_limit(folder: Path) -> int:
         return 255
 
 
+#: Characters a path may not hold: the control characters (a newline would split the lines that record it).
+_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
+
+
+def check_path_text(path: str | PathLike[str], *, what: str, error: type[UrbanGNGError] = ParameterError) -> None:
+    """Raise ``error`` unless ``path`` is text urbangng can carry everywhere: valid UTF-8, no control character.
+
+    A Linux file name is any bytes but ``/`` and NUL; Python gives the bytes
+    that are not UTF-8 as lone surrogates, which GDAL, the reports and a
+    UTF-8 terminal cannot take, and a newline would split the one-line records
+    (the resolved case's, the report's). Such a path is refused before any
+    work, naming what to rename.
+    """
+    text = os.fspath(path)
+    if isinstance(text, bytes):
+        text = os.fsdecode(text)
+    what = what.rstrip(":")
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise error(f"{what} {text!r}: the path is not valid UTF-8 (a name in another system's encoding); urbangng "
+                    "reads and writes UTF-8 paths only: rename the file or folder") from None
+    found = _CONTROL.search(text)
+    if found:
+        raise error(f"{what} {text!r}: the path holds a control character ({found.group()!r}); urbangng takes "
+                    "paths without newlines, tabs or other control characters: rename the file or folder")
+
+
 def check_output_path(path: str | PathLike[str], *, what: str = "output", reserve: int = 0) -> Path:
     """Raise unless a file could be written at ``path``; return it as a ``Path``.
 
@@ -258,6 +292,8 @@ def check_output_path(path: str | PathLike[str], *, what: str = "output", reserv
     now, if anything, is a regular file. Nothing at ``path`` is opened, so a FIFO
     or a device there cannot hang the check.
     """
+    check_path_text(path, what=what)
+    check_path_text(Path(path).absolute(), what=what)
     path = Path(path)
     limit = _name_limit(path.parent if str(path.parent) else Path("."))
     size = len(os.fsencode(path.name))
@@ -303,6 +339,8 @@ def check_input_path(path: str | PathLike[str], *, what: str = "input file") -> 
     several inputs fails at once. A FIFO or device is refused: reading it could
     wait forever.
     """
+    check_path_text(path, what=what, error=InputFileError)
+    check_path_text(Path(path).absolute(), what=what, error=InputFileError)
     path = Path(path)
     try:
         mode = os.stat(path).st_mode
@@ -370,6 +408,48 @@ def replace_together(moves: Sequence[tuple[Path, Path]]) -> None:
         pass
 
 
-def as_write_error(exc: BaseException, path: Path) -> UrbanGNGError:
+#: Room (bytes) a write keeps free beyond what it writes: with less, a failure of SQLite or GDAL (which say
+#: "disk I/O error", "Failed to commit transaction", "no such table") is taken for a full disk.
+SPARE_BYTES = 8 << 20
+
+
+def storage_trouble(folder: str | PathLike[str], need: int = 0) -> str | None:
+    """Why a write into ``folder`` of about ``need`` bytes may have failed for lack of room, or None.
+
+    A full disk (less free than twice ``need`` and :data:`SPARE_BYTES`: SQLite's journal holds a copy of
+    what changes) or a file-size limit of this process (``ulimit -f``).
+    """
+    import shutil
+
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        free = None
+    if free is not None and free < 2 * need + SPARE_BYTES:
+        return f"the disk is full ({free / 2**20:,.1f} MiB free; the quota may be reached): free some space and " \
+               "try again"
+    try:
+        import resource
+
+        soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    except (ImportError, OSError, ValueError):
+        return None
+    if soft != resource.RLIM_INFINITY:
+        return (f"the file grew past the size this process may write ({soft:,} bytes, a file-size limit: ulimit "
+                "-f); raise the limit, or free the room, and try again")
+    return None
+
+
+def write_reason(exc: BaseException, folder: str | PathLike[str], need: int = 0) -> str:
+    """The one-line reason of a failed write: the OS's when it says one, else lack of room when that is why."""
+    reason = describe_os_error(exc)
+    code = getattr(exc, "errno", None)
+    if code in (errno.EACCES, errno.EPERM, errno.EROFS) or reason.startswith(("the disk is full", "the file grew")):
+        return reason
+    return storage_trouble(folder, need) or reason
+
+
+def as_write_error(exc: BaseException, path: Path, need: int = 0) -> UrbanGNGError:
     """An :class:`UrbanGNGError` for a failed write of ``path``, with a one-line reason."""
-    return UrbanGNGError(f"could not write {str(path)!r}: {describe_os_error(exc)}; nothing was changed")
+    return UrbanGNGError(f"could not write {str(path)!r}: {write_reason(exc, path.parent, need)}; nothing was "
+                         "changed")

@@ -112,6 +112,10 @@ def check_tiles(tiles: Any, *, scheduler: Any = None, workers: Any = None) -> No
     if scheduler is not None and workers is not None:
         raise ParameterError(f"workers={workers} starts a LocalCluster, and scheduler={scheduler!r} names a running "
                              "one: give one of them")
+    if tiles is None and (scheduler is not None or workers is not None):
+        given = "scheduler" if scheduler is not None else "workers"
+        raise ParameterError(f"{given} applies to a tiled run only (tiles=N or 'auto'; --tiles on the command "
+                             f"line), and none was asked for: drop {given}, or give tiles")
 
 
 def n_tiles(tiles: int | str, n_points: int) -> int:

@@ -72,7 +72,8 @@ _FITTED_ATTRIBUTES = frozenset({
     "n_iter_", "epoch_length_", "n_epochs_", "n_grid_refills_", "n_lloyd_iter_",
 })
 #: Most Lloyd iterations of the polish: each costs one query of every point.
-_MAX_LLOYD_ITER = 10_000
+#: The most Lloyd iterations a polish may run (``lloyd_iter``).
+MAX_LLOYD_ITER = 10_000
 
 
 def check_gng_parameters(
@@ -135,8 +136,8 @@ def check_gng_parameters(
     if n_jobs != -1:
         check_integer("n_jobs", n_jobs, low=1, none=True,
                       what="a positive integer, -1 (every core) or None (1)")
-    check_integer("lloyd_iter", lloyd_iter, low=0, high=_MAX_LLOYD_ITER,
-                  what=f"an integer from 0 (no polish, the paper) to {_MAX_LLOYD_ITER:,}")
+    check_integer("lloyd_iter", lloyd_iter, low=0, high=MAX_LLOYD_ITER,
+                  what=f"an integer from 0 (no polish, the paper) to {MAX_LLOYD_ITER:,}")
     total = int(n_iter) if n_iter is not None else 3000 * m
     length = int(epoch_length) if epoch_length is not None else 100 * m
     n_epochs = -(-total // length)

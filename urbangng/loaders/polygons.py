@@ -18,7 +18,7 @@ import shapely
 from urbangng._errors import DataError, ParameterError
 from urbangng._validation import column_hint
 from urbangng.loaders.osm import is_osm_file, read_osm_layer
-from urbangng.loaders.vector import flat, read_layer
+from urbangng.loaders.vector import finite, flat, read_layer
 from urbangng.projection import declare_crs, require_metric_crs, to_metric
 
 if TYPE_CHECKING:
@@ -138,14 +138,15 @@ def read_source(source: Any, layer: str | None, *, osm_layer: str | None,
     """A layer from a file, an OSM extract (its ``osm_layer``, unless ``layer`` names another) or a GeoDataFrame.
 
     A GeoDataFrame is copied, never changed; every source comes back in 2-D
-    (:func:`urbangng.loaders.vector.flat`).
+    (:func:`urbangng.loaders.vector.flat`), without the features that have a NaN or infinite coordinate
+    (:func:`urbangng.loaders.vector.finite`).
     """
     import geopandas as gpd
 
     if isinstance(source, gpd.GeoDataFrame):
-        return flat(source.copy())
+        return flat(finite(source.copy()))
     if isinstance(source, gpd.GeoSeries):
-        return flat(gpd.GeoDataFrame(geometry=source))
+        return flat(finite(gpd.GeoDataFrame(geometry=source)))
     if not isinstance(source, (str, PathLike)):
         raise ParameterError(f"source must be a file path or a GeoDataFrame, got {type(source).__name__}")
     if is_osm(source):

@@ -31,6 +31,7 @@ from __future__ import annotations
 import json
 import logging
 import re
+import warnings
 from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -43,6 +44,7 @@ from pyogrio.errors import DataLayerError, DataSourceError
 from urbangng._errors import DataError, InputFileError
 from urbangng.loaders.osm import OSM_LAYERS, is_osm_file, read_osm_layer
 from urbangng.projection import DEFAULT_CRS_ATTR
+from urbangng.safefiles import check_input_path
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -101,9 +103,7 @@ def read_layer(path: str | PathLike[str], *, layer: str | None = None,
     DataError
         The layer has no feature with a geometry.
     """
-    path = Path(path)
-    if not path.exists():
-        raise InputFileError(f"input file {str(path)!r} does not exist")
+    path = check_input_path(path)
     if encoding is not None:
         encoding = _check_encoding(encoding)
     if is_osm_file(path):
@@ -130,9 +130,12 @@ def read_layer(path: str | PathLike[str], *, layer: str | None = None,
         )
     text_encoding = _text_encoding(path, layer, encoding)
     try:
-        # "fix": a ring of fewer than 4 points is otherwise a GEOSException out of the WKB parser.
-        gdf = pyogrio.read_dataframe(path, layer=layer, on_invalid="fix",
-                                     **({"encoding": text_encoding} if text_encoding else {}))
+        # "fix": a ring of fewer than 4 points is otherwise a GEOSException out of the WKB parser. A vertex of
+        # NaN makes shapely warn as it parses: such features are dropped next (_finite), and said so.
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "invalid value encountered", RuntimeWarning)
+            gdf = pyogrio.read_dataframe(path, layer=layer, on_invalid="fix",
+                                         **({"encoding": text_encoding} if text_encoding else {}))
     except (DataSourceError, DataLayerError, OSError) as exc:
         raise InputFileError(f"cannot read layer {layer!r} of {str(path)!r}: {_first_line(exc)}") from None
     except (LookupError, UnicodeDecodeError) as exc:
@@ -143,7 +146,28 @@ def read_layer(path: str | PathLike[str], *, layer: str | None = None,
         if fmt is not None:
             gdf.attrs[DEFAULT_CRS_ATTR] = fmt
             log.debug("%s has no \"crs\" member: its EPSG:4326 is only the %s default", path.name, fmt)
-    return flat(_non_empty(_valid(gdf), path, layer))
+    return flat(_non_empty(_valid(finite(gdf)), path, layer))
+
+
+def finite(gdf: gpd.GeoDataFrame) -> gpd.GeoDataFrame:
+    """``gdf`` without the features that have a NaN or infinite coordinate (no place a planner can use), logged.
+
+    Returns ``gdf`` itself when every coordinate is finite (or it has no active geometry column).
+    """
+    import geopandas as gpd
+
+    if not isinstance(gdf, gpd.GeoDataFrame) or gdf.geometry.name not in gdf.columns or not len(gdf):
+        return gdf
+    geoms = np.asarray(gdf.geometry.values)
+    xy, owner = shapely.get_coordinates(geoms, include_z=False, return_index=True)
+    bad = np.unique(owner[~np.isfinite(xy).all(axis=1)])
+    if not len(bad):
+        return gdf
+    rows = ", ".join(str(i) for i in bad[:5]) + (", ..." if len(bad) > 5 else "")
+    log.info("skipped %d features with NaN or infinite coordinates (rows %s)", len(bad), rows)
+    keep = np.ones(len(gdf), bool)
+    keep[bad] = False
+    return gdf[keep]
 
 
 def flat(gdf: gpd.GeoDataFrame) -> gpd.GeoDataFrame:
