@@ -33,7 +33,7 @@ def main() -> None:
               "repeat": 7, "median_s": {}}
     for name, args in COMMANDS.items():
         def job(args=args):
-            subprocess.run([sys.executable, "-m", "urbangng.cli", *args], check=True, stdout=subprocess.DEVNULL)
+            subprocess.run([sys.executable, "-m", "urbangng.faces.cli", *args], check=True, stdout=subprocess.DEVNULL)
         _, median, runs = timed(job, repeat=7)
         report["median_s"][name] = round(median, 3)
         print(f"{name:28s} median {median:.3f} s (runs {', '.join(f'{t:.3f}' for t in runs)})")

@@ -43,7 +43,7 @@ from scipy.spatial import cKDTree
 import urbangng as ug
 from urbangng import datasets
 from urbangng.datasets import _CENTRE, _HALF_SIZE, _river_y
-from urbangng.layers import AUTO_CLIP_NEIGHBOUR
+from urbangng.mesh.layers import AUTO_CLIP_NEIGHBOUR
 
 RESULTS = Path(__file__).resolve().parent / "results"
 FACTORS = (0.5, 0.6, 0.7, 0.8)

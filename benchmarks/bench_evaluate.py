@@ -13,7 +13,7 @@ region once computed); the copies are made before the clock starts. One
 warm-up run (numba's cache, imports), then the median of ``--repeat`` runs.
 Each run is also split into its two parts: the covered regions
 (:meth:`TriangleMesh.region <urbangng.TriangleMesh.region>`, computed in
-:mod:`urbangng.mesh`) and the measures on meshes whose regions are known.
+:mod:`urbangng.mesh.triangles`) and the measures on meshes whose regions are known.
 
 The machine may be shared: the load average before and after each case is
 recorded beside the times, and so is the CPU time of each evaluate (all its

@@ -48,8 +48,8 @@ from numba import njit
 from scipy.spatial import Delaunay, cKDTree
 
 from urbangng import TriangleMesh
-from urbangng._validation import merge_coincident
-from urbangng.mesh import delaunay_simplices
+from urbangng._support.points import merge_coincident
+from urbangng.mesh.delaunay import delaunay_simplices
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -255,8 +255,8 @@ def graph_kth_neighbour(points, tri, k):
 
 
 def clip_keep(mesh: TriangleMesh, spacing: np.ndarray) -> np.ndarray:
-    """clip="auto"'s rule (urbangng.layers) for a given per-vertex spacing."""
-    from urbangng.layers import AUTO_CLIP_FACTOR
+    """clip="auto"'s rule (urbangng.mesh.layers) for a given per-vertex spacing."""
+    from urbangng.mesh.layers import AUTO_CLIP_FACTOR
 
     tri = mesh.triangles
     p = mesh.points[tri]
@@ -265,7 +265,7 @@ def clip_keep(mesh: TriangleMesh, spacing: np.ndarray) -> np.ndarray:
 
 
 def bench_clip(n: int, repeat: int) -> dict:
-    from urbangng.layers import AUTO_CLIP_NEIGHBOUR as k
+    from urbangng.mesh.layers import AUTO_CLIP_NEIGHBOUR as k
 
     points = clustered_points(n)
     mesh = TriangleMesh.from_points(points, crs=32633)

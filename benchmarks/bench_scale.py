@@ -114,7 +114,7 @@ def write_towns(folder: Path, n_towns: int, buildings: int) -> None:
 
 
 def bench_batch(n_towns: int, buildings: int, repeat: int) -> dict:
-    from urbangng.batch import run_batch
+    from urbangng.faces.batch import run_batch
 
     root = Path(tempfile.mkdtemp(prefix="bench_scale_batch_"))
     try:
@@ -166,7 +166,7 @@ def region(n: int, seed: int = 0, side: float = 100_000.0) -> tuple[np.ndarray, 
 
 
 def weighted_qe(xy: np.ndarray, w: np.ndarray, nodes: np.ndarray, chunk: int = 2_000_000) -> float:
-    from urbangng.tiling import nearest_sums
+    from urbangng.gng.tiling import nearest_sums
 
     total = np.zeros(4)
     for start in range(0, len(xy), chunk):
@@ -215,7 +215,7 @@ def _untiled_task(xy: np.ndarray, w: np.ndarray, m: int, seed: int) -> tuple[np.
 def bench_region(n: int, m: int, seed: int, tiles: str | int = "auto") -> dict:
     from distributed import Client, LocalCluster
 
-    from urbangng.tiling import plan_tiles, train_tiled
+    from urbangng.gng.tiling import plan_tiles, train_tiled
 
     start = time.perf_counter()
     xy, w = region(n, seed)
@@ -265,7 +265,7 @@ def bench_mesh(n: int, m: int, seed: int) -> dict:
     from distributed import Client, LocalCluster
 
     from urbangng import TriangleMesh, simplify, write_layers
-    from urbangng.tiling import train_tiled
+    from urbangng.gng.tiling import train_tiled
 
     xy, w = region(n, seed, side=100_000.0 * np.sqrt(n / 10_000_000))
     start = time.perf_counter()
@@ -310,7 +310,7 @@ def bench_mesh(n: int, m: int, seed: int) -> dict:
 # ------------------------------------------------------------------ rules
 def bench_rules(n: int, m: int, tiles: int, seed: int) -> dict:
     """The seam rule's choices on one region: the nodes' shares (node mass or raw weight), its cell, the polish."""
-    import urbangng.tiling as tiling
+    import urbangng.gng.tiling as tiling
     from urbangng import GNG2D
 
     xy, w = region(n, seed)

@@ -148,7 +148,7 @@ def spopt_mclp(xy: np.ndarray, w: np.ndarray, radius: float, p: int) -> dict:
 
 def density_rule(result, buildings: gpd.GeoDataFrame, dwellings: str | None, n_cells: int = 100) -> dict:
     """Spearman of APs per km² with dwellings per km² over square cells holding dwellings."""
-    from urbangng.domains._catchments import square_grid
+    from urbangng.domains._cells import square_grid
 
     area = result.study_area
     grid = square_grid(area, n_cells=n_cells)

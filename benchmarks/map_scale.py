@@ -1,6 +1,6 @@
 """The report's maps at every scale: the bundled studies and a synthetic city of tens of thousands of buildings.
 
-Renders each analysis's map exactly as the case-study report draws it (:func:`urbangng.report.figure_png`) to
+Renders each analysis's map exactly as the case-study report draws it (:func:`urbangng.faces.report.figure_png`) to
 PNG files, for a person to look at: that the coverage and the buildings out of reach stay visible under 500 or
 5,000 access points, that markers do not blanket the map, that the map fills its figure with no blank bands,
 and that the colour bar and the scale bar sit where they hide nothing.
@@ -44,7 +44,7 @@ def synthetic_buildings(n: int, seed: int = 0):
 
 
 def render(out: Path, name: str, run) -> None:
-    from urbangng.report import figure_png
+    from urbangng.faces.report import figure_png
 
     start = time.perf_counter()
     (out / f"{name}_{run.analysis.name}.png").write_bytes(figure_png(run))
@@ -54,8 +54,8 @@ def render(out: Path, name: str, run) -> None:
 def main() -> None:
     import dataclasses
 
-    from urbangng.analyses import run_analysis
-    from urbangng.casestudy import example, load_case, run_case
+    from urbangng.analyses.registry import run_analysis
+    from urbangng.faces.casestudy import example, load_case, run_case
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="maps", type=Path, help="folder for the PNG files (default maps/)")

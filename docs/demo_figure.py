@@ -14,7 +14,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pyogrio  # noqa: E402
 
-from urbangng import datasets, load_buildings, palette  # noqa: E402
+from urbangng import datasets, load_buildings
+from urbangng.output import palette  # noqa: E402
 
 
 def main(gpkg: str) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from urbangng.gng import _kernels
+from urbangng.gng import _sampling
 from urbangng.gng.estimator import _xoshiro_state
 
 _MASK = (1 << 64) - 1
@@ -60,7 +60,7 @@ def reference_fit(points, weights, *, n_nodes, eps_winner, eps_neighbor, epoch_l
         prob, alias = np.empty(0), np.empty(0, np.int64)
     else:
         w = np.asarray(weights, dtype=np.float64)
-        prob, alias = _kernels.build_alias_table(w)
+        prob, alias = _sampling.build_alias_table(w)
     if init == "sample":
         p = None if weights is None else w / w.sum()
         nodes = pts[rng.choice(n, size=m, replace=False, p=p)].copy()

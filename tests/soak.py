@@ -41,7 +41,7 @@ def _layer(n: int, seed: int):
 
 def writer(target: str, writer_id: int, rounds: int) -> None:
     from urbangng import OutputBusyError, write_layers
-    from urbangng.safefiles import signals_as_exceptions
+    from urbangng._support.signals import signals_as_exceptions
 
     with signals_as_exceptions():
         for r in range(rounds):

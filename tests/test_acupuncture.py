@@ -9,9 +9,9 @@ import shapely
 from conftest import UTM33N, grid_centres, spatial_layers, square_footprints
 
 from urbangng import DataError, ParameterError, datasets, load_buildings, load_parcels
-from urbangng.cli import main
 from urbangng.domains import hotspot_stability, hotspots
 from urbangng.domains._catchments import nearest
+from urbangng.faces.cli import main
 
 CENTRES = np.array([[300.0, 300.0], [1500.0, 400.0], [900.0, 1500.0]])
 

@@ -12,9 +12,11 @@ import pytest
 
 from urbangng import datasets
 from urbangng._errors import ParameterError
-from urbangng.analyses import ANALYSES, FACE_PARAMETERS, input_parameters, load_input, run_analysis
-from urbangng.casestudy import load_case, run_case
-from urbangng.cli import build_parser, main
+from urbangng.analyses.inputs import input_parameters, load_input
+from urbangng.analyses.parameters import FACE_PARAMETERS
+from urbangng.analyses.registry import ANALYSES, run_analysis
+from urbangng.faces.casestudy import load_case, run_case
+from urbangng.faces.cli import build_parser, main
 from urbangng.gng import GNG2D
 
 HELSINKI = str(datasets.get_path("helsinki"))
@@ -36,8 +38,8 @@ def _sample(p):
 def test_the_parameters_are_the_functions_signatures_plus_gng2d_and_the_runs_own(name):
     analysis = ANALYSES[name]
     expected = []
-    for path in analysis.functions:
-        for p in list(inspect.signature(_function(path)).parameters.values())[1:]:
+    for function in analysis.functions():
+        for p in list(inspect.signature(function).parameters.values())[1:]:
             if p.kind is not p.VAR_KEYWORD and p.name not in FACE_PARAMETERS and p.name not in expected:
                 expected.append(p.name)
     expected += [p.name for p in analysis.extra]
@@ -188,7 +190,8 @@ def test_a_case_key_of_the_wrong_type_names_the_analysis_and_key(tmp_path):
 
 
 def test_help_answers_without_importing_the_science_stack():
-    code = ("import sys\nfrom urbangng.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+    code = ("import sys\nfrom urbangng.faces.cli import main\ntry:\n    main(['--help'])\n"
+            "except SystemExit:\n    pass\n"
             "heavy = [m for m in ('numpy', 'scipy', 'geopandas', 'shapely', 'osmnx') if m in sys.modules]\n"
             "print('HEAVY', heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
@@ -199,11 +202,11 @@ def test_help_answers_without_importing_the_science_stack():
 def test_progress_bars_stay_off_a_redirected_stderr(tmp_path):
     err = tmp_path / "err.txt"
     with err.open("w") as stream:
-        subprocess.run([sys.executable, "-m", "urbangng.cli", "density", HELSINKI, "-n", "5", "-o",
+        subprocess.run([sys.executable, "-m", "urbangng.faces.cli", "density", HELSINKI, "-n", "5", "-o",
                         str(tmp_path / "d.gpkg"), "--seed", "0"], stderr=stream, check=True)
     assert "it/s" not in err.read_text() and "\r" not in err.read_text()
     with err.open("w") as stream:
-        subprocess.run([sys.executable, "-m", "urbangng.cli", "density", HELSINKI, "-n", "5", "-o",
+        subprocess.run([sys.executable, "-m", "urbangng.faces.cli", "density", HELSINKI, "-n", "5", "-o",
                         str(tmp_path / "e.gpkg"), "--seed", "0", "--progress"], stderr=stream, check=True)
     assert "GNG2D training" in err.read_text()
 
@@ -275,7 +278,8 @@ def test_a_signal_that_lands_in_a_library_import_still_ends_as_the_signal(monkey
     import os
     import signal
 
-    import urbangng.cli as cli
+    import urbangng.faces.cli as cli
+    import urbangng.faces.commands as commands
 
     def import_interrupted(args):
         try:
@@ -287,7 +291,7 @@ def test_a_signal_that_lands_in_a_library_import_still_ends_as_the_signal(monkey
             raise ImportError("initialization failed") from exc
         return 0
 
-    monkeypatch.setattr(cli, "_cmd_datasets", import_interrupted)
+    monkeypatch.setattr(commands, "datasets_command", import_interrupted)
     assert cli.main(["datasets"]) == 128 + signal.SIGTERM
     assert capsys.readouterr().err == "urbangng: terminated by SIGTERM; no output was left half-written\n"
 
@@ -320,7 +324,7 @@ def test_case_files_that_cannot_run_are_refused_before_any_work(tmp_path, body, 
 
 
 def test_help_lines_are_whole_sentences():
-    from urbangng.analyses import first_sentence
+    from urbangng.analyses.parameters import first_sentence
 
     assert first_sentence("Most weight one AP may serve (e.g. dwellings per AP). More.") == \
         "Most weight one AP may serve (e.g. dwellings per AP)."

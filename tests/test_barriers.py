@@ -116,8 +116,8 @@ def test_bad_barriers_are_refused_with_what_to_do(bad, error, match):
 
 
 def test_the_cli_reads_a_barrier_file(tmp_path):
-    from urbangng.cli import main
-    from urbangng.loaders.meshes import read_mesh
+    from urbangng.faces.cli import main
+    from urbangng.mesh.stored import read_mesh
 
     streets, water = tmp_path / "streets.gpkg", tmp_path / "river.gpkg"
     street_grid().to_file(streets, engine="pyogrio")
@@ -161,7 +161,7 @@ def test_the_helsinki_rail_yard_is_not_meshed_over():
 
 def test_the_command_line_takes_the_extract_as_its_own_barriers(tmp_path):
     from urbangng import datasets
-    from urbangng.cli import main
+    from urbangng.faces.cli import main
 
     path = str(datasets.get_path("helsinki"))
     out = tmp_path / "simplified.gpkg"
@@ -223,7 +223,7 @@ def test_catchments_stop_at_a_river():
 
 
 def test_the_density_command_takes_barriers(tmp_path):
-    from urbangng.cli import main
+    from urbangng.faces.cli import main
 
     buildings, barriers, _ = river_town()
     homes, river_file = tmp_path / "homes.gpkg", tmp_path / "river.gpkg"

@@ -10,9 +10,9 @@ import shapely
 from conftest import UTM33N, spatial_layers
 
 from urbangng import CRSError, DataError, ParameterError, datasets, load_buildings, load_roads
-from urbangng.cli import main
 from urbangng.domains import design_network
 from urbangng.domains._links import greedy_triangulation_links, mst_links
+from urbangng.faces.cli import main
 
 
 def street_grid(n: int = 12, step: float = 100.0, main_every: int | None = 4, crs=UTM33N):

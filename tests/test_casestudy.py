@@ -12,8 +12,8 @@ import pytest
 from conftest import spatial_layers
 
 from urbangng import InputFileError, OutputExistsError, ParameterError
-from urbangng.casestudy import load_case, run_case
-from urbangng.cli import main
+from urbangng.faces.casestudy import load_case, run_case
+from urbangng.faces.cli import main
 
 EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "case_studies").glob("*.toml"))
 EXAMPLES = [p for p in EXAMPLES if not p.name.endswith(".resolved.toml")]
@@ -208,7 +208,7 @@ def test_a_warning_is_given_once_per_study_and_the_report_names_files_from_its_o
 
     import schema_layers
 
-    from urbangng.casestudy import run_case
+    from urbangng.faces.casestudy import run_case
 
     (tmp_path / "study").mkdir()
     bd_topo = schema_layers.write_bd_topo(tmp_path).path  # NB_LOGTS on 25 of its 40 buildings

@@ -15,11 +15,11 @@ import shapely
 from conftest import spatial_layers
 
 from urbangng import datasets, load_buildings
-from urbangng.cli import main
+from urbangng.faces.cli import main
 
 
 def run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "urbangng.cli", *args], capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "urbangng.faces.cli", *args], capture_output=True, text=True)
 
 
 def test_version():
@@ -61,7 +61,7 @@ def test_simplify_to_geojson(bubenec_path, tmp_path):
         "b_edges.geojson", "b_edges.qml", "b_nodes.geojson", "b_nodes.qml", "b_outline_vertices.geojson",
         "b_outline_vertices.qml", "b_triangles.geojson", "b_triangles.qml"]
     # And read back: the outline vertices follow the nodes.
-    from urbangng.loaders.meshes import read_mesh
+    from urbangng.mesh.stored import read_mesh
 
     mesh = read_mesh(tmp_path / "b.geojson", vertices="nodes", outline_vertices="outline_vertices").mesh
     assert mesh.n_vertices > 50 and mesh.triangles.max() >= 50
@@ -244,7 +244,7 @@ def test_output_into_a_closed_pipe_is_quiet():
     read_end, write_end = os.pipe()
     os.close(read_end)
     try:
-        proc = subprocess.run([sys.executable, "-m", "urbangng.cli", "datasets"], stdout=write_end,
+        proc = subprocess.run([sys.executable, "-m", "urbangng.faces.cli", "datasets"], stdout=write_end,
                               stderr=subprocess.PIPE, text=True)
     finally:
         os.close(write_end)
@@ -352,7 +352,7 @@ def test_messages_speak_of_layers_kinds_and_flags(bubenec_path, tmp_path, capsys
 
 
 def test_the_help_speaks_of_columns_and_flags_not_python():
-    from urbangng.cli import build_parser
+    from urbangng.faces.cli import build_parser
 
     for command in ("mesh", "density", "hotspots", "wifi", "bikepaths"):
         text = build_parser({command})._subparsers._group_actions[0].choices[command].format_help()
@@ -364,7 +364,7 @@ def test_the_help_speaks_of_columns_and_flags_not_python():
 
 def test_one_street_network_is_counted_alike_in_the_log_the_summary_and_the_report(tmp_path, capsys):
     from urbangng import load_roads
-    from urbangng.casestudy import run_case
+    from urbangng.faces.casestudy import run_case
 
     leeds = datasets.get_path("leeds")
     n = load_roads(leeds).n_streets

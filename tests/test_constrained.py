@@ -200,8 +200,8 @@ def test_evaluate_reports_the_ground_bridged_and_missed():
 
 
 def test_constrained_layers_are_written_and_read_back(tmp_path):
-    from urbangng.cli import main
-    from urbangng.loaders.meshes import read_simplification
+    from urbangng.faces.cli import main
+    from urbangng.mesh.stored import read_simplification
 
     out = tmp_path / "constrained.gpkg"
     code = main(["simplify", str(datasets.get_path("bubenec")), "--layer", "plots", "--kind", "geometries",
@@ -221,8 +221,8 @@ def test_constrained_layers_are_written_and_read_back(tmp_path):
 
 
 def test_an_outline_layer_left_by_an_earlier_run_is_not_read(tmp_path):
-    from urbangng.cli import main
-    from urbangng.loaders.meshes import read_simplification
+    from urbangng.faces.cli import main
+    from urbangng.mesh.stored import read_simplification
 
     out = tmp_path / "study.gpkg"
     common = ["simplify", str(datasets.get_path("bubenec")), "--layer", "plots", "--kind", "geometries",
@@ -237,7 +237,7 @@ def test_an_outline_layer_left_by_an_earlier_run_is_not_read(tmp_path):
 def test_the_command_line_polishes_only_the_constrained_mesh(tmp_path):
     import geopandas as gpd
 
-    from urbangng.cli import main
+    from urbangng.faces.cli import main
 
     source = str(datasets.get_path("bubenec"))
     mesh = mesh_from(load_parcels(source, layer="plots"), points="vertices", clip=None)

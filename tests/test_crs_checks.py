@@ -25,7 +25,7 @@ from urbangng import (
     read_layer,
     to_metric,
 )
-from urbangng.projection import DEFAULT_CRS_ATTR, check_coordinates, declare_crs
+from urbangng.loaders.projection import DEFAULT_CRS_ATTR, check_coordinates, declare_crs
 
 #: Blocks of about 100 m in central Prague, as longitude/latitude degrees.
 PRAGUE_LONLAT = [(14.40 + 0.0015 * i, 50.08 + 0.001 * j) for i in range(6) for j in range(6)]

@@ -8,7 +8,7 @@ import pytest
 import shapely
 
 from urbangng import ParameterError, TriangleMesh, datasets
-from urbangng.cli import main
+from urbangng.faces.cli import main
 
 
 def test_every_sample_is_there_and_readable():

@@ -11,7 +11,9 @@ from conftest import UTM33N, grid_centres, spatial_layers, square_footprints
 
 from urbangng import DataError, ParameterError, datasets, load_buildings
 from urbangng.domains import concentration_nodes, hotspots
-from urbangng.domains._catchments import cv, even_points, nearest, voronoi_catchments
+from urbangng.domains._balance import cv
+from urbangng.domains._catchments import nearest
+from urbangng.domains._cells import even_points, voronoi_catchments
 
 
 @pytest.fixture(scope="module")
@@ -227,7 +229,7 @@ def test_unusable_dwellings_are_left_out(uniform, caplog):
 
 
 def test_cli_study_area(uniform, tmp_path, capsys):
-    from urbangng.cli import main
+    from urbangng.faces.cli import main
 
     src, area, out = tmp_path / "b.gpkg", tmp_path / "area.geojson", tmp_path / "d.gpkg"
     uniform.to_file(src)
@@ -340,7 +342,7 @@ def test_density_reports_the_walking_share_beside_the_straight_one():
 
 
 def test_cli_prints_the_balance_sentence_and_the_walking_share(tmp_path, capsys):
-    from urbangng.cli import main
+    from urbangng.faces.cli import main
 
     src = str(datasets.get_path("helsinki"))
     out = tmp_path / "d.gpkg"
@@ -350,8 +352,8 @@ def test_cli_prints_the_balance_sentence_and_the_walking_share(tmp_path, capsys)
 
 
 def test_balancing_keeps_each_node_on_its_side_of_a_barrier():
-    from urbangng.barriers import corridor_parts
     from urbangng.domains._catchments import _part_of
+    from urbangng.mesh.barriers import corridor_parts
 
     rng = np.random.default_rng(2)
     north = rng.random((300, 2)) * [1000, 400] + [0, 600]

@@ -138,13 +138,23 @@ def test_not_fitted_error_is_one_of_the_package_errors():
     assert issubclass(NotFittedError, UrbanGNGError) and issubclass(NotFittedError, AttributeError)
 
 
-def test_check_gng_parameters_takes_every_init_parameter():
-    assert list(inspect.signature(check_gng_parameters).parameters) == [*INIT_PARAMETERS, "count_name"]
+def test_check_gng_parameters_takes_every_init_parameter_declared_once():
+    from urbangng.gng.parameters import GNG_CONSTRAINTS
+
+    # Each parameter but the node count is declared once, as data; the check reads GNG2D's own signature.
+    assert sorted(GNG_CONSTRAINTS) == sorted(set(INIT_PARAMETERS) - {"n_nodes"})
+    assert GNG2D._parameter_constraints is GNG_CONSTRAINTS
+    defaults = {name: p.default for name, p in inspect.signature(GNG2D).parameters.items() if name != "n_nodes"}
+    check_gng_parameters(10, **defaults)
+    with pytest.raises(TypeError):
+        check_gng_parameters(10, eps_winer=0.1)  # a typo is no GNG2D parameter
+    with pytest.raises(ParameterError, match="n_points must be an integer >= 3"):
+        check_gng_parameters(2, count_name="n_points")
 
 
 def test_every_parameter_doc_opens_with_its_range_and_default():
     # The command line shows the first sentence of each description as the option's help.
-    from urbangng.analyses import _docstring_help, first_sentence
+    from urbangng.analyses.parameters import _docstring_help, first_sentence
 
     docs = _docstring_help(GNG2D.__doc__)
     assert sorted(docs) == sorted(INIT_PARAMETERS)

@@ -11,7 +11,7 @@ import shapely
 from conftest import UTM33N, grid_centres, square_footprints
 
 from urbangng import TriangleMesh, UrbanGNGWarning, load_roads, reconstruct, simplify
-from urbangng._validation import info_as_debug
+from urbangng._support.feedback import info_as_debug
 from urbangng.domains import concentration_nodes, design_network, hotspot_stability, site_access_points
 
 #: A short training: these tests are about what is said, not about the nodes.
@@ -136,7 +136,7 @@ def test_info_as_debug_drops_inner_info_for_a_root_level_configuration(caplog):
     # The usual script setup, logging.basicConfig(level=INFO): the level is the root's, not urbangng's.
     with caplog.at_level(logging.INFO):
         with info_as_debug():
-            logging.getLogger("urbangng.mesh").info("inner")
-        logging.getLogger("urbangng.mesh").info("outer")
+            logging.getLogger("urbangng.mesh.triangles").info("inner")
+        logging.getLogger("urbangng.mesh.triangles").info("outer")
     assert [r.getMessage() for r in caplog.records] == ["outer"]
 

@@ -13,8 +13,8 @@ import pytest
 from reference_gng import reference_fit
 
 from urbangng import GNG2D, ParameterError
-from urbangng._validation import has_more_distinct
-from urbangng.gng import _kernels, estimator
+from urbangng._support.points import has_more_distinct
+from urbangng.gng import _grid, _kernels, estimator
 
 
 def clustered(n: int, seed: int) -> np.ndarray:
@@ -38,7 +38,7 @@ def brute_three(queries: np.ndarray, nodes: np.ndarray) -> np.ndarray:
 
 def filed_grid(points: np.ndarray, nodes: np.ndarray) -> tuple:
     """The training's own grid, chosen for ``nodes`` and filed with them."""
-    grid = estimator._SearchGrid(points, np.empty(0), np.empty(0, np.int64))
+    grid = _grid.SearchGrid(points, np.empty(0), np.empty(0, np.int64))
     grid.rebuild(nodes)
     return grid.tuple
 
@@ -63,7 +63,7 @@ def test_search_is_the_brute_force_top_three_with_duplicates_and_queries_on_node
         corners,
         np.array([[-1e5, -1e5], [1e5, 1e5], [x0, y0]]),
     ])
-    np.testing.assert_array_equal(_kernels.nearest_three_many(queries, grid), brute_three(queries, nodes))
+    np.testing.assert_array_equal(_grid.nearest_three_many(queries, grid), brute_three(queries, nodes))
 
 
 def test_search_on_a_lattice_where_every_query_has_ties():
@@ -72,7 +72,7 @@ def test_search_on_a_lattice_where_every_query_has_ties():
     nodes = points[::7].copy()
     queries = np.concatenate([points, points + 0.5])
     grid = filed_grid(points, nodes)
-    np.testing.assert_array_equal(_kernels.nearest_three_many(queries, grid), brute_three(queries, nodes))
+    np.testing.assert_array_equal(_grid.nearest_three_many(queries, grid), brute_three(queries, nodes))
 
 
 def test_refiling_one_node_keeps_every_cell_sorted():
@@ -84,7 +84,7 @@ def test_refiling_one_node_keeps_every_cell_sorted():
     x0, y0, inv_cell, gx, gy, skin, start, pos, ids, slot, cell_i, cell_j, hint = grid
     for k in rng.integers(0, 300, 400):
         pos[slot[k]] = rng.random(2) * 1000
-        _kernels._refile(k, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
+        _grid.refile(k, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
     assert np.array_equal(ids[slot], np.arange(300))
     assert np.array_equal(np.sort(ids), np.arange(300))
     cells = np.repeat(np.arange(gx * gy), np.diff(start))
@@ -93,8 +93,8 @@ def test_refiling_one_node_keeps_every_cell_sorted():
     assert np.array_equal(cells, cj * gx + ci)
     queries = points[rng.integers(0, 5000, 500)]
     moved = np.empty((300, 2))
-    _kernels.nodes_from_grid(moved, pos, slot)
-    np.testing.assert_array_equal(_kernels.nearest_three_many(queries, grid), brute_three(queries, moved))
+    _grid.nodes_from_grid(moved, pos, slot)
+    np.testing.assert_array_equal(_grid.nearest_three_many(queries, grid), brute_three(queries, moved))
 
 
 @pytest.mark.parametrize("weighted", [False, True])

@@ -99,7 +99,7 @@ def test_bad_arguments(kwargs, error, match):
 
 def test_road_mesh_weights_junctions_and_main_roads():
     from urbangng import load_roads
-    from urbangng.layers import ROAD_CLASS_WEIGHTS
+    from urbangng.mesh.layers import ROAD_CLASS_WEIGHTS
 
     roads = load_roads(datasets.get_path("leeds"))
     plain = mesh_from(roads)
@@ -137,7 +137,7 @@ def test_road_mesh_weighs_list_valued_highway_text_by_its_classes():
 
 def test_the_weight_reader_counts_missing_values_as_zero_with_one_warning():
     from urbangng import UrbanGNGWarning
-    from urbangng._validation import read_weights
+    from urbangng._support.weights import read_weights
 
     layer = gpd.GeoDataFrame({"w": [1.0, np.nan, 3.0, np.nan]}, geometry=shapely.points(np.eye(4)[:, :2]),
                              crs=32633)

@@ -17,7 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from urbangng.domains import concentration_nodes, site_access_points  # noqa: E402
-from urbangng.plot import MAP, clear_corner, map_axes, marker_size  # noqa: E402
+from urbangng.output.plot import MAP, clear_corner, map_axes, marker_size  # noqa: E402
 
 
 def new_map():
@@ -89,7 +89,7 @@ def test_markers_shrink_as_they_grow_in_number():
 
 @pytest.mark.slow
 def test_a_city_of_twenty_thousand_buildings_keeps_its_coverage_and_its_gaps_visible():
-    from urbangng.analyses import run_analysis
+    from urbangng.analyses.registry import run_analysis
 
     rng = np.random.default_rng(1)
     centre = rng.normal(size=(14_000, 2)) * 900

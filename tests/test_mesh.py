@@ -128,7 +128,7 @@ def test_arrays_are_read_only(uniform_mesh):
 
 
 def test_merge_coincident_matches_numpy_unique():
-    from urbangng._validation import merge_coincident
+    from urbangng._support.points import merge_coincident
 
     rng = np.random.default_rng(1)
     pts = rng.integers(0, 20, (3000, 2)).astype(float)  # many exact duplicates
@@ -163,7 +163,7 @@ def _general_position(n=3000, seed=5, offset=(500_000.0, 4_500_000.0)):
 
 
 def test_morton_order_follows_the_z_curve_on_a_4x4_grid():
-    from urbangng.mesh import morton_order
+    from urbangng.mesh.delaunay import morton_order
 
     xs, ys = np.meshgrid(np.arange(4.0), np.arange(4.0))
     grid = np.column_stack([xs.ravel(), ys.ravel()])
@@ -176,7 +176,7 @@ def test_morton_order_follows_the_z_curve_on_a_4x4_grid():
 
 
 def test_morton_order_is_a_permutation_and_keeps_ties_in_input_order():
-    from urbangng.mesh import morton_order
+    from urbangng.mesh.delaunay import morton_order
 
     pts = np.array([[0.0, 0.0], [1e-9, 0.0], [1.0, 1.0], [0.0, 0.0]])  # one cell holds rows 0, 1 and 3
     order = morton_order(pts)
@@ -187,7 +187,7 @@ def test_morton_order_is_a_permutation_and_keeps_ties_in_input_order():
 def test_qhull_in_morton_order_gives_the_same_mesh_as_qhull_in_input_order():
     from scipy.spatial import Delaunay
 
-    from urbangng._validation import merge_coincident
+    from urbangng._support.points import merge_coincident
 
     pts = _general_position()
     mesh = TriangleMesh.from_points(pts, crs=UTM33N, backend="qhull")
@@ -198,7 +198,7 @@ def test_qhull_in_morton_order_gives_the_same_mesh_as_qhull_in_input_order():
 
 
 def test_a_cocircular_grid_keeps_its_vertices_count_and_area_under_every_backend():
-    from urbangng.mesh import available_delaunay_backends
+    from urbangng.mesh.delaunay import available_delaunay_backends
 
     xs, ys = np.meshgrid(np.arange(11.0), np.arange(11.0))
     grid = np.column_stack([xs.ravel(), ys.ravel()]) * 10 + [400_000.0, 5_000_000.0]
@@ -212,7 +212,7 @@ def test_a_cocircular_grid_keeps_its_vertices_count_and_area_under_every_backend
 
 @pytest.mark.parametrize("backend", ["fastest", "Qhull", 3, None, ["qhull"]])
 def test_backend_must_be_one_of_the_named_choices(backend):
-    from urbangng.mesh import delaunay_simplices
+    from urbangng.mesh.delaunay import delaunay_simplices
 
     pts = _general_position(50)
     with pytest.raises(ParameterError, match=r"backend must be 'auto', 'qhull', 'cdt' or 'triangle'"):
@@ -229,7 +229,7 @@ def test_from_geometries_passes_the_backend_on():
 
 
 def test_auto_is_licence_clean_cdt_when_installed_else_qhull_and_never_triangle(monkeypatch):
-    from urbangng.mesh import delaunay_backend
+    from urbangng.mesh.delaunay import delaunay_backend
 
     try:
         import pythoncdt  # noqa: F401
@@ -245,7 +245,7 @@ def test_auto_is_licence_clean_cdt_when_installed_else_qhull_and_never_triangle(
 @pytest.mark.parametrize(("backend", "module", "extra"), [("cdt", "pythoncdt", "fast"),
                                                            ("triangle", "triangle", "triangle")])
 def test_a_backend_asked_for_but_not_installed_names_its_extra(monkeypatch, backend, module, extra):
-    from urbangng.mesh import delaunay_backend, delaunay_simplices
+    from urbangng.mesh.delaunay import delaunay_backend, delaunay_simplices
 
     monkeypatch.setitem(sys.modules, module, None)
     with pytest.raises(ParameterError, match=rf"backend='{backend}' needs {module}: pip install 'urbangng\[{extra}\]'"):
@@ -261,7 +261,7 @@ OPTIONAL_BACKENDS = [pytest.param("cdt", "pythoncdt", id="cdt"), pytest.param("t
 @pytest.mark.parametrize("seed", [5, 6])
 def test_an_optional_backend_gives_the_qhull_triangles_up_to_order(backend, module, seed):
     pytest.importorskip(module)
-    from urbangng.mesh import delaunay_simplices
+    from urbangng.mesh.delaunay import delaunay_simplices
 
     pts = _general_position(seed=seed)
     reference = _triangle_set(delaunay_simplices(pts, backend="qhull"))
@@ -277,7 +277,7 @@ def test_an_optional_backend_keeps_the_thin_triangles_of_a_nearly_straight_hull(
     # Points along a slightly bowed bottom edge: their hull triangles have huge circumcircles,
     # which a triangulation seeded with a finite "super triangle" can miss.
     pytest.importorskip(module)
-    from urbangng.mesh import delaunay_simplices
+    from urbangng.mesh.delaunay import delaunay_simplices
 
     x = np.linspace(0.0, 1000.0, 41)
     bottom = np.column_stack([x, 4e-6 * (x - 500.0) ** 2 - 1.0])  # 1 m of sag over 1 km: all on the hull
@@ -291,7 +291,7 @@ def test_an_optional_backend_keeps_the_thin_triangles_of_a_nearly_straight_hull(
 def test_every_backend_refuses_collinear_points_and_drops_slivers_alike(backend):
     from scipy.spatial import QhullError
 
-    from urbangng.mesh import delaunay_simplices
+    from urbangng.mesh.delaunay import delaunay_simplices
 
     pytest.importorskip({"qhull": "scipy", "cdt": "pythoncdt", "triangle": "triangle"}[backend])
     line = np.array([[0, 0], [1, 1], [2, 2], [3, 3.0]])
@@ -310,7 +310,7 @@ def test_every_backend_triangulates_points_given_twice_as_if_given_once(backend)
     # delaunay_simplices wants distinct points (from_points merges them first); given a
     # duplicate, each backend leaves one copy out (cdt refuses it, and qhull takes over).
     pytest.importorskip({"qhull": "scipy", "cdt": "pythoncdt", "triangle": "triangle"}[backend])
-    from urbangng.mesh import delaunay_simplices
+    from urbangng.mesh.delaunay import delaunay_simplices
 
     pts = _general_position(200)
     tri = delaunay_simplices(np.concatenate([pts, pts[:1]]), backend=backend)

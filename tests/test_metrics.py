@@ -19,7 +19,7 @@ from urbangng import (
     reconstruct,
     simplify,
 )
-from urbangng.mesh import boundary_edges, unique_edges
+from urbangng.mesh.triangles import boundary_edges, unique_edges
 from urbangng.metrics import (
     area_iou,
     covered_region,

@@ -17,7 +17,7 @@ import pytest
 import schema_layers as layers
 
 from urbangng import AnalysisFailedError, load_buildings
-from urbangng.cli import main
+from urbangng.faces.cli import main
 
 WRITERS = [layers.write_bd_topo, layers.write_bd_topo_gpkg, layers.write_bag, layers.write_alkis,
            layers.write_helsinki_register, layers.write_os_ngd, layers.write_nyc, layers.write_overture]
@@ -109,7 +109,7 @@ def test_the_planner_names_the_columns_in_every_face(tmp_path, capsys):
                     'storey_height_m = 3.0\nencoding = "utf-8"\n'
                     '[[analyses]]\ntype = "density"\ninput = "homes"\nn_nodes = 4\nweight = "dwellings"\n',
                     encoding="utf-8")
-    from urbangng.casestudy import run_case
+    from urbangng.faces.casestudy import run_case
 
     run = run_case(case)
     nodes = pyogrio.read_dataframe(tmp_path / "case.gpkg", layer="density_nodes")
@@ -121,7 +121,7 @@ def test_the_planner_names_the_columns_in_every_face(tmp_path, capsys):
         main_case.write_text(f'[study]\noutput = "bad.gpkg"\n[inputs.streets]\npath = "{path.name}"\n'
                              'dwellings = "LOGEMENTS"\n[[analyses]]\ntype = "bikepaths"\ninput = "streets"\n'
                              'n_nodes = 4\n', encoding="utf-8")
-        from urbangng.casestudy import load_case
+        from urbangng.faces.casestudy import load_case
 
         load_case(main_case)
 
@@ -137,7 +137,7 @@ def _weights(tmp_path: Path) -> dict[str, tuple[Path, str]]:
 @pytest.mark.slow
 @pytest.mark.parametrize("case", ["dwellings from the data", "another column", "estimated dwellings"])
 def test_the_summary_the_layers_and_the_report_agree_on_every_figure(case, tmp_path):
-    from urbangng.casestudy import run_case
+    from urbangng.faces.casestudy import run_case
 
     path, weight = _weights(tmp_path)[case]
     study = tmp_path / "study.toml"
@@ -229,7 +229,7 @@ def test_a_fault_inside_a_study_is_one_line_naming_the_study_the_analysis_and_th
     case.write_text(f'[study]\nname = "Lisbon"\noutput = "out.gpkg"\nseed = 0\n[inputs.town]\npath = "{town.name}"\n'
                     '[[analyses]]\ntype = "wifi"\ninput = "town"\nradius_m = 80\n'
                     '[[analyses]]\ntype = "bikepaths"\ninput = "town"\nn_nodes = 5\n', encoding="utf-8")
-    from urbangng.casestudy import run_case
+    from urbangng.faces.casestudy import run_case
 
     with pytest.raises(AnalysisFailedError) as info:
         run_case(case)
@@ -248,8 +248,8 @@ def test_a_batch_reports_a_fault_in_one_line_with_its_seconds_and_an_unchanged_c
                                                                                                    monkeypatch):
     from distributed import Client, LocalCluster
 
-    from urbangng.batch import run_batch
     from urbangng.domains import bikepaths
+    from urbangng.faces.batch import run_batch
 
     town = layers.write_osm_town(tmp_path)
     good, bad = tmp_path / "good.toml", tmp_path / "bad.toml"

@@ -23,7 +23,7 @@ from urbangng import (
     read_layer,
     to_metric,
 )
-from urbangng.loaders import roads
+from urbangng.loaders import roads, street_graph
 from urbangng.loaders.buildings import DWELLING_RULES
 from urbangng.loaders.roads import ROAD_CLASS_WEIGHTS, class_values, highway_class, highway_classes
 
@@ -234,7 +234,7 @@ def test_list_valued_highway_text_picks_a_known_class():
 
 
 def test_bike_costs_read_list_valued_text_too():
-    from urbangng.domains.bikepaths import BIKE_COST, _bike_factor
+    from urbangng.domains._streets import BIKE_COST, _bike_factor
 
     edges = gpd.GeoDataFrame({"highway": ["['cycleway', 'footway']", "cycleway"],
                               "maxspeed": ["['20', '30']", None]}, geometry=[None, None])
@@ -252,9 +252,9 @@ KEPT_WAYS = {
 
 @pytest.mark.parametrize("name", EXTRACTS)
 def test_network_filters_keep_the_ways_osmnx_kept(name):
-    _, ways = roads._read_extract(datasets.get_path(name))
+    _, ways = street_graph._read_extract(datasets.get_path(name))
     for network_type, count in KEPT_WAYS[name].items():
-        keep = roads._network_filter(network_type)
+        keep = street_graph._network_filter(network_type)
         assert sum(keep(tags) for _, _, tags in ways) == count, network_type
 
 

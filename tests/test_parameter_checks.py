@@ -15,7 +15,8 @@ import pytest
 import shapely
 from conftest import UTM33N, grid_centres, square_footprints
 
-from urbangng import DataError, ParameterError, datasets, load_roads, mesh_from, resources, simplify
+from urbangng import DataError, ParameterError, datasets, load_roads, mesh_from, simplify
+from urbangng._support import resources
 from urbangng.domains import (
     check_access_point_parameters,
     check_concentration_parameters,
@@ -28,7 +29,7 @@ from urbangng.domains import (
     hotspots,
     site_access_points,
 )
-from urbangng.layers import check_mesh_parameters
+from urbangng.mesh.layers import check_mesh_parameters
 from urbangng.simplification import check_simplify_parameters
 
 MiB = 2**20
@@ -302,9 +303,9 @@ def test_key_nodes_beyond_the_memory_are_refused(little_memory):
 
 def test_a_street_network_too_wide_for_the_coverage_raster_is_refused_before_meshing(leeds, little_memory,
                                                                                       monkeypatch):
-    import urbangng.layers
+    import urbangng.mesh.layers
 
-    monkeypatch.setattr(urbangng.layers, "mesh_from", lambda *a, **k: pytest.fail("meshed before the check"))
+    monkeypatch.setattr(urbangng.mesh.layers, "mesh_from", lambda *a, **k: pytest.fail("meshed before the check"))
     little_memory(100 * 1024)
     with pytest.raises(DataError, match=r"the streets span [\d.]+ x [\d.]+ km, so the coverage raster of 20 m cells "
                                         r"has [\d,]+ cells \(about .*\): design the network district by district"):
@@ -312,9 +313,9 @@ def test_a_street_network_too_wide_for_the_coverage_raster_is_refused_before_mes
 
 
 def test_key_nodes_too_many_for_their_distances_to_every_street_node_are_refused(leeds, little_memory, monkeypatch):
-    import urbangng.layers
+    import urbangng.mesh.layers
 
-    monkeypatch.setattr(urbangng.layers, "mesh_from", lambda *a, **k: pytest.fail("meshed before the check"))
+    monkeypatch.setattr(urbangng.mesh.layers, "mesh_from", lambda *a, **k: pytest.fail("meshed before the check"))
     little_memory(12 * 1024)
     n_streets = leeds.graph.number_of_nodes()
     with pytest.raises(ParameterError, match=rf"n_nodes=10 key nodes over {n_streets:,} street nodes need a "

@@ -24,11 +24,10 @@ import shapely
 from conftest import UTM33N, batch_case_file
 
 from urbangng import OutputExistsError, ParameterError, UrbanGNGError, datasets, write_layers
-from urbangng.batch import load_batch, run_batch
-from urbangng.casefile import case_hash, load_cases
-from urbangng.casestudy import run_case
-from urbangng.cli import main
-from urbangng.report import HASH_PREFIX, written_by
+from urbangng.faces.batch import load_batch, run_batch
+from urbangng.faces.casefile import HASH_PREFIX, case_hash, load_cases, written_by
+from urbangng.faces.casestudy import run_case
+from urbangng.faces.cli import main
 
 BUBENEC = datasets.get_path("bubenec")
 TENERIFE = str(datasets.get_path("catastro-tenerife"))
@@ -67,7 +66,7 @@ def layers(path: Path) -> dict[str, int]:
 
 
 def owners(path: Path) -> dict[str, str]:
-    from urbangng import geopackage
+    from urbangng.output import geopackage
 
     return {k: v for k, v in geopackage.inventory(path).owners.items() if v is not None}
 
@@ -77,7 +76,7 @@ def snapshot(folder: Path) -> dict[str, bytes]:
 
 
 def cli(*args: str, env: dict | None = None, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "urbangng.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "urbangng.faces.cli", *args], capture_output=True, text=True,
                           timeout=600, env={**os.environ, **(env or {})}, cwd=cwd)
 
 
@@ -92,21 +91,21 @@ def points(n: int = 5, crs=UTM33N) -> gpd.GeoDataFrame:
 
 def test_a_study_whose_output_another_study_took_meanwhile_changes_nothing(tmp_path, monkeypatch):
     """Study B checked its targets before study A wrote them: under the lock, B finds A's report and stops."""
-    import urbangng.report
+    import urbangng.faces.report
 
     a = study(tmp_path, "a.toml", name="A", analysis="density")
     b = study(tmp_path, "b.toml", name="B", analysis="mesh")
-    real = urbangng.report.report_html
+    real = urbangng.faces.report.report_html
 
     def a_finishes_first(run):
         if run.case.name == "B":
             run_case(a)  # A's whole run lands while B is at work
         return real(run)
 
-    monkeypatch.setattr(urbangng.report, "report_html", a_finishes_first)
+    monkeypatch.setattr(urbangng.faces.report, "report_html", a_finishes_first)
     with pytest.raises(OutputExistsError, match="report of another study"):
         run_case(b)
-    monkeypatch.setattr(urbangng.report, "report_html", real)
+    monkeypatch.setattr(urbangng.faces.report, "report_html", real)
     out = tmp_path / "out.gpkg"
     assert set(owners(out).values()) == {str(a.resolve())}  # none of B's layers went in
     assert "mesh_edges" not in layers(out)
@@ -131,7 +130,7 @@ def test_another_studys_report_is_never_replaced_even_with_overwrite(tmp_path):
 def test_two_studies_run_at_once_into_one_geopackage_leave_one_whole_study(tmp_path):
     a = study(tmp_path, "a.toml", name="A", analysis="density")
     b = study(tmp_path, "b.toml", name="B", analysis="mesh")
-    runs = [subprocess.Popen([sys.executable, "-m", "urbangng.cli", "run", "-q", str(c)], stdout=subprocess.PIPE,
+    runs = [subprocess.Popen([sys.executable, "-m", "urbangng.faces.cli", "run", "-q", str(c)], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True) for c in (a, b)]
     done = [(p.wait(timeout=600), *p.communicate()) for p in runs]
     codes = sorted(code for code, _, _ in done)
@@ -339,7 +338,7 @@ def test_a_batch_glob_meeting_a_name_that_is_not_utf8_is_one_line(tmp_path):
 
 
 def test_the_content_hash_reads_any_file_name_inside_a_folder_input(tmp_path):
-    from urbangng.casefile import CaseStudy
+    from urbangng.faces.casefile import CaseStudy
 
     gdb = tmp_path / "parcels.gdb"
     gdb.mkdir()
@@ -512,7 +511,7 @@ def test_a_geodataframe_with_nan_vertices_loses_only_those_features(tmp_path):
 @pytest.mark.parametrize(("analysis", "name"), [("simplify", "lloyd_iter"), ("hotspots", "gi_permutations"),
                                                 ("hotspots", "stability")])
 def test_the_registry_gives_the_upper_limits_the_run_enforces(analysis, name):
-    from urbangng.analyses import ANALYSES
+    from urbangng.analyses.registry import ANALYSES
 
     parameter = {p.name: p for p in ANALYSES[analysis].parameters}[name]
     count = {"simplify": {"n_nodes": 10}, "hotspots": {"n_points": 3}}[analysis]
@@ -526,14 +525,15 @@ def test_the_registry_gives_the_upper_limits_the_run_enforces(analysis, name):
 DASK_COMPLAINS = """
 import logging, sys
 import distributed  # its logging configuration gives it a handler of its own on stderr
-import urbangng.cli
+import urbangng.faces.cli
+import urbangng.faces.commands
 
 def a_worker_complains(args):
     logging.getLogger("distributed.worker").error("a worker's own ERROR line")
     return 0
 
-urbangng.cli._cmd_datasets = a_worker_complains
-sys.exit(urbangng.cli.main(["datasets", *sys.argv[1:]]))
+urbangng.faces.commands.datasets_command = a_worker_complains
+sys.exit(urbangng.faces.cli.main(["datasets", *sys.argv[1:]]))
 """
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from urbangng.casestudy import example, run_case
+from urbangng.faces.casestudy import example, run_case
 
 QGIS_PYTHON = shutil.which("python3", path="/usr/bin") or "/usr/bin/python3"
 

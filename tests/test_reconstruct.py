@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from urbangng import TriangleMesh, reconstruct
-from urbangng.mesh import boundary_edges
+from urbangng.mesh.triangles import boundary_edges
 from urbangng.metrics import covered_region, overlap_fraction
 
 

@@ -26,7 +26,7 @@ import soak
 from conftest import UTM33N
 
 from urbangng import OutputBusyError, OutputExistsError, ParameterError, UrbanGNGError, datasets, write_layers
-from urbangng.export import check_writable
+from urbangng.output.export import check_writable
 
 TENERIFE = str(datasets.get_path("catastro-tenerife"))
 
@@ -58,7 +58,7 @@ def _leftovers(folder: Path) -> list[str]:
 
 
 def _cli(*args: str, timeout: float = 300, **kwargs) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "urbangng.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "urbangng.faces.cli", *args], capture_output=True, text=True,
                           timeout=timeout, **kwargs)
 
 
@@ -357,7 +357,7 @@ def _case(tmp_path: Path, output: str, source: str = TENERIFE) -> Path:
 
 
 def test_a_study_output_that_is_its_input_is_refused_before_any_work(tmp_path):
-    from urbangng.casestudy import run_case
+    from urbangng.faces.casestudy import run_case
 
     data = tmp_path / "city.gpkg"
     write_layers({"buildings": gpd.read_file(TENERIFE).to_crs(25828)}, data)
@@ -368,7 +368,7 @@ def test_a_study_output_that_is_its_input_is_refused_before_any_work(tmp_path):
 
 
 def test_overwrite_replaces_only_the_layers_the_study_writes(tmp_path):
-    from urbangng.casestudy import run_case
+    from urbangng.faces.casestudy import run_case
 
     run_case(_case(tmp_path, "out.gpkg"))
     out = tmp_path / "out.gpkg"
@@ -378,7 +378,7 @@ def test_overwrite_replaces_only_the_layers_the_study_writes(tmp_path):
 
 
 def test_a_copy_the_planner_made_of_a_study_layer_survives_a_rerun(tmp_path):
-    from urbangng.casestudy import run_case
+    from urbangng.faces.casestudy import run_case
 
     run_case(_case(tmp_path, "out.gpkg"))
     out = tmp_path / "out.gpkg"
@@ -388,7 +388,7 @@ def test_a_copy_the_planner_made_of_a_study_layer_survives_a_rerun(tmp_path):
 
 
 def test_a_study_goes_into_a_project_file_beside_the_planners_layers_and_never_over_them(tmp_path):
-    from urbangng.casestudy import run_case
+    from urbangng.faces.casestudy import run_case
 
     out = tmp_path / "project.gpkg"
     pyogrio.write_dataframe(_points(), out, layer="wells")
@@ -406,7 +406,7 @@ def test_a_study_goes_into_a_project_file_beside_the_planners_layers_and_never_o
 
 
 def test_a_report_that_cannot_be_replaced_is_found_before_any_work(tmp_path):
-    from urbangng.casestudy import run_case
+    from urbangng.faces.casestudy import run_case
 
     (tmp_path / "out.html").mkdir()
     start = time.perf_counter()
@@ -416,7 +416,7 @@ def test_a_report_that_cannot_be_replaced_is_found_before_any_work(tmp_path):
 
 
 def test_a_run_failing_at_the_last_rename_leaves_every_earlier_output(tmp_path, monkeypatch):
-    from urbangng.casestudy import run_case
+    from urbangng.faces.casestudy import run_case
 
     run_case(_case(tmp_path, "out.gpkg"))
     outputs = [tmp_path / n for n in ("out.gpkg", "out.html", "out.resolved.toml")]
@@ -504,7 +504,7 @@ def test_every_parameter_and_input_path_is_checked_before_any_data_is_read(tmp_p
 
 
 def test_a_case_file_is_checked_whole_before_any_analysis_runs(tmp_path):
-    from urbangng.casestudy import load_case
+    from urbangng.faces.casestudy import load_case
 
     text = CASE.format(output="out.gpkg", input=TENERIFE) + '\n[[analyses]]\ntype = "wifi"\ninput = "homes"\n' \
         'radius_m = 0\n'
@@ -539,7 +539,7 @@ DURING_A_QUERY = """
 import os, signal, threading
 import numpy as np
 from scipy.spatial import cKDTree
-from urbangng.safefiles import Terminated, query_on_every_core, signals_as_exceptions
+from urbangng._support.signals import Terminated, query_on_every_core, signals_as_exceptions
 
 rng = np.random.default_rng(0)
 tree, points = cKDTree(rng.random((2000, 2))), rng.random((4_000_000, 2))
@@ -562,7 +562,7 @@ def test_a_signal_during_a_threaded_query_lands_after_it():
 #: A process that takes a signal inside numba's compiler: code whose module is numba's, as the compiler's is.
 INSIDE_THE_COMPILER = """
 import os, signal, time
-from urbangng.safefiles import Terminated, signals_as_exceptions
+from urbangng._support.signals import Terminated, signals_as_exceptions
 
 compiler = {"__name__": "numba.core.compiler_machinery", "os": os, "signal": signal, "time": time}
 exec(
@@ -606,7 +606,7 @@ def test_a_signal_during_a_run_leaves_nothing_half_written(tmp_path, signum):
         # urbangng rightly keeps a signal its caller ignores, so the run would never be interrupted.
         # PYTHONFAULTHANDLER: a crash prints where it was (one was a signal raised while scipy's query threads
         # ran: test_a_signal_during_a_threaded_query_lands_after_it).
-        proc = subprocess.Popen([sys.executable, "-m", "urbangng.cli", "density", TENERIFE, "-n", "8", "-o",
+        proc = subprocess.Popen([sys.executable, "-m", "urbangng.faces.cli", "density", TENERIFE, "-n", "8", "-o",
                                  str(out), "--overwrite"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True, preexec_fn=lambda: signal.signal(signum, signal.SIG_DFL),
                                 env={**os.environ, "PYTHONFAULTHANDLER": "1"})

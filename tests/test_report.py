@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 from conftest import spatial_layers
 
-from urbangng.casestudy import example, run_case
-from urbangng.labels import LAYERS, MEASURES, format_measure, format_number, format_value
+from urbangng.faces.casestudy import example, run_case
+from urbangng.output.labels import LAYERS, MEASURES, format_measure, format_number, format_value
 
 pytestmark = pytest.mark.slow
 
@@ -333,19 +333,20 @@ def test_numbers_are_rounded_for_a_reader():
 
 
 def test_comparisons_say_which_way_and_how_far():
-    from urbangng.findings import _change, _compare, _share_against
+    from urbangng.analyses.wording import change_words, compared_with, share_against
 
     even = "an even spread"
-    assert _compare(0.19, 0.59, "better balanced", "less balanced", even, lower_is_better=True) == (
+    assert compared_with(0.19, 0.59, "better balanced", "less balanced", even, lower_is_better=True) == (
         "68% better balanced than an even spread")
-    assert _compare(0.8, 0.5, "better balanced", "less balanced", even, lower_is_better=True) == (
+    assert compared_with(0.8, 0.5, "better balanced", "less balanced", even, lower_is_better=True) == (
         "60% less balanced than an even spread")
-    assert _compare(11.9, 8.0, "longer", "shorter", "the tree", lower_is_better=False) == "49% longer than the tree"
-    assert _compare(1.0, 1.002, "longer", "shorter", "the tree", lower_is_better=False) == "the same as the tree"
-    assert _change(3.0, 0.0, "more", "less", lower_is_better=False) == "more"  # no percentage of nothing
-    assert _change(0.0, 0.0, "more", "less", lower_is_better=False) == ""
-    assert _share_against(0.869, 0.805, even) == "6.4 points above an even spread (80.5%)"
-    assert _share_against(0.5, 0.75, even) == "25.0 points below an even spread (75%)"
+    assert compared_with(11.9, 8.0, "longer", "shorter", "the tree", lower_is_better=False) == (
+        "49% longer than the tree")
+    assert compared_with(1.0, 1.002, "longer", "shorter", "the tree", lower_is_better=False) == "the same as the tree"
+    assert change_words(3.0, 0.0, "more", "less", lower_is_better=False) == "more"  # no percentage of nothing
+    assert change_words(0.0, 0.0, "more", "less", lower_is_better=False) == ""
+    assert share_against(0.869, 0.805, even) == "6.4 points above an even spread (80.5%)"
+    assert share_against(0.5, 0.75, even) == "25.0 points below an even spread (75%)"
 
 
 def test_a_gi_check_that_could_not_run_is_said_so(examples):

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from urbangng.casestudy import example, run_case
+from urbangng.faces.casestudy import example, run_case
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 if CHROMIUM is None:

@@ -20,12 +20,11 @@ from distributed import Client, LocalCluster
 from pandas.testing import assert_frame_equal
 
 from urbangng import ParameterError, TriangleMesh, UrbanGNGError, simplify
-from urbangng.batch import load_batch, run_batch
-from urbangng.casefile import case_hash, load_case, load_cases
-from urbangng.casestudy import run_case
-from urbangng.cli import main
-from urbangng.report import HASH_PREFIX
-from urbangng.tiling import node_mass, plan_tiles, train_tiled
+from urbangng.faces.batch import load_batch, run_batch
+from urbangng.faces.casefile import HASH_PREFIX, case_hash, load_case, load_cases
+from urbangng.faces.casestudy import run_case
+from urbangng.faces.cli import main
+from urbangng.gng.tiling import node_mass, plan_tiles, train_tiled
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "case_studies"
 CASES = ("helsinki", "tenerife", "bubenec")
@@ -168,7 +167,7 @@ def test_a_bad_batch_table_is_refused_before_any_work(tmp_path, sources, message
 
 
 def test_an_input_is_its_file_its_siblings_or_a_folder(tmp_path):
-    from urbangng.casefile import input_files
+    from urbangng.faces.casefile import input_files
 
     for name in ("town.shp", "town.shx", "town.dbf", "town.prj", "town.gpkg", "town.html"):
         (tmp_path / name).write_bytes(b"x")
@@ -403,6 +402,8 @@ def test_density_takes_tiles_on_the_command_line(tmp_path, capsys):
 def test_a_tiled_run_or_a_batch_without_the_dask_extra_names_it(monkeypatch, region_mesh, tmp_path, capsys):
     monkeypatch.setitem(sys.modules, "distributed", None)
     with pytest.raises(ParameterError, match=r'a tiled run needs Dask: install it with pip install "urbangng\[dask\]"'):
+        simplify(region_mesh, 50, random_state=0, tiles=2, workers=0)
+    with pytest.raises(ImportError, match=r"urbangng\[dask\]"):  # also an ImportError, for a caller who catches one
         simplify(region_mesh, 50, random_state=0, tiles=2, workers=0)
     case = copy_examples(tmp_path, ["bubenec"])[0]
     assert main(["batch", str(case), "--summary", str(tmp_path / "s.gpkg")]) == 2

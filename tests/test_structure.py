@@ -1,59 +1,52 @@
-"""The package's import graph keeps its layers: no cycle, no import of a later layer, no private name shared.
+"""The package's imports keep its layers: no circle over any import, no import of a later layer, no private name shared.
 
 Every module of ``urbangng`` is parsed with :mod:`ast`, never imported, and
-every import of another urbangng module is an edge: at module level (run when
-the module is imported), in a function (run when it is called), or under
-``if TYPE_CHECKING:`` (read by type checkers only).
+every reference to another urbangng module is an edge: an import at module
+level (run when the module is imported), in a function (run when it is
+called), under ``if TYPE_CHECKING:`` (read by type checkers), and a string
+that names a module (``"urbangng.mesh.triangles"``, ``"urbangng.x:name"``: a
+lazy name, a moved module's new path), which a loader follows at run time.
 """
 
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "urbangng"
 
-#: The layers, lowest first. A module may import its own layer and the layers below it, never one above.
-#: A module is in the layer of the longest name listed that is it or a package holding it.
-LAYERS: list[tuple[str, ...]] = [
-    # The package's shared vocabulary: one exception family, one validation vocabulary.
-    ("urbangng._errors", "urbangng._lazy"),
-    ("urbangng._validation",),
-    # Foundations every stage uses: resource limits, safe file operations, CRSs, colours, the bundled data.
-    # cluster: where work runs (a Dask client), for the batch runner and the tiled training; labels: what each
-    # field, measure and layer is called and means, and how a value is rounded, for the styles and the reports.
-    ("urbangng.resources", "urbangng.safefiles", "urbangng.projection", "urbangng.palette", "urbangng.datasets",
-     "urbangng.cluster", "urbangng.labels"),
-    # The output toolkit. DESIGN.md's data flow writes and draws after the domains, but the writer, the
-    # styles and the maps take plain GeoDataFrames, arrays and duck-typed results and import no stage of
-    # the pipeline; every stage's result reaches them when called (LayeredResult.to_file -> export,
-    # .explore() and .plot() -> plot), as geopandas' GeoDataFrame reaches io/file.py and plotting.py. So
-    # they sit under the pipeline: were they above it, each of those calls would be a reverse import,
-    # and nothing would stop the writer from learning about meshes or domains.
-    ("urbangng.geopackage", "urbangng.styles"),
-    ("urbangng.export", "urbangng.plot"),
-    # The results' protocol (to_gdfs, to_file, explore): Simplification and every domain result are one.
-    ("urbangng.results",),
-    # The pipeline, in DESIGN.md's order.
-    ("urbangng.loaders",),
-    # loaders.meshes reads back a TriangleMesh urbangng wrote: the loader of the mesh stage's own output.
-    # barriers: the corridors a mesh must not bridge, cut from it as it is made.
-    ("urbangng.mesh", "urbangng.loaders.meshes", "urbangng.barriers"),
-    # tiling: GNG2D trained on tiles and stitched, the training stage of a region-sized run.
-    ("urbangng.gng", "urbangng.tiling"),
-    ("urbangng.reconstruction", "urbangng.layers"),
-    # metrics.evaluate takes a Simplification and Simplification.evaluate calls it: one layer.
-    ("urbangng.simplification", "urbangng.metrics"),
-    ("urbangng.domains",),
-    # The registry of planning uses, and the summary lines and the findings (a planner's words) it names for each.
-    ("urbangng.analyses", "urbangng.summaries", "urbangng.findings"),
-    # The faces, the case-study report, and the package's public facade (``urbangng/__init__.py``,
-    # which imports every public name on first use).
-    ("urbangng.cli", "urbangng.casestudy", "urbangng.report", "urbangng.batch", "urbangng"),
+#: The layers, lowest first: one module or one folder each, in the order the data flows (docs/architecture.md).
+#: A module may import its own layer and the layers below it, never one above; inside a layer, no circle.
+LAYERS: list[str] = [
+    "urbangng._errors",  # one exception family
+    "urbangng._lazy",  # lazy public names and moved modules' old paths
+    "urbangng.datasets",  # the bundled city samples
+    "urbangng._support",  # validation, feedback, weights, points, resources, signals, safe files, cluster, version
+    # The output toolkit takes plain GeoDataFrames, arrays and duck-typed results (protocols), and imports no
+    # stage of the pipeline: every stage's result reaches it when called (to_file, plot, explore), as geopandas'
+    # GeoDataFrame reaches io/file.py. Were it above the pipeline, each of those calls would run upwards.
+    "urbangng.output",
+    "urbangng.results",  # the results' protocol (to_gdfs, to_file, explore)
+    "urbangng.loaders",
+    "urbangng.mesh",
+    "urbangng.gng",
+    "urbangng.reconstruction",
+    "urbangng.metrics",  # duck-typed: it measures a Simplification without importing it
+    "urbangng.simplification",
+    "urbangng.domains",
+    "urbangng.analyses",  # one module per planning use, and the registry of them
+    "urbangng.faces",
+    "urbangng",  # the public facade: every public name, imported on first use
 ]
+
+#: A string that names an urbangng module, alone or as ``"module:name"`` (``"urbangng"`` alone is the logger's
+#: and the distribution's name).
+MODULE_TEXT = re.compile(r"^(urbangng(?:\.\w+)+)(?::\w+)?$")
 
 
 @dataclass(frozen=True)
@@ -61,7 +54,7 @@ class Import:
     importer: str
     target: str  # an urbangng module
     name: str | None  # the name taken from it (``from target import name``), if any
-    where: str  # "module", "function" or "typing"
+    where: str  # "module", "function", "typing" or "reference" (a string naming the module)
     line: int
 
     def __str__(self) -> str:
@@ -146,6 +139,14 @@ class Collector(ast.NodeVisitor):
     visit_AsyncFunctionDef = visit_FunctionDef  # type: ignore[assignment]
     visit_Lambda = visit_FunctionDef  # type: ignore[assignment]
 
+    def visit_Constant(self, node: ast.Constant) -> None:
+        if isinstance(node.value, str):
+            found = MODULE_TEXT.match(node.value)
+            if found and found.group(1) in MODULES and found.group(1) != self.module:
+                self._where.append("reference")
+                self._add(found.group(1), None, node.lineno)
+                self._where.pop()
+
     def visit_If(self, node: ast.If) -> None:
         if is_type_checking(node.test):
             self._within("typing", node.body)
@@ -176,13 +177,10 @@ IMPORTS = [imp for c in COLLECTED.values() for imp in c.imports]
 
 
 def layer_of(module: str) -> int:
-    best = None
-    for index, names in enumerate(LAYERS):
-        for name in names:
-            if (module == name or module.startswith(name + ".")) and (best is None or len(name) > len(best[1])):
-                best = (index, name)
-    assert best is not None, f"{module} is in no layer of LAYERS: place it there"
-    return best[0]
+    """The index in LAYERS of the longest name listed that is ``module`` or a package holding it."""
+    found = [(len(name), index) for index, name in enumerate(LAYERS) if module == name or module.startswith(name + ".")]
+    assert found, f"{module} is in no layer of LAYERS: place it there"
+    return max(found)[1]
 
 
 def private_part(target: str) -> str | None:
@@ -196,9 +194,10 @@ def private_part(target: str) -> str | None:
 
 # ------------------------------------------------------------------------ tests
 def test_every_module_is_parsed_and_placed_in_a_layer():
-    assert "urbangng.mesh" in MODULES and "urbangng.domains.density" in MODULES
-    listed = [name for names in LAYERS for name in names]
-    assert len(listed) == len(set(listed)), "a name is in two layers"
+    assert "urbangng.mesh.triangles" in MODULES and "urbangng.domains.density" in MODULES
+    assert len(LAYERS) == len(set(LAYERS)), "a name is in two layers"
+    for name in LAYERS:
+        assert name in MODULES, f"{name} of LAYERS is no module or folder of urbangng"
     for module in MODULES:
         layer_of(module)
 
@@ -208,21 +207,21 @@ def test_imports_name_modules_that_exist():
     assert not missing, "imports of no urbangng module:\n" + "\n".join(missing)
 
 
-def test_no_import_cycle_at_module_level():
+def circles(imports: list[Import]) -> list[list[str]]:
+    """The import circles: Tarjan's strongly connected components of two or more modules, or a self-import."""
     graph: dict[str, set[str]] = {m: set() for m in MODULES}
-    for imp in IMPORTS:
-        if imp.where == "module" and imp.target in MODULES:
+    for imp in imports:
+        if imp.target in MODULES and imp.target != imp.importer:
             graph[imp.importer].add(imp.target)
-    # Tarjan's strongly connected components: a cycle is a component of two or more modules, or a self-import.
     index: dict[str, int] = {}
     low: dict[str, int] = {}
     stack: list[str] = []
-    cycles: list[list[str]] = []
+    found: list[list[str]] = []
 
     def visit(m: str) -> None:
         index[m] = low[m] = len(index)
         stack.append(m)
-        for n in graph[m]:
+        for n in sorted(graph[m]):
             if n not in index:
                 visit(n)
                 low[m] = min(low[m], low[n])
@@ -235,21 +234,49 @@ def test_no_import_cycle_at_module_level():
                 component.append(n)
                 if n == m:
                     break
-            if len(component) > 1 or m in graph[m]:
-                cycles.append(sorted(component))
+            if len(component) > 1:
+                found.append(sorted(component))
 
     for m in sorted(graph):
         if m not in index:
             visit(m)
-    assert not cycles, f"module-level import cycles: {cycles}"
+    return found
+
+
+def _package_of(module: str) -> str:
+    return module if MODULES[module].name == "__init__.py" else module.rpartition(".")[0]
+
+
+def _edges_that_count() -> list[Import]:
+    """Every edge but a package's ``__init__`` naming its own modules (its lazy names: a folder's front door)."""
+    return [imp for imp in IMPORTS
+            if not (MODULES[imp.importer].name == "__init__.py" and imp.target.startswith(imp.importer + "."))]
+
+
+def test_no_import_circle_over_any_import():
+    found = circles(_edges_that_count())
+    assert not found, "import circles (module level, in functions, TYPE_CHECKING and module names alike):\n" + \
+        "\n".join(" <-> ".join(c) for c in found)
 
 
 def test_no_module_imports_a_later_layer():
-    # Imports in functions count too: they run. Imports under TYPE_CHECKING do not: they are annotations
-    # (plot.plot_simplification is annotated with the Simplification it draws, duck-typed at run time).
-    upward = [f"{imp} (layer {layer_of(imp.importer)} -> {layer_of(imp.target)})" for imp in IMPORTS
-              if imp.where != "typing" and imp.target in MODULES and layer_of(imp.target) > layer_of(imp.importer)]
+    upward = [f"{imp} (layer {LAYERS[layer_of(imp.importer)]} -> {LAYERS[layer_of(imp.target)]})"
+              for imp in IMPORTS if imp.target in MODULES and layer_of(imp.target) > layer_of(imp.importer)
+              and imp.importer != "urbangng"]
     assert not upward, "imports of a later layer:\n" + "\n".join(upward)
+
+
+def test_the_registry_s_references_are_edges():
+    """Each planning use's entry reaches its domain: the registry is part of the graph the checks see."""
+    edges = {(imp.importer, imp.target) for imp in IMPORTS}
+    for use, domain in (("density", "density"), ("acupuncture", "acupuncture"), ("bikepaths", "bikepaths"),
+                        ("wifi", "wifi")):
+        assert (f"urbangng.analyses.{use}", f"urbangng.domains.{domain}") in edges
+    assert ("urbangng.analyses.registry", "urbangng.analyses.wifi") in edges
+    assert not any(":" in node.value for node in ast.walk(ast.parse(MODULES["urbangng.analyses.registry"]
+                                                                    .read_text(encoding="utf-8")))
+                   if isinstance(node, ast.Constant) and isinstance(node.value, str)
+                   and MODULE_TEXT.match(node.value)), "the registry names its functions by string again"
 
 
 def private_uses() -> set[tuple[str, str]]:
@@ -278,15 +305,24 @@ def test_no_private_name_is_imported_from_another_module():
 
 
 def test_the_checks_see_what_they_must_refuse():
-    src = ("from urbangng.plot import _axes\nimport urbangng.layers as layers\nlayers._weights\n"
+    src = ("from urbangng.output.plot import _axes\nimport urbangng.mesh.layers as layers\nlayers._weights\n"
            "from urbangng.domains import _links\n")
-    tree = Collector("urbangng.mesh")
+    tree = Collector("urbangng.mesh.triangles")
     tree.visit(ast.parse(src))
     assert [(i.target, i.name) for i in tree.imports] == [
-        ("urbangng.plot", "_axes"), ("urbangng.layers", None), ("urbangng.domains._links", None)]
-    assert tree.attributes == [("urbangng.layers", "_weights", 3)]
-    assert private_part("urbangng.domains._links") == "urbangng.domains" and private_part("urbangng.mesh") is None
-    assert layer_of("urbangng.loaders.meshes") == layer_of("urbangng.mesh") > layer_of("urbangng.loaders.roads")
+        ("urbangng.output.plot", "_axes"), ("urbangng.mesh.layers", None), ("urbangng.domains._links", None)]
+    assert tree.attributes == [("urbangng.mesh.layers", "_weights", 3)]
+    assert private_part("urbangng.domains._links") == "urbangng.domains"
+    assert private_part("urbangng.mesh.triangles") is None
+    assert layer_of("urbangng.mesh.stored") == layer_of("urbangng.mesh.triangles") > layer_of("urbangng.loaders.roads")
+    strings = Collector("urbangng.analyses.wifi")
+    strings.visit(ast.parse("def f():\n    import urbangng.faces.cli\nx = 'urbangng.faces.batch:run_batch'\n"
+                            "if TYPE_CHECKING:\n    from urbangng.faces.report import report_html\n"))
+    assert [(i.target, i.where) for i in strings.imports] == [
+        ("urbangng.faces.cli", "function"), ("urbangng.faces.batch", "reference"), ("urbangng.faces.report", "typing")]
+    knot = [Import("urbangng.mesh.triangles", "urbangng.mesh.layers", None, "function", 1),
+            Import("urbangng.mesh.layers", "urbangng.mesh.triangles", None, "typing", 2)]
+    assert circles(knot) == [["urbangng.mesh.layers", "urbangng.mesh.triangles"]]
 
 
 def test_importing_the_package_loads_no_numerical_library():
@@ -306,5 +342,55 @@ def test_every_public_name_is_lazily_importable():
             "for pkg in (urbangng, urbangng.domains):\n"
             "    missing = [n for n in pkg.__all__ if getattr(pkg, n, None) is None]\n"
             "    assert not missing, missing\n"
-            "    assert set(pkg.__all__) - {'__version__'} == set(pkg._LAZY), pkg.__name__\n")
+            "    assert set(pkg.__all__) == set(pkg._LAZY), pkg.__name__\n"
+            "assert urbangng.__version__ != '0.0.0+unknown'  # read from the installed package's metadata\n")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=PACKAGE.parent)
+
+
+def test_no_module_is_longer_than_600_lines_and_the_top_level_holds_at_most_10():
+    long = {m: n for m, path in MODULES.items() if (n := len(path.read_text(encoding="utf-8").splitlines())) > 600}
+    assert not long, f"modules over 600 lines, to split along their seams: {long}"
+    top = sorted(p.name for p in PACKAGE.glob("*.py"))
+    assert len(top) <= 10, f"{len(top)} modules at the package's top level: {top}"
+
+
+def test_every_planning_use_lives_in_its_domain_module_and_its_analysis_module():
+    """An entry's runner, summary lines and findings are its analysis module's; its functions its domain's."""
+    from urbangng.analyses.registry import ANALYSES
+
+    uses = {"mesh": "mesh", "simplify": "simplification", "density": "density", "hotspots": "acupuncture",
+            "bikepaths": "bikepaths", "wifi": "wifi"}
+    assert set(ANALYSES) == set(uses)
+    for name, module in uses.items():
+        entry, home = ANALYSES[name], f"urbangng.analyses.{module}"
+        for part in (entry.library, entry.summary, entry.findings, entry.layers):
+            assert part.__module__ == home, (name, part)
+        assert entry.key_metrics, name
+        functions = entry.functions()
+        assert functions and all(callable(f) for f in functions + entry.checks())
+        if module not in ("mesh", "simplification"):
+            assert functions[0].__module__ == f"urbangng.domains.{module}", name
+
+
+def test_every_moved_module_still_imports_at_its_old_path_as_the_same_module():
+    code = ("import importlib, warnings, urbangng\n"
+            "for old, new in urbangng._MOVED.items():\n"
+            "    with warnings.catch_warnings(record=True) as caught:\n"
+            "        warnings.simplefilter('always')\n"
+            "        module = importlib.import_module(old)\n"
+            "    assert module is importlib.import_module(new), old\n"
+            "    said = [str(w.message) for w in caught if issubclass(w.category, DeprecationWarning)]\n"
+            "    assert any(new in text for text in said), old\n"
+            "from urbangng.cli import main\n"
+            "from urbangng.export import write_layers\n"
+            "assert write_layers is urbangng.write_layers and main.__module__ == 'urbangng.faces.cli'\n")
+    subprocess.run([sys.executable, "-W", "ignore::DeprecationWarning", "-c", code], check=True, cwd=PACKAGE.parent)
+
+
+def test_every_public_name_of_the_package_imports():
+    import urbangng
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)
+        for name in urbangng.__all__:
+            assert getattr(urbangng, name) is not None, name

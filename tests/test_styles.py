@@ -12,7 +12,7 @@ import shapely
 from conftest import UTM33N
 
 from urbangng import write_layers
-from urbangng.styles import RULES, qml
+from urbangng.output.styles import RULES, qml
 
 
 def points(n=20, **columns):
@@ -85,7 +85,7 @@ def test_geojson_gets_a_qml_sidecar(tmp_path):
 
 def test_every_result_explores_as_a_web_map(tmp_path):
     from urbangng import TriangleMesh, simplify
-    from urbangng.plot import plot_convergence
+    from urbangng.output.plot import plot_convergence
 
     pts = np.random.default_rng(1).random((400, 2)) * 500
     result = simplify(TriangleMesh.from_points(pts, crs=UTM33N), 30, random_state=0)
@@ -112,7 +112,7 @@ def test_maps_have_one_scale_bar_and_the_input_faint():
 
     from urbangng import datasets, load_buildings
     from urbangng.domains import concentration_nodes
-    from urbangng.plot import _nice_length
+    from urbangng.output.plot import _nice_length
 
     result = concentration_nodes(load_buildings(datasets.get_path("bubenec"), layer="buildings"), 6, random_state=0)
     ax = result.plot()
@@ -135,7 +135,7 @@ def test_a_mesh_and_a_simplification_are_drawn_over_their_input_with_a_legend():
     import matplotlib.pyplot as plt
 
     from urbangng import datasets, load_parcels
-    from urbangng.analyses import run_analysis
+    from urbangng.analyses.registry import run_analysis
 
     plots = load_parcels(datasets.get_path("bubenec"), layer="plots")
     for name, params, last in (("mesh", {}, "mesh: "), ("simplify", {"n_nodes": 30}, "30 nodes")):
@@ -155,8 +155,8 @@ def test_a_legend_says_how_the_input_is_drawn_and_can_sit_in_the_map():
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
 
-    from urbangng.analyses import run_analysis
-    from urbangng.plot import legend
+    from urbangng.analyses.registry import run_analysis
+    from urbangng.output.plot import legend
 
     rng = np.random.default_rng(0)
     points = gpd.GeoDataFrame(geometry=shapely.points(rng.random((200, 2)) * 500), crs=UTM33N)
@@ -222,8 +222,8 @@ def test_every_field_of_the_examples_has_a_label(tmp_path):
     """No field of a planning layer falls back to its raw name."""
     import shutil
 
-    from urbangng.casestudy import example, run_case
-    from urbangng.labels import FIELDS
+    from urbangng.faces.casestudy import example, run_case
+    from urbangng.output.labels import FIELDS
 
     seen = set()
     for name in ("tenerife", "bubenec"):

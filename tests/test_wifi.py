@@ -8,8 +8,8 @@ import pytest
 from conftest import UTM33N, grid_centres, spatial_layers, square_footprints
 
 from urbangng import DataError, ParameterError, datasets, load_buildings
-from urbangng.cli import main
 from urbangng.domains import site_access_points
+from urbangng.faces.cli import main
 
 
 @pytest.fixture(scope="module")

@@ -1,14 +1,18 @@
 """urbangng: simplify a city's layers into a handful of meaningful nodes with GNG2D.
 
-The pipeline, one stage per module::
+The pipeline, one folder or module per stage, in the order the data flows
+(docs/architecture.md draws it)::
 
-    load_buildings / load_parcels / read_layer + to_metric -> a projected GeoDataFrame
-    mesh_from / TriangleMesh    -> Delaunay mesh of its points, weighted and clipped
-    GNG2D                       -> trained nodes
-    reconstruct                 -> simplified mesh over the nodes
-    simplify                    -> GNG2D + reconstruct in one call, a Simplification
-    evaluate                    -> quality measures (urbangng.metrics)
-    write_layers                -> GeoPackage / GeoJSON layers
+    loaders/         load_buildings / load_parcels / load_roads / read_layer + to_metric -> a projected GeoDataFrame
+    mesh/            mesh_from / TriangleMesh -> Delaunay mesh of its points, weighted and clipped
+    gng/             GNG2D -> trained nodes (and tiled training for regions)
+    reconstruction   reconstruct -> simplified mesh over the nodes
+    simplification   simplify -> GNG2D + reconstruct in one call, a Simplification
+    metrics          evaluate -> quality measures
+    domains/         the planning uses: density, hot points, bike networks, Wi-Fi
+    output/          write_layers -> GeoPackage / GeoJSON layers with QGIS styles; maps
+    analyses/        the registry of planning uses that every face reads
+    faces/           the command line, case files, reports and batches
 
 Every public name is imported from its module on first use (PEP 562), so
 ``import urbangng`` (and ``urbangng --help``) loads none of NumPy, SciPy or
@@ -18,7 +22,7 @@ geopandas.
 import logging
 from typing import TYPE_CHECKING
 
-from urbangng._lazy import lazy_names
+from urbangng._lazy import lazy_names, moved_modules
 
 if TYPE_CHECKING:
     from urbangng import datasets, metrics
@@ -28,6 +32,7 @@ if TYPE_CHECKING:
         CRSError,
         DataError,
         InputFileError,
+        MissingExtraError,
         NotFittedError,
         OutputBusyError,
         OutputExistsError,
@@ -35,17 +40,16 @@ if TYPE_CHECKING:
         UrbanGNGError,
         UrbanGNGWarning,
     )
-    from urbangng.export import write_layers
     from urbangng.gng import GNG2D
-    from urbangng.layers import check_mesh_parameters, mesh_from
     from urbangng.loaders import RoadNetwork, load_barriers, load_buildings, load_parcels, load_roads, read_layer
-    from urbangng.mesh import TriangleMesh
+    from urbangng.loaders.projection import to_metric
+    from urbangng.mesh.layers import check_mesh_parameters, mesh_from
+    from urbangng.mesh.triangles import TriangleMesh
     from urbangng.metrics import evaluate, evaluate_meshes
-    from urbangng.projection import to_metric
+    from urbangng.output.export import write_layers
     from urbangng.reconstruction import Reconstruction, reconstruct
     from urbangng.simplification import Simplification, check_simplify_parameters, simplify
 
-__version__ = "0.1.0"
 
 # A library is silent unless its user configures logging.
 logging.getLogger(__name__).addHandler(logging.NullHandler())
@@ -80,6 +84,7 @@ __all__ = [
     "ClusterError",
     "AnalysisFailedError",
     "InputFileError",
+    "MissingExtraError",
     "NotFittedError",
     "OutputBusyError",
     "OutputExistsError",
@@ -89,9 +94,9 @@ __all__ = [
 #: Public name -> the module it lives in (a submodule itself when the name is the module's).
 _LAZY = {
     "GNG2D": "urbangng.gng",
-    "TriangleMesh": "urbangng.mesh",
-    "mesh_from": "urbangng.layers",
-    "check_mesh_parameters": "urbangng.layers",
+    "TriangleMesh": "urbangng.mesh.triangles",
+    "mesh_from": "urbangng.mesh.layers",
+    "check_mesh_parameters": "urbangng.mesh.layers",
     "Reconstruction": "urbangng.reconstruction",
     "reconstruct": "urbangng.reconstruction",
     "Simplification": "urbangng.simplification",
@@ -107,8 +112,8 @@ _LAZY = {
     "load_roads": "urbangng.loaders",
     "load_barriers": "urbangng.loaders",
     "RoadNetwork": "urbangng.loaders",
-    "to_metric": "urbangng.projection",
-    "write_layers": "urbangng.export",
+    "to_metric": "urbangng.loaders.projection",
+    "write_layers": "urbangng.output.export",
     "UrbanGNGError": "urbangng._errors",
     "UrbanGNGWarning": "urbangng._errors",
     "ParameterError": "urbangng._errors",
@@ -117,10 +122,40 @@ _LAZY = {
     "ClusterError": "urbangng._errors",
     "AnalysisFailedError": "urbangng._errors",
     "InputFileError": "urbangng._errors",
+    "MissingExtraError": "urbangng._errors",
     "NotFittedError": "urbangng._errors",
     "OutputBusyError": "urbangng._errors",
     "OutputExistsError": "urbangng._errors",
+    # Read from the installed metadata on first use (importlib.metadata costs a fifth of `urbangng --help`).
+    "__version__": "urbangng._support.metadata",
 }
 
+#: The modules that moved into the package's folders, old path -> new path; each old path still imports
+#: (the same module object, with a DeprecationWarning) for one release.
+_MOVED = {
+    "urbangng.resources": "urbangng._support.resources",
+    "urbangng.cluster": "urbangng._support.cluster",
+    "urbangng.safefiles": "urbangng._support.safefiles",
+    "urbangng.projection": "urbangng.loaders.projection",
+    "urbangng.layers": "urbangng.mesh.layers",
+    "urbangng.barriers": "urbangng.mesh.barriers",
+    "urbangng.loaders.meshes": "urbangng.mesh.stored",
+    "urbangng.tiling": "urbangng.gng.tiling",
+    "urbangng.export": "urbangng.output.export",
+    "urbangng.geopackage": "urbangng.output.geopackage",
+    "urbangng.styles": "urbangng.output.styles",
+    "urbangng.plot": "urbangng.output.plot",
+    "urbangng.palette": "urbangng.output.palette",
+    "urbangng.labels": "urbangng.output.labels",
+    "urbangng.summaries": "urbangng.analyses.wording",
+    "urbangng.findings": "urbangng.analyses.wording",
+    "urbangng.cli": "urbangng.faces.cli",
+    "urbangng.casefile": "urbangng.faces.casefile",
+    "urbangng.casestudy": "urbangng.faces.casestudy",
+    "urbangng.report": "urbangng.faces.report",
+    "urbangng.batch": "urbangng.faces.batch",
+}
+
+moved_modules(_MOVED)
 
 __getattr__, __dir__ = lazy_names(__name__, _LAZY, globals())

@@ -11,6 +11,8 @@ from __future__ import annotations
 __all__ = [
     "UrbanGNGError",
     "ParameterError",
+    "MissingExtraError",
+    "missing_extra",
     "DataError",
     "CRSError",
     "InputFileError",
@@ -81,6 +83,20 @@ class NotFittedError(UrbanGNGError, AttributeError):
     ``hasattr(gng, "nodes_")`` is False before fit and scikit-learn's checks
     read the estimator as unfitted.
     """
+
+
+class MissingExtraError(ParameterError, ImportError):
+    """What was asked for needs an optional dependency that is not installed; the message names the extra.
+
+    Also an ``ImportError`` (a caller may catch it as one) and a
+    :class:`ParameterError` (the command line says it in one line).
+    """
+
+
+def missing_extra(what: str, extra: str, packages: str, detail: str = "") -> MissingExtraError:
+    """The error for ``what`` needing ``packages``, installed by ``pip install "urbangng[extra]"``."""
+    said = f" ({detail})" if detail else ""
+    return MissingExtraError(f"{what} needs {packages}: install it with pip install \"urbangng[{extra}]\"{said}")
 
 
 class UrbanGNGWarning(UserWarning):

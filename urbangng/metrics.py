@@ -27,13 +27,13 @@ farthest. The density cells are counted with ``bincount`` over the grid, not
 sorted out with ``np.unique``. At a million vertices most of the time of
 :func:`evaluate` goes to the two covered regions
 (:meth:`TriangleMesh.region <urbangng.TriangleMesh.region>`), which
-:mod:`urbangng.mesh` computes (``benchmarks/bench_evaluate.py``).
+:mod:`urbangng.mesh.triangles` computes (``benchmarks/bench_evaluate.py``).
 """
 
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 import shapely
@@ -43,12 +43,10 @@ from scipy.spatial import cKDTree
 from scipy.stats import spearmanr
 
 from urbangng._errors import CRSError, DataError
-from urbangng._validation import as_points, as_weights, check_integer
-from urbangng.mesh import TriangleMesh, non_degenerate
-from urbangng.safefiles import query_on_every_core
-
-if TYPE_CHECKING:
-    from urbangng.simplification import Simplification
+from urbangng._support.points import as_points, as_weights
+from urbangng._support.signals import query_on_every_core
+from urbangng._support.validation import check_integer
+from urbangng.mesh.triangles import TriangleMesh, non_degenerate
 
 __all__ = [
     "area_iou",
@@ -189,7 +187,21 @@ def density_fidelity(
 
 
 # --------------------------------------------------------------- everything
-def evaluate(simplification: Simplification) -> dict[str, Any]:
+class Simplified(Protocol):
+    """What :func:`evaluate` reads of a simplification (a :class:`urbangng.Simplification`), duck-typed."""
+
+    original: TriangleMesh
+    simplified: TriangleMesh
+    nodes: NDArray[np.float64]
+    inverted: NDArray[np.bool_] | None
+    n_isolated: int
+
+
+#: The attributes :func:`evaluate` needs.
+SIMPLIFICATION_PARTS = ("original", "simplified", "nodes", "inverted", "n_isolated")
+
+
+def evaluate(simplification: Simplified) -> dict[str, Any]:
     """Every quality measure of a GNG2D simplification, as a flat dict.
 
     See :func:`evaluate_meshes` for the keys; ``n_isolated`` is added.
@@ -205,9 +217,7 @@ def evaluate(simplification: Simplification) -> dict[str, Any]:
     >>> 0.8 < report["area_iou"] <= 1.0  # the paper's reconstruction; reconstruction="planar" gives 0.996
     True
     """
-    from urbangng.simplification import Simplification
-
-    if not isinstance(simplification, Simplification):
+    if not all(hasattr(simplification, name) for name in SIMPLIFICATION_PARTS):
         raise DataError(
             f"evaluate needs a Simplification (from urbangng.simplification), got {type(simplification).__name__}; "
             "for two meshes use evaluate_meshes(original, simplified)"

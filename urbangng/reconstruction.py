@@ -65,12 +65,13 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import QhullError, cKDTree
 
 from urbangng._errors import DataError, ParameterError
-from urbangng._validation import as_points, warn
-from urbangng.mesh import (
+from urbangng._support.feedback import warn
+from urbangng._support.points import as_points
+from urbangng.mesh.delaunay import delaunay_simplices
+from urbangng.mesh.triangles import (
     DEGENERATE_RELATIVE_AREA,
     TriangleMesh,
     boundary_edges,
-    delaunay_simplices,
     doubled_signed_areas,
     drop_degenerate,
 )

@@ -2,8 +2,8 @@
 
 A result (a :class:`~urbangng.Simplification`, a density, hotspot, bike or
 Wi-Fi result) says what its layers are, in :meth:`LayeredResult.to_gdfs`; the
-rest of the protocol follows from that. The writer (:mod:`urbangng.export`)
-and the web map (:mod:`urbangng.plot`) are reached only when called, as
+rest of the protocol follows from that. The writer (:mod:`urbangng.output.export`)
+and the web map (:mod:`urbangng.output.plot`) are reached only when called, as
 geopandas' ``GeoDataFrame.to_file`` reaches its ``io.file`` writer: a result
 is made, compared and kept without either being imported.
 """
@@ -30,12 +30,12 @@ class LayeredResult(ABC):
 
     def to_file(self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False) -> list[str]:
         """Write the layers of :meth:`to_gdfs` (:func:`urbangng.write_layers`, styles included); the paths written."""
-        from urbangng.export import write_layers
+        from urbangng.output.export import write_layers
 
         return write_layers(self.to_gdfs(), path, driver=driver, overwrite=overwrite)
 
     def explore(self, **kwargs: Any) -> folium.Map:
-        """An interactive web map of the layers (:func:`urbangng.plot.explore`; needs ``urbangng[maps]``)."""
-        from urbangng.plot import explore
+        """An interactive web map of the layers (:func:`urbangng.output.plot.explore`; needs ``urbangng[maps]``)."""
+        from urbangng.output.plot import explore
 
         return explore(self.to_gdfs(), **kwargs)

@@ -13,13 +13,13 @@ import shapely
 from numpy.typing import NDArray
 
 from urbangng._errors import DataError, ParameterError
-from urbangng._validation import check_choice
+from urbangng._support.constraints import Choice, constrained, parameter_check
 from urbangng.gng import GNG2D
 from urbangng.gng.estimator import check_gng_parameters
-from urbangng.mesh import TriangleMesh
+from urbangng.gng.tiling import check_tiles, fitted_model, n_tiles, train_tiled
+from urbangng.mesh.triangles import TriangleMesh
 from urbangng.reconstruction import METHODS, reconstruct
 from urbangng.results import LayeredResult
-from urbangng.tiling import check_tiles, fitted_model, n_tiles, train_tiled
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -132,7 +132,7 @@ class Simplification(LayeredResult):
 
     def plot(self, ax: Axes | None = None, **kwargs: Any) -> Axes:
         """Original mesh (faint) under the simplified mesh and its nodes."""
-        from urbangng.plot import plot_simplification
+        from urbangng.output.plot import plot_simplification
 
         return plot_simplification(self, ax=ax, **kwargs)
 
@@ -143,6 +143,41 @@ class Simplification(LayeredResult):
         )
 
 
+def _simplify_after(values: dict[str, Any]) -> None:
+    """The tiles, the names of GNG2D's parameters, and the node count with GNG2D's parameters."""
+    check_tiles(values["tiles"], scheduler=values["scheduler"], workers=values["workers"])
+    check_gng_names(values["gng_params"])
+    check_gng_parameters(values["n_nodes"], random_state=values["random_state"], progress=values["progress"],
+                         **values["gng_params"])
+
+
+_CHECK_DOC = """Check every parameter of :func:`simplify` without the mesh; raise ParameterError on the first bad one.
+
+Takes the keywords of :func:`simplify` (all but ``mesh``), so a caller can
+check them before it reads any data: ``n_nodes`` (an integer >= 3),
+``reconstruction``, ``random_state``, ``progress`` and every GNG2D
+parameter in ``gng_params`` (its name, type and range, and the training
+budget against the memory: see :func:`urbangng.gng.estimator.check_gng_parameters`).
+Whether ``n_nodes`` is below the mesh's number of distinct vertices needs
+the mesh: :func:`simplify` checks that.
+
+Raises
+------
+ParameterError
+    Naming the parameter, its value and what it must be.
+
+Examples
+--------
+>>> from urbangng.simplification import check_simplify_parameters
+>>> check_simplify_parameters(200, random_state=0, n_iter=600_000)
+>>> check_simplify_parameters(200, schedule="linear")
+Traceback (most recent call last):
+...
+urbangng._errors.ParameterError: schedule must be 'constant' or 'exponential', got 'linear'
+"""
+
+
+@constrained(reconstruction=Choice(METHODS, what=f"one of {', '.join(map(repr, METHODS))}"), after=_simplify_after)
 def simplify(
     mesh: TriangleMesh,
     n_nodes: int,
@@ -185,7 +220,7 @@ def simplify(
         Train on this many spatial tiles in parallel on Dask, for a region
         larger than one GNG2D run should hold (``"auto"``: one tile per
         million vertices), and stitch the nodes by the seam rule of
-        :mod:`urbangng.tiling`; the reconstruction runs once over all of
+        :mod:`urbangng.gng.tiling`; the reconstruction runs once over all of
         them. None or 1: one run, as without tiles.
     scheduler : str, optional
         With ``tiles``: the address of the Dask scheduler to train on
@@ -209,8 +244,6 @@ def simplify(
     >>> result.nodes.shape
     (50, 2)
     """
-    check_simplify_parameters(n_nodes, random_state=random_state, reconstruction=reconstruction,
-                              progress=progress, tiles=tiles, scheduler=scheduler, workers=workers, **gng_params)
     if not isinstance(mesh, TriangleMesh):
         raise DataError(
             f"simplify needs a TriangleMesh, got {type(mesh).__name__}; build one with "
@@ -231,50 +264,14 @@ def simplify(
     return Simplification(mesh, rec.mesh, rec.association, model, rec.n_isolated, rec.inverted, rec.method)
 
 
-def check_simplify_parameters(
-    n_nodes: int,
-    *,
-    random_state: int | np.random.Generator | None = None,
-    reconstruction: str = "paper",
-    progress: bool = False,
-    tiles: int | str | None = None,
-    scheduler: str | None = None,
-    workers: int | None = None,
-    **gng_params: Any,
-) -> None:
-    """Check every parameter of :func:`simplify` without the mesh; raise ParameterError on the first bad one.
-
-    Takes the keywords of :func:`simplify` (all but ``mesh``), so a caller can
-    check them before it reads any data: ``n_nodes`` (an integer >= 3),
-    ``reconstruction``, ``random_state``, ``progress`` and every GNG2D
-    parameter in ``gng_params`` (its name, type and range, and the training
-    budget against the memory: see :func:`urbangng.gng.estimator.check_gng_parameters`).
-    Whether ``n_nodes`` is below the mesh's number of distinct vertices needs
-    the mesh: :func:`simplify` checks that.
-
-    Raises
-    ------
-    ParameterError
-        Naming the parameter, its value and what it must be.
-
-    Examples
-    --------
-    >>> from urbangng.simplification import check_simplify_parameters
-    >>> check_simplify_parameters(200, random_state=0, n_iter=600_000)
-    >>> check_simplify_parameters(200, schedule="linear")
-    Traceback (most recent call last):
-    ...
-    urbangng._errors.ParameterError: schedule must be 'constant' or 'exponential', got 'linear'
-    """
-    check_choice("reconstruction", reconstruction, METHODS, what=f"one of {', '.join(map(repr, METHODS))}")
-    check_tiles(tiles, scheduler=scheduler, workers=workers)
-    check_gng_names(gng_params)
-    check_gng_parameters(n_nodes, random_state=random_state, progress=progress, **gng_params)
+#: Every parameter of :func:`simplify` checked without the mesh, as a call would check them.
+check_simplify_parameters = parameter_check(simplify, "check_simplify_parameters", doc=_CHECK_DOC)
+__test__ = {"check_simplify_parameters": _CHECK_DOC}  # its examples run as doctests, as a function's would
 
 
 #: The GNG2D parameters ``**gng_params`` may hold (the others are simplify's own).
 GNG_PARAMETERS = tuple(sorted(set(inspect.signature(GNG2D).parameters) - {"n_nodes", "random_state", "progress"}))
-#: simplify's keywords for a tiled run (:mod:`urbangng.tiling`), passed on by the planning uses that simplify.
+#: simplify's keywords for a tiled run (:mod:`urbangng.gng.tiling`), passed on by the planning uses that simplify.
 TILE_PARAMETERS = ("tiles", "scheduler", "workers")
 
 

@@ -28,7 +28,7 @@ from qgis.core import (
     QgsProcessingParameterString,
 )
 
-from .provider import command, install_hint
+from .command import command, install_hint
 
 #: The formats urbangng reads from a path as they are; any other source (a memory layer, a database) is
 #: written to a temporary GeoPackage first.

@@ -2,7 +2,8 @@
 
 from qgis.core import Qgis, QgsApplication
 
-from .provider import UrbanGNGProvider, command, install_hint
+from .command import command, install_hint
+from .provider import UrbanGNGProvider
 
 
 class UrbanGNGPlugin:

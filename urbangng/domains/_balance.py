@@ -29,12 +29,17 @@ density, so the nodes still follow density, more closely than GNG2D's.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from urbangng.safefiles import query_on_every_core
+from urbangng._support.signals import query_on_every_core
+
+if TYPE_CHECKING:
+
+    pass
 
 __all__ = ["balance_loads", "nearest_on_side", "BALANCE_ITER"]
 
@@ -107,8 +112,6 @@ def balance_loads(
         Distinct positions, in node order; ``nodes`` itself when no
         iteration balances better.
     """
-    from urbangng.domains._catchments import cv as load_cv  # (that module imports this one)
-
     m = len(nodes)
     w = np.asarray(weights, dtype=np.float64)
     if m < 2 or w.sum() <= 0:
@@ -124,9 +127,9 @@ def balance_loads(
     rows = np.arange(len(xy))
     for _ in range(n_iter + 1):
         d, idx = nearest_on_side(xy, current, _NEAREST, side_of_feature if sided else None, side_of_node)
-        cv = load_cv(np.bincount(idx[:, 0], weights=w, minlength=m))
-        if cv < best_cv:
-            best, best_cv = current.copy(), cv
+        spread = cv(np.bincount(idx[:, 0], weights=w, minlength=m))
+        if spread < best_cv:
+            best, best_cv = current.copy(), spread
         given = idx[rows, np.argmin(d**2 - offset[idx], axis=1)]
         load = np.bincount(given, weights=w, minlength=m)
         offset += _STEP * spacing2 * (mean - load) / mean
@@ -141,3 +144,18 @@ def balance_loads(
             break
         current = moved
     return best
+
+
+def gini(values: NDArray[np.float64]) -> float:
+    """Gini coefficient of non-negative values: 0 all equal, towards 1 all in one."""
+    v = np.sort(np.asarray(values, dtype=np.float64))
+    n, total = len(v), v.sum()
+    if n == 0 or total <= 0:
+        return 0.0
+    return float((2 * np.arange(1, n + 1) - n - 1) @ v / (n * total))
+
+
+def cv(values: NDArray[np.float64]) -> float:
+    """Coefficient of variation (standard deviation over mean)."""
+    v = np.asarray(values, dtype=np.float64)
+    return float(v.std() / v.mean()) if len(v) and v.mean() > 0 else 0.0

@@ -12,6 +12,7 @@ the study area and each feature's centroid lies in its node's catchment.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -21,11 +22,15 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from urbangng._errors import DataError, ParameterError
-from urbangng._validation import check_layer, read_weights, warn
-from urbangng.barriers import barrier_geometries, corridor_parts
+from urbangng._support.constraints import Rule
+from urbangng._support.feedback import warn
+from urbangng._support.signals import query_on_every_core
+from urbangng._support.validation import check_layer
+from urbangng._support.weights import read_weights, weight_spec
 from urbangng.domains._balance import balance_loads, nearest_on_side
-from urbangng.projection import to_metric
-from urbangng.safefiles import query_on_every_core
+from urbangng.domains._cells import voronoi_catchments
+from urbangng.loaders.projection import to_metric
+from urbangng.mesh.barriers import barrier_geometries, check_barriers, corridor_parts
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -102,7 +107,7 @@ def optional_column(layer: gpd.GeoDataFrame, column: str) -> NDArray[np.float64]
 def numeric_column(layer: gpd.GeoDataFrame, column: str | None, role: str = "weight") -> NDArray[np.float64]:
     """A non-negative numeric column with a positive total (1 per feature when None).
 
-    Read by :func:`urbangng._validation.read_weights`: missing values count as
+    Read by :func:`urbangng._support.weights.read_weights`: missing values count as
     0, with a warning (log and ``warnings``) that names the column and their number.
     """
     if column is None:
@@ -150,6 +155,32 @@ def check_gng_run(count_name: str, n_nodes: Any, *, random_state: Any, progress:
                          **gng_params)
 
 
+def gng_run(count_name: str, *, count: Callable[[dict[str, Any]], Any] | None = None,
+            gng_params: Callable[[dict[str, Any]], dict[str, Any]] | None = None) -> Callable[[dict[str, Any]], None]:
+    """The after-check of a planning use that trains GNG2D (:func:`urbangng._support.constraints.constrained`).
+
+    It checks the node count ``count_name`` (``count(values)``, default the
+    call's own) with the seed, the progress flag and GNG2D's parameters
+    (``gng_params(values)``, default the call's own ``**gng_params``), as
+    :func:`check_gng_run` does.
+    """
+    def after(values: dict[str, Any]) -> None:
+        n = count(values) if count is not None else values[count_name]
+        params = gng_params(values) if gng_params is not None else values["gng_params"]
+        check_gng_run(count_name, n, random_state=values.get("random_state"),
+                      progress=values.get("progress", False), gng_params=params)
+
+    return after
+
+
+#: A study area's kind, checked before it is read (:func:`check_study_area`).
+STUDY_AREA = Rule(lambda _, value: check_study_area(value), str)
+#: Corridors no catchment reaches across: their kind, checked before they are read.
+BARRIERS = Rule(lambda _, value: check_barriers(value), str)
+#: A weight: a column name, one value per feature, or None (:func:`urbangng._support.weights.weight_spec`).
+WEIGHT = Rule(weight_spec, str)
+
+
 def default_study_area(region: shapely.Geometry, layer: gpd.GeoDataFrame) -> shapely.Geometry:
     """The mesh's covered region together with the features' own ground.
 
@@ -162,49 +193,6 @@ def default_study_area(region: shapely.Geometry, layer: gpd.GeoDataFrame) -> sha
     shapely.prepare(region)
     outside = geoms[~shapely.contains_properly(region, geoms)]
     return shapely.union(region, shapely.union_all(outside)) if len(outside) else region
-
-
-@dataclass(frozen=True, eq=False)
-class Cut:
-    """Polygons cut by cells: ``pieces[i]`` is polygon ``geom[i]`` inside cell ``cell[i]`` (sorted by cell)."""
-
-    cell: NDArray[np.int64]
-    geom: NDArray[np.int64]
-    pieces: NDArray[np.object_]
-    n_cells: int
-
-    def split(self, values: NDArray[np.float64], geoms: NDArray[np.object_]) -> NDArray[np.float64]:
-        """Each polygon's value shared among the cells by the part of its area in each."""
-        with np.errstate(divide="ignore", invalid="ignore"):
-            part = np.nan_to_num(shapely.area(self.pieces) / shapely.area(geoms[self.geom]))
-        return np.bincount(self.cell, weights=values[self.geom] * part, minlength=self.n_cells)
-
-
-def cut_by_cells(cells: NDArray[np.object_], geoms: NDArray[np.object_]) -> Cut:
-    """Cut each polygon by the cells it meets (a spatial index finds them)."""
-    cell, geom = shapely.STRtree(geoms).query(cells, predicate="intersects")
-    return Cut(cell, geom, shapely.intersection(geoms[geom], cells[cell]), len(cells))
-
-
-def ground_in(cut: Cut, geoms: NDArray[np.object_]) -> NDArray[np.float64]:
-    """Area of the ground the polygons cover inside each cell, where they overlap counted once.
-
-    Only the polygons that overlap another are dissolved, cell by cell, so the
-    cost stays near linear in the number of polygons.
-    """
-    a, b = shapely.STRtree(geoms).query(geoms, predicate="intersects")
-    pair = a != b
-    a, b = a[pair], b[pair]
-    overlapping = np.zeros(len(geoms), bool)
-    overlapping[a[~shapely.touches(geoms[a], geoms[b])]] = True  # sharing a wall is not overlapping
-    plain = ~overlapping[cut.geom]
-    ground = np.bincount(cut.cell[plain], weights=shapely.area(cut.pieces[plain]), minlength=cut.n_cells)
-    cell, pieces = cut.cell[~plain], cut.pieces[~plain]  # still sorted by cell
-    if len(cell):
-        starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1]])
-        for c, group in zip(cell[starts], np.split(pieces, starts[1:]), strict=True):
-            ground[c] += shapely.area(shapely.union_all(group))
-    return ground
 
 
 def given_study_area(layer: gpd.GeoDataFrame, study_area: Any) -> shapely.Geometry:
@@ -272,17 +260,6 @@ def nearest(xy: NDArray[np.float64], nodes: NDArray[np.float64]) -> tuple[NDArra
     """The nearest node of each point (KD-tree) and the distance to it."""
     dist, idx = query_on_every_core(cKDTree(nodes), xy)
     return idx.astype(np.int64), dist
-
-
-def voronoi_catchments(nodes: NDArray[np.float64], area: shapely.Geometry) -> NDArray[np.object_]:
-    """Each node's Voronoi cell clipped to ``area``, in node order: they tile ``area``.
-
-    The nodes must be distinct (:func:`serve` merges coincident ones).
-    """
-    cells = shapely.get_parts(
-        shapely.voronoi_polygons(shapely.multipoints(nodes), extend_to=area, ordered=True)
-    )
-    return shapely.intersection(cells, area)
 
 
 def ranks(load: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -407,7 +384,7 @@ def serve(
     (:func:`urbangng.domains._balance.balance_loads`, on each node's own side
     of the barriers).
     """
-    from urbangng.layers import mesh_from
+    from urbangng.mesh.layers import mesh_from
     from urbangng.metrics import covered_region
     from urbangng.simplification import simplify
 
@@ -424,8 +401,8 @@ def serve(
             log.info("study area: %d of %d features lie outside and are left out", int((~inside).sum()), len(inside))
         layer, values, centroids = layer[inside], values[inside], centroids[inside]
     _check_enough(layer, centroids, values, n_nodes, count_name, what)
-    mesh = mesh_from(layer.assign(_weight=values), weight="_weight", clip="auto" if study_area is None else area,
-                     barriers=barriers)
+    # The weights were read once, above: they reach the mesh as the array they are.
+    mesh = mesh_from(layer, weight=values, clip="auto" if study_area is None else area, barriers=barriers)
     if study_area is None:
         area = default_study_area(covered_region(mesh), layer)
     try:
@@ -545,7 +522,7 @@ def merge_close(nodes: NDArray[np.float64], centroids: NDArray[np.float64], valu
 def _check_enough(layer: Any, centroids: NDArray[np.float64], values: NDArray[np.float64], n_nodes: Any,
                   count_name: str, what: str) -> None:
     """More distinct places of positive weight than nodes, or an error that says what the layer is."""
-    from urbangng._validation import count_distinct, has_more_distinct
+    from urbangng._support.points import count_distinct, has_more_distinct
 
     if not isinstance(n_nodes, (int, np.integer)) or has_more_distinct(centroids[values > 0], int(n_nodes)):
         return
@@ -563,7 +540,7 @@ def served_within_parts(
     """Each feature's node and the catchments tiling ``area``, none reaching across a barrier.
 
     ``sides`` are the pieces the barriers cut the ground into
-    (:func:`urbangng.barriers.corridor_parts`). A feature is served by the
+    (:func:`urbangng.mesh.barriers.corridor_parts`). A feature is served by the
     nearest node on its own side; each node's Voronoi cell is cut by the
     sides, and a piece of it across a barrier from the node is shared out by
     the Voronoi cells of the nodes on that side, so a feature always lies in
@@ -608,92 +585,3 @@ def _part_of(xy: NDArray[np.float64], parts: NDArray[np.object_]) -> NDArray[np.
     return part.astype(np.int64)
 
 
-def gini(values: NDArray[np.float64]) -> float:
-    """Gini coefficient of non-negative values: 0 all equal, towards 1 all in one."""
-    v = np.sort(np.asarray(values, dtype=np.float64))
-    n, total = len(v), v.sum()
-    if n == 0 or total <= 0:
-        return 0.0
-    return float((2 * np.arange(1, n + 1) - n - 1) @ v / (n * total))
-
-
-def cv(values: NDArray[np.float64]) -> float:
-    """Coefficient of variation (standard deviation over mean)."""
-    v = np.asarray(values, dtype=np.float64)
-    return float(v.std() / v.mean()) if len(v) and v.mean() > 0 else 0.0
-
-
-@dataclass(frozen=True, eq=False)
-class SquareGrid:
-    """Square cells of side ``side`` over an area, clipped to it (empty ones dropped)."""
-
-    origin: tuple[float, float]
-    side: float
-    shape: tuple[int, int]  # rows, columns of the full grid
-    row: NDArray[np.int64]
-    col: NDArray[np.int64]
-    cells: NDArray[np.object_]
-
-    def locate(self, xy: NDArray[np.float64]) -> NDArray[np.int64]:
-        """Index of the kept cell holding each point, -1 outside them."""
-        r = np.floor((xy[:, 1] - self.origin[1]) / self.side).astype(np.int64)
-        c = np.floor((xy[:, 0] - self.origin[0]) / self.side).astype(np.int64)
-        lookup = np.full(self.shape, -1, np.int64)
-        lookup[self.row, self.col] = np.arange(len(self.cells))
-        ok = (r >= 0) & (r < self.shape[0]) & (c >= 0) & (c < self.shape[1])
-        out = np.full(len(xy), -1, np.int64)
-        out[ok] = lookup[r[ok], c[ok]]
-        return out
-
-    def queen_neighbours(self) -> dict[int, list[int]]:
-        """The kept cells sharing an edge or a corner with each kept cell."""
-        lookup = np.full((self.shape[0] + 2, self.shape[1] + 2), -1, np.int64)
-        lookup[self.row + 1, self.col + 1] = np.arange(len(self.cells))
-        around = np.stack([lookup[self.row + 1 + dr, self.col + 1 + dc]
-                           for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc], axis=1)
-        return {i: [int(j) for j in a if j >= 0] for i, a in enumerate(around)}
-
-
-def square_grid(area: shapely.Geometry, *, n_cells: int | None = None, side: float | None = None) -> SquareGrid:
-    """A grid of about ``n_cells`` equal squares (or of the given ``side``) over ``area``."""
-    lo_x, lo_y, hi_x, hi_y = area.bounds
-    if side is None:
-        side = float(np.sqrt(area.area / max(n_cells or 1, 1)))
-    n_rows = max(int(np.ceil((hi_y - lo_y) / side)), 1)
-    n_cols = max(int(np.ceil((hi_x - lo_x) / side)), 1)
-    row, col = (a.ravel() for a in np.meshgrid(np.arange(n_rows), np.arange(n_cols), indexing="ij"))
-    x0, y0 = lo_x + col * side, lo_y + row * side
-    cells = shapely.intersection(shapely.box(x0, y0, x0 + side, y0 + side), area)
-    keep = ~shapely.is_empty(cells) & (shapely.area(cells) > 0)
-    return SquareGrid((lo_x, lo_y), side, (n_rows, n_cols), row[keep], col[keep], cells[keep])
-
-
-def even_points(
-    area: shapely.Geometry, n: int, *, samples_per_point: int = 30, n_iter: int = 30
-) -> NDArray[np.float64]:
-    """``n`` points spread evenly over ``area``: a centroidal Voronoi tessellation of it.
-
-    Lloyd's algorithm on ``samples_per_point * n`` uniform random points of
-    ``area`` (a fixed seed, so the result is reproducible): each point moves
-    to the centroid of the samples nearest to it, ``n_iter`` times. Every
-    point then serves about the same area, whatever the area's shape.
-    """
-    rng = np.random.default_rng(0)
-    shapely.prepare(area)
-    lo_x, lo_y, hi_x, hi_y = area.bounds
-    want = samples_per_point * n
-    batches, found = [], 0
-    while found < want:
-        xy = rng.uniform((lo_x, lo_y), (hi_x, hi_y), (2 * (want - found) + 64, 2))
-        xy = xy[shapely.contains_xy(area, xy[:, 0], xy[:, 1])]
-        batches.append(xy)
-        found += len(xy)
-    samples = np.concatenate(batches)[:want]
-    points = samples[:n].copy()
-    for _ in range(n_iter):
-        owner = query_on_every_core(cKDTree(points), samples)[1]
-        count = np.bincount(owner, minlength=n)
-        used = count > 0  # a point no sample is nearest to stays put
-        for axis in (0, 1):
-            points[used, axis] = np.bincount(owner, weights=samples[:, axis], minlength=n)[used] / count[used]
-    return points

@@ -43,9 +43,15 @@ index, and the kicks draw from numba's generator seeded with it.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
 
 __all__ = ["coverage_graph", "fewest_sites", "best_k_sites"]
 
@@ -240,6 +246,42 @@ def _undo(g, s, journal, n_journal):
             _open(-j - 1, g, s)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _best_swap(i, far, g, s, eps, work):
+    """The closed site to open in exchange for open ``i`` that gains most (above ``eps``), or -1.
+
+    The candidates are the closed sites sharing a point only ``i`` covers
+    (their shared weight gathered from those points) and ``far``, the closed
+    site of largest gain anywhere (-1: none).
+    """
+    indptr, indices, w = g
+    is_open, count, gain, loss = s[0], s[1], s[2], s[3]
+    mark, acc, touched = work
+    n_touched = 0
+    for t in range(indptr[i], indptr[i + 1]):
+        p = indices[t]
+        if count[p] == 1:
+            for u in range(indptr[p], indptr[p + 1]):
+                q = indices[u]
+                if not is_open[q]:
+                    if not mark[q]:
+                        mark[q] = True
+                        touched[n_touched] = q
+                        n_touched += 1
+                    acc[q] += w[p]
+    best, arg = eps, -1
+    for b in range(n_touched):
+        q = touched[b]
+        if gain[q] + acc[q] - loss[i] > best:
+            best, arg = gain[q] + acc[q] - loss[i], q
+    if far >= 0 and not mark[far] and gain[far] - loss[i] > best:
+        arg = far
+    for b in range(n_touched):
+        mark[touched[b]] = False
+        acc[touched[b]] = 0.0
+    return arg
+
+
 @njit(cache=True, nogil=True)
 def _swaps(g, s, sites, n_sites, eps, max_passes, work, journal, n_journal, record=True):
     """Best-improvement swaps of the open sites among ``sites[:n_sites]`` (all when ``n_sites < 0``).
@@ -250,9 +292,8 @@ def _swaps(g, s, sites, n_sites, eps, max_passes, work, journal, n_journal, reco
     anywhere. Passes until none improves by more than ``eps``; with
     ``record``, moves are journaled (when the journal fills, the swaps stop).
     """
-    indptr, indices, w = g
-    is_open, count, gain, loss = s[0], s[1], s[2], s[3]
-    mark, acc, touched = work
+    w = g[2]
+    is_open = s[0]
     local = n_sites >= 0
     for _ in range(max_passes):
         improved = False
@@ -261,28 +302,7 @@ def _swaps(g, s, sites, n_sites, eps, max_passes, work, journal, n_journal, reco
             i = a if n_sites < 0 else sites[a]
             if not is_open[i] or (record and n_journal > len(journal) - 2):
                 continue
-            n_touched = 0
-            for t in range(indptr[i], indptr[i + 1]):
-                p = indices[t]
-                if count[p] == 1:
-                    for u in range(indptr[p], indptr[p + 1]):
-                        q = indices[u]
-                        if not is_open[q]:
-                            if not mark[q]:
-                                mark[q] = True
-                                touched[n_touched] = q
-                                n_touched += 1
-                            acc[q] += w[p]
-            best, arg = eps, -1
-            for b in range(n_touched):
-                q = touched[b]
-                if gain[q] + acc[q] - loss[i] > best:
-                    best, arg = gain[q] + acc[q] - loss[i], q
-            if far >= 0 and not mark[far] and gain[far] - loss[i] > best:
-                arg = far
-            for b in range(n_touched):
-                mark[touched[b]] = False
-                acc[touched[b]] = 0.0
+            arg = _best_swap(i, far, g, s, eps, work)
             if arg >= 0:
                 if record:
                     n_journal = _move(i, False, g, s, journal, n_journal)
@@ -455,3 +475,63 @@ def best_k_sites(graph: Graph, weights: NDArray[np.float64], k: int, *, start: N
     first = np.empty(0, np.int64) if start is None else np.asarray(start, np.int64)
     eps = _EPS * float(g[2].sum())
     return np.flatnonzero(_best_k(g, first, int(k), eps, max_passes, kicks_per_site, min_kicks, seed))
+
+
+def assign_loads(xy, values, aps, radius_m, capacity):
+    """Each point's share served within capacity (min-cost assignment) and the load on each access point.
+
+    A linear programme over the (point, access point) pairs within range:
+    maximise the weight served, the distance breaking ties (each unit of
+    weight costs 1e-3 of itself per radius travelled), with every access
+    point's load at most ``capacity``. Returns the share of each point
+    served within capacity, the load on each access point, and for each
+    point the access point serving most of it (-1 for none).
+    """
+    from scipy import sparse
+    from scipy.optimize import linprog
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(xy).sparse_distance_matrix(cKDTree(aps), radius_m, output_type="ndarray")
+    pairs = pairs[values[pairs["i"]] > 0]
+    p, a, d = pairs["i"], pairs["j"], pairs["v"]
+    served = np.zeros(len(xy))
+    load = np.zeros(len(aps))
+    main = np.full(len(xy), -1, np.int64)
+    if len(pairs) == 0:
+        return served, load, main
+    w = values[p]
+    cost = -w * (1 - 1e-3 * d / radius_m)
+    e = np.arange(len(pairs))
+    a_ub = sparse.vstack([sparse.csr_matrix((np.ones(len(e)), (p, e)), shape=(len(xy), len(e))),
+                          sparse.csr_matrix((w, (a, e)), shape=(len(aps), len(e)))]).tocsr()
+    b_ub = np.r_[np.ones(len(xy)), np.full(len(aps), float(capacity))]
+    x = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=(0, 1), method="highs").x
+    served = np.minimum(np.bincount(p, weights=x, minlength=len(xy)), 1.0)
+    load = np.bincount(a, weights=w * x, minlength=len(aps))
+    order = np.lexsort((-x, p))  # for each point, its pair of largest share first
+    first = order[np.r_[True, p[order][1:] != p[order][:-1]]]
+    main[p[first]] = np.where(x[first] > 0, a[first], -1)
+    return served, load, main
+
+
+def coverage_of(xy: NDArray[np.float64], values: NDArray[np.float64], aps: NDArray[np.float64],
+              node: NDArray[np.int64], distance: NDArray[np.float64], radius_m: float,
+              capacity: float | None) -> dict[str, Any]:
+    """Who is covered, each access point's load, and each building's access point (``node``).
+
+    Without a capacity a covered building's weight loads its nearest access
+    point. With one, the min-cost assignment (:func:`assign_loads`) decides, and
+    the weight it cannot hold loads the nearest access point all the same.
+    """
+    covered = distance <= radius_m
+    total = values.sum()
+    if capacity is None:
+        load = np.bincount(node[covered], weights=values[covered], minlength=len(aps))
+        return {"covered": covered, "load": load, "weight_covered": float(values[covered].sum() / total),
+                "max_load": float(load.max()), "node": node}
+    served, load, main = assign_loads(xy, values, aps, radius_m, capacity)
+    over = covered * values * (1 - served)  # covered, but beyond every capacity in range
+    load = load + np.bincount(node, weights=over, minlength=len(aps))
+    return {"covered": covered, "load": load, "weight_covered": float(values[covered].sum() / total),
+            "max_load": float(load.max()), "node": np.where(main >= 0, main, node),
+            "weight_within_capacity": float(values @ served / total)}

@@ -16,31 +16,31 @@ top hot points move between seeds and under small changes of the input.
 from __future__ import annotations
 
 import logging
-import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
 
-from urbangng import resources
-from urbangng._errors import ParameterError
-from urbangng._validation import check_flag, check_integer, check_number, check_seed, info_as_debug, warn, weight_spec
+from urbangng._support import resources
+from urbangng._support.constraints import Flag, Number, Rule, Seed, constrained, parameter_check
+from urbangng._support.feedback import info_as_debug, warn
+from urbangng._support.validation import check_integer
+from urbangng._support.weights import weight_spec
+from urbangng.domains._balance import gini
 from urbangng.domains._catchments import (
     POINT_RADIUS_M,
     POLYGONAL,
     PUNCTUAL,
-    Service,
-    check_gng_run,
-    check_study_area,
+    STUDY_AREA,
     feature_layer,
-    gini,
     given_study_area,
+    gng_run,
     numeric_column,
     serve,
-    square_grid,
     with_weight_column,
 )
+from urbangng.domains._gistar import GI_MAX_PERMUTATIONS, check_gi_cells, gi_available, gi_star_grid, inside_study_area
 from urbangng.results import LayeredResult
 from urbangng.simplification import Simplification
 
@@ -49,22 +49,19 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from numpy.typing import ArrayLike
 
-__all__ = ["HotspotResult", "StabilityReport", "hotspots", "hotspot_stability", "check_hotspot_parameters",
-           "check_stability_parameters", "GI_ALPHA", "GI_MAX_CELLS", "GI_MAX_PERMUTATIONS", "HOTSPOT_GNG",
-           "STABILITY_MAX_RUNS"]
+__all__ = [
+    "HotspotResult",
+    "StabilityReport",
+    "hotspots",
+    "hotspot_stability",
+    "check_hotspot_parameters",
+    "check_stability_parameters",
+    "HOTSPOT_GNG",
+    "STABILITY_MAX_RUNS",
+]
 
 log = logging.getLogger(__name__)
 
-#: Significance of a Gi* hot cluster, after the false discovery rate correction.
-GI_ALPHA = 0.05
-#: Most grid cells Gi* may work on (a small ``gi_cell_m`` over a city would exhaust memory).
-GI_MAX_CELLS = 250_000
-#: Most Gi* permutations: pseudo p-values then resolve to 1e-5, far finer than
-#: any false-discovery-rate threshold needs (999 is usual). esda draws 4-14
-#: million cell permutations a second (measured), so the default grid's 2,500
-#: cells take 20-60 s at the cap; its table of draws takes about 256 bytes per
-#: permutation (:data:`urbangng.resources.GI_BYTES_PER_PERMUTATION`).
-GI_MAX_PERMUTATIONS = 100_000
 #: Most runs of :func:`hotspot_stability`: each is a full GNG2D training, and
 #: every pair of runs is compared (a thousand runs are half a million pairs).
 STABILITY_MAX_RUNS = 1_000
@@ -136,8 +133,16 @@ class HotspotResult(LayeredResult):
         """
         from matplotlib import patheffects
 
-        from urbangng.palette import CMAPS, FEATURES, NODES, SCORE_RAMP
-        from urbangng.plot import colorbar, context_kind, get_axes, legend, marker_sizes, metric_axes, plot_context
+        from urbangng.output.palette import CMAPS, FEATURES, NODES, SCORE_RAMP
+        from urbangng.output.plot import (
+            colorbar,
+            context_kind,
+            get_axes,
+            legend,
+            marker_sizes,
+            metric_axes,
+            plot_context,
+        )
 
         ax = get_axes(ax)
         self.areas.plot(ax=ax, column="score", cmap=CMAPS[SCORE_RAMP], alpha=0.6, edgecolor="white", linewidth=0.6)
@@ -166,6 +171,27 @@ class HotspotResult(LayeredResult):
         return ax
 
 
+def _hotspot_after(values: dict[str, Any]) -> None:
+    """The permutations' memory, the node count with GNG2D's parameters, and esda when Gi* is asked for."""
+    permutations = int(values["gi_permutations"])
+    fit = int(resources.memory_budget() // resources.GI_BYTES_PER_PERMUTATION)
+    resources.require_memory(
+        permutations * resources.GI_BYTES_PER_PERMUTATION,
+        subject=f"gi_permutations={permutations} would make esda keep {resources.format_count(permutations)} "
+                "permuted Gi* neighbourhoods",
+        fix=f"use at most {fit:,} permutations (999 is usual)",
+    )
+    gng_run("n_points", gng_params=lambda v: _hotspot_gng(v["n_points"], v["gng_params"]))(values)
+    if values["gi_star"]:
+        gi_available(True)
+
+
+@constrained(
+    value=Rule(weight_spec, str), study_area=STUDY_AREA, gi_star=Flag(none=True),
+    gi_cell_m=Number(float, low=0.0, low_open=True, none=True, what="a positive cell side in metres"),
+    gi_permutations=Number(int, low=0, high=GI_MAX_PERMUTATIONS, hint=f"pseudo p-values from "
+                           f"{GI_MAX_PERMUTATIONS - 1:,} permutations resolve 1e-5 already (999 is usual)"),
+    after=_hotspot_after)
 def hotspots(
     layer: gpd.GeoDataFrame,
     n_points: int,
@@ -282,10 +308,7 @@ def hotspots(
     """
     import geopandas as gpd
 
-    check_hotspot_parameters(n_points, value=value, study_area=study_area, gi_star=gi_star, gi_cell_m=gi_cell_m,
-                             gi_permutations=gi_permutations, random_state=random_state, progress=progress,
-                             **gng_params)
-    use_gi = _gi_available(gi_star)
+    use_gi = gi_available(gi_star)
     layer, value = with_weight_column(layer, value, role="value")
     features = feature_layer(layer, "layer", POLYGONAL + PUNCTUAL)
     values = numeric_column(features, value, role="value")
@@ -296,10 +319,10 @@ def hotspots(
             bounds = features.total_bounds + np.array([-pad, -pad, pad, pad])
         else:
             bounds = given_study_area(features, study_area).bounds
-        _check_gi_cells(bounds, gi_cell_m)
+        check_gi_cells(bounds, gi_cell_m)
     s = serve(features, values, n_points, study_area=study_area, random_state=random_state, progress=progress,
               gng_params=params, count_name="n_points")
-    xy = _inside(s)
+    xy = inside_study_area(s)
     k, total = len(s.nodes), float(s.values.sum())
     area_m2 = shapely.area(s.cells)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -318,7 +341,7 @@ def hotspots(
     }
     gi_cells = None
     if use_gi:
-        gi_cells, gi_at_points, gi_metrics = _gi_star(s, xy, gi_cell_m, gi_permutations, random_state)
+        gi_cells, gi_at_points, gi_metrics = gi_star_grid(s, xy, gi_cell_m, gi_permutations, random_state)
         points.update(gi_at_points)
         metrics.update(gi_metrics)
         top = s.rank <= TOP
@@ -337,53 +360,8 @@ def hotspots(
                          metrics, s.simplification, s.area)
 
 
-def check_hotspot_parameters(
-    n_points: int,
-    *,
-    value: str | ArrayLike | None = None,
-    study_area: Any = None,
-    gi_star: bool | None = None,
-    gi_cell_m: float | None = None,
-    gi_permutations: int = 0,
-    random_state: int | np.random.Generator | None = None,
-    progress: bool = False,
-    **gng_params: Any,
-) -> None:
-    """Check every parameter of :func:`hotspots` without the layer.
-
-    Takes its keywords (all but ``layer``), so a caller can check them before
-    it reads any data: ``n_points`` (an integer >= 3), ``value``, the kind of
-    ``study_area``, ``gi_star`` (and, when True, that esda is installed),
-    ``gi_cell_m`` (a positive length), ``gi_permutations`` (an integer from 0
-    to :data:`GI_MAX_PERMUTATIONS`, whose table of draws must fit the
-    memory), ``random_state``, ``progress`` and the GNG2D parameters with the
-    defaults of :data:`HOTSPOT_GNG`. Whether ``gi_cell_m`` makes too many
-    cells needs the study area: :func:`hotspots` checks it before training.
-
-    Raises
-    ------
-    ParameterError
-        Naming the parameter, its value and what it must be.
-    """
-    weight_spec("value", value)
-    check_study_area(study_area)
-    check_flag("gi_star", gi_star, none=True)
-    check_number("gi_cell_m", gi_cell_m, low=0.0, low_open=True, none=True, what="a positive cell side in metres")
-    permutations = check_integer(
-        "gi_permutations", gi_permutations, low=0, high=GI_MAX_PERMUTATIONS,
-        hint=f"pseudo p-values from {GI_MAX_PERMUTATIONS - 1:,} permutations resolve 1e-5 already (999 is usual)",
-    )
-    fit = int(resources.memory_budget() // resources.GI_BYTES_PER_PERMUTATION)
-    resources.require_memory(
-        permutations * resources.GI_BYTES_PER_PERMUTATION,
-        subject=f"gi_permutations={permutations} would make esda keep {resources.format_count(permutations)} "
-                "permuted Gi* neighbourhoods",
-        fix=f"use at most {fit:,} permutations (999 is usual)",
-    )
-    check_gng_run("n_points", n_points, random_state=random_state, progress=progress,
-                  gng_params=_hotspot_gng(n_points, gng_params))
-    if gi_star:
-        _gi_available(True)
+#: Every parameter of :func:`hotspots` checked without the layer, as a call would check them.
+check_hotspot_parameters = parameter_check(hotspots, "check_hotspot_parameters")
 
 
 def _hotspot_gng(n_points: Any, gng_params: dict[str, Any]) -> dict[str, Any]:
@@ -392,103 +370,6 @@ def _hotspot_gng(n_points: Any, gng_params: dict[str, Any]) -> dict[str, Any]:
     if "n_iter" not in params and isinstance(n_points, (int, np.integer)) and not isinstance(n_points, bool):
         params["n_iter"] = HOTSPOT_GNG["signals_per_point"] * int(n_points)
     return params
-
-
-def _check_gi_cells(bounds: Any, cell_m: float) -> None:
-    """Refuse a Gi* cell side that makes more than :data:`GI_MAX_CELLS` cells over the bounds."""
-    lo_x, lo_y, hi_x, hi_y = (float(b) for b in bounds)
-    if (hi_x - lo_x) * (hi_y - lo_y) / cell_m**2 > GI_MAX_CELLS:
-        smallest = np.sqrt((hi_x - lo_x) * (hi_y - lo_y) / GI_MAX_CELLS)
-        raise ParameterError(f"gi_cell_m={cell_m!r} makes more than {GI_MAX_CELLS:,} Gi* cells over the study "
-                             f"area: give at least {np.ceil(smallest):.0f} m")
-
-
-def _gi_available(gi_star: bool | None) -> bool:
-    if gi_star is False:
-        return False
-    try:
-        import esda  # noqa: F401
-        import libpysal  # noqa: F401
-    except ImportError:
-        if gi_star:
-            raise ParameterError("gi_star=True needs esda and libpysal: pip install 'urbangng[stats]'") from None
-        log.info("Gi* validation skipped: esda is not installed (pip install 'urbangng[stats]')")
-        return False
-    return True
-
-
-def _gi_seed(random_state: Any) -> int | None:
-    """An integer seed for esda's permutations, from the same ``random_state``."""
-    if random_state is None:
-        return None
-    if isinstance(random_state, np.random.Generator):
-        return int(random_state.integers(2**31 - 1))
-    return int(np.random.SeedSequence(int(random_state)).generate_state(1)[0] % (2**31 - 1))
-
-
-def _inside(s: Service) -> np.ndarray:
-    """Where each hot point is shown: its node, or the nearest centroid of a feature it serves.
-
-    The latter for a node that training left outside the study area (in a
-    gap between districts); one that serves none goes to the nearest point of
-    its area.
-    """
-    xy = s.nodes.copy()
-    out = np.flatnonzero(~shapely.intersects_xy(s.area, xy[:, 0], xy[:, 1]))
-    for i in out:
-        mine = np.flatnonzero(s.node == i)
-        mine = mine[shapely.intersects_xy(s.area, s.centroids[mine, 0], s.centroids[mine, 1])]
-        if len(mine):
-            xy[i] = s.centroids[mine[np.argmin(np.hypot(*(s.centroids[mine] - xy[i]).T))]]
-        else:
-            target = s.cells[i] if not shapely.is_empty(s.cells[i]) else s.area
-            xy[i] = shapely.get_coordinates(shapely.shortest_line(target, shapely.Point(xy[i])))[0]
-    if len(out):
-        log.info("%d hot point(s) trained outside the study area (between districts) are shown at the nearest "
-                 "feature they serve", len(out))
-    return xy
-
-
-def _gi_star(s: Service, xy: np.ndarray, cell_m: float | None, permutations: int, random_state: Any):
-    """Gi* of the value summed over square cells; the cells, the values at the points ``xy``, the metrics."""
-    import geopandas as gpd
-    from esda import fdr
-    from esda.getisord import G_Local
-    from libpysal.weights import W
-
-    k = len(s.nodes)
-    if cell_m is None:
-        grid = square_grid(s.area, n_cells=int(np.clip(25 * k, 100, 2500)))
-    else:
-        _check_gi_cells(s.area.bounds, cell_m)  # checked before training too; the area's own bounds here
-        grid = square_grid(s.area, side=cell_m)
-    n = len(grid.cells)
-    cell = grid.locate(s.centroids)
-    inside = cell >= 0  # a centroid can fall just outside the area (an L-shaped footprint's)
-    y = np.bincount(cell[inside], weights=s.values[inside], minlength=n)
-    z, p = np.zeros(n), np.ones(n)
-    if n >= 3 and y.std() > 0:
-        w = W(grid.queen_neighbours(), silence_warnings=True)
-        with warnings.catch_warnings():
-            # esda 2.x warns that its permutation p-values will turn two-sided in 3.0; we double the
-            # directed ones ourselves (and require esda < 3).
-            warnings.simplefilter("ignore", DeprecationWarning)
-            g = G_Local(y, w, transform="B", star=True, permutations=permutations, seed=_gi_seed(random_state),
-                        n_jobs=1, keep_simulations=False)
-        z = np.nan_to_num(np.asarray(g.Zs, dtype=np.float64))
-        p = np.minimum(2 * np.asarray(g.p_sim if permutations else g.p_norm, dtype=np.float64), 1.0)
-    threshold = float(fdr(p, GI_ALPHA))
-    hot = (z > 0) & (p <= threshold)
-    cells = gpd.GeoDataFrame({"cell_id": np.arange(n), "weight": y, "gi_z": z, "gi_p": p, "gi_hot": hot},
-                             geometry=grid.cells, crs=s.layer.crs)
-    at = grid.locate(xy)
-    lost = np.flatnonzero(at < 0)  # on the area's very edge, outside every kept cell: the nearest cell's
-    if len(lost):
-        at[lost] = shapely.STRtree(grid.cells).query_nearest(shapely.points(xy[lost]), all_matches=False)[1]
-    at_points = {"gi_z": z[at], "gi_p": p[at], "gi_hot": hot[at]}
-    metrics = {"gi_cell_m": float(grid.side), "gi_cells": n, "gi_permutations": int(permutations),
-               "gi_hot_cells": int(hot.sum()), "gi_fdr_p": threshold}
-    return cells, at_points, metrics
 
 
 @dataclass(frozen=True, eq=False)
@@ -535,6 +416,20 @@ class StabilityReport:
                                               "match_distance_median_m", "match_distance_max_m")}
 
 
+def _stability_after(values: dict[str, Any]) -> None:
+    """The top hot points among the runs' points, and the node count with GNG2D's parameters."""
+    m = int(values["n_points"])
+    check_integer("top_k", values["top_k"], low=1, high=m, what=f"an integer from 1 to n_points ({m})")
+    gng_run("n_points", gng_params=lambda v: _hotspot_gng(v["n_points"], v["gng_params"]))(
+        {**values, "random_state": None, "progress": False})
+
+
+@constrained(
+    n_points=Number(int, low=3),
+    runs=Number(int, low=2, high=STABILITY_MAX_RUNS, hint="each run trains GNG2D anew and every pair of runs is "
+                "compared"),
+    drop=Number(float, low=0.0, high=0.5, high_open=True, what="a share of the features from 0 to below 0.5"),
+    value=Rule(weight_spec, str), study_area=STUDY_AREA, random_state=Seed(none=False), after=_stability_after)
 def hotspot_stability(
     layer: gpd.GeoDataFrame,
     n_points: int,
@@ -578,8 +473,6 @@ def hotspot_stability(
     import geopandas as gpd
     import pandas as pd
 
-    check_stability_parameters(n_points, top_k=top_k, runs=runs, drop=drop, value=value, study_area=study_area,
-                               random_state=random_state, **gng_params)
     layer, value = with_weight_column(layer, value, role="value")
     features = feature_layer(layer, "layer", POLYGONAL + PUNCTUAL)
     _check_stability_memory(runs, top_k, len(features))
@@ -632,42 +525,8 @@ def hotspot_stability(
     return report
 
 
-def check_stability_parameters(
-    n_points: int,
-    *,
-    top_k: int = TOP,
-    runs: int = 10,
-    drop: float = 0.0,
-    value: str | ArrayLike | None = None,
-    study_area: Any = None,
-    random_state: int | np.random.Generator = 0,
-    **gng_params: Any,
-) -> None:
-    """Check every parameter of :func:`hotspot_stability` without the layer.
-
-    Takes its keywords (all but ``layer``), so a caller can check them before
-    it reads any data: ``n_points`` (an integer >= 3), ``top_k`` (1 to
-    ``n_points``), ``runs`` (2 to :data:`STABILITY_MAX_RUNS`), ``drop`` (0 to
-    below 0.5), ``value``, the kind of ``study_area``, ``random_state`` (an
-    integer >= 0 or a Generator) and the GNG2D parameters. Whether the runs'
-    records fit the memory needs the number of features:
-    :func:`hotspot_stability` checks it before the first run.
-
-    Raises
-    ------
-    ParameterError
-        Naming the parameter, its value and what it must be.
-    """
-    m = check_integer("n_points", n_points, low=3)
-    check_integer("runs", runs, low=2, high=STABILITY_MAX_RUNS,
-                  hint="each run trains GNG2D anew and every pair of runs is compared")
-    check_integer("top_k", top_k, low=1, high=m, what=f"an integer from 1 to n_points ({m})")
-    check_number("drop", drop, low=0.0, high=0.5, high_open=True, what="a share of the features from 0 to below 0.5")
-    weight_spec("value", value)
-    check_study_area(study_area)
-    check_seed("random_state", random_state, none=False)
-    check_gng_run("n_points", n_points, random_state=None, progress=False,
-                  gng_params=_hotspot_gng(n_points, gng_params))
+#: Every parameter of :func:`hotspot_stability` checked without the layer, as a call would check them.
+check_stability_parameters = parameter_check(hotspot_stability, "check_stability_parameters")
 
 
 def _stability_bytes(runs: int, top_k: int, n_features: int) -> int:
@@ -677,12 +536,7 @@ def _stability_bytes(runs: int, top_k: int, n_features: int) -> int:
 
 
 def _check_stability_memory(runs: int, top_k: int, n_features: int) -> None:
-    budget = resources.memory_budget()
-    low, high = 1, int(runs)  # the most runs that fit: bisection on an increasing cost
-    while high - low > 1:
-        mid = (low + high) // 2
-        low, high = (mid, high) if _stability_bytes(mid, top_k, n_features) <= budget else (low, mid)
-    fit = high if _stability_bytes(high, top_k, n_features) <= budget else low
+    fit = resources.most_that_fit(lambda n: _stability_bytes(n, top_k, n_features), int(runs))
     resources.require_memory(
         _stability_bytes(runs, top_k, n_features),
         subject=f"runs={runs} would keep the top-{top_k} feature sets of {runs:,} runs over {n_features:,} "

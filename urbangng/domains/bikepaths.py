@@ -20,16 +20,18 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 import shapely
 from numpy.typing import NDArray
-from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
-from urbangng import resources
-from urbangng._errors import CRSError, DataError, ParameterError
-from urbangng._validation import check_choice, check_layer, check_number, warn, weight_spec
-from urbangng.domains._catchments import check_gng_run
+from urbangng._errors import DataError
+from urbangng._support import resources
+from urbangng._support.constraints import Choice, Number, Rule, constrained, parameter_check
+from urbangng._support.feedback import warn
+from urbangng._support.validation import check_layer
+from urbangng._support.weights import weight_spec
+from urbangng.domains._catchments import gng_run
 from urbangng.domains._links import greedy_triangulation_links, mesh_links, mst_links
-from urbangng.loaders.roads import class_values, tag_values
+from urbangng.domains._streets import Streets, check_roads, street_arrays
 from urbangng.results import LayeredResult
 
 if TYPE_CHECKING:
@@ -40,7 +42,13 @@ if TYPE_CHECKING:
     from urbangng.loaders.roads import RoadNetwork
     from urbangng.simplification import Simplification
 
-__all__ = ["BikeNetwork", "design_network", "check_network_parameters", "BIKE_COST", "LINKS", "COVER_M"]
+__all__ = [
+    "BikeNetwork",
+    "design_network",
+    "check_network_parameters",
+    "LINKS",
+    "COVER_M",
+]
 
 log = logging.getLogger(__name__)
 
@@ -52,17 +60,6 @@ COVER_M = 300.0
 #: (a distance transform), exact to about a cell at the edge: a GEOS buffer of
 #: a whole street network by 300 m takes minutes for a district.
 COVER_CELL_M = 20.0
-
-#: What a metre of street costs a cyclist, by OSM ``highway`` class (``*_link``
-#: as its road; unknown classes 1): cycleways and quiet streets are preferred,
-#: main roads avoided, motorways closed (infinite). Multiplied by 0.8 where
-#: ``maxspeed`` is at most 30 km/h and by 1.5 where it is 60 km/h or more.
-BIKE_COST = {
-    "cycleway": 0.5, "living_street": 0.7, "residential": 0.8, "path": 0.8, "trail": 0.8, "track": 1.0,
-    "service": 1.0, "unclassified": 1.0, "road": 1.0, "pedestrian": 1.2, "footway": 1.5,
-    "bridleway": 1.5, "corridor": 1.5, "tertiary": 1.1, "secondary": 1.3, "primary": 1.6,
-    "trunk": 3.0, "busway": 3.0, "steps": 5.0, "motorway": np.inf,
-}
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,8 +110,8 @@ class BikeNetwork(LayeredResult):
 
     def to_file(self, path: str | PathLike[str], *, driver: str | None = None, overwrite: bool = False,
                 baselines: bool = False) -> list[str]:
-        """Write the layers (see :func:`urbangng.export.write_layers`); returns the paths written."""
-        from urbangng.export import write_layers
+        """Write the layers (see :func:`urbangng.output.export.write_layers`); returns the paths written."""
+        from urbangng.output.export import write_layers
 
         return write_layers(self.to_gdfs(baselines=baselines), path, driver=driver, overwrite=overwrite)
 
@@ -123,8 +120,8 @@ class BikeNetwork(LayeredResult):
 
         North up, in metres, with a legend and a scale bar.
         """
-        from urbangng.palette import NODES, ORIGINAL, SIMPLIFIED
-        from urbangng.plot import get_axes, legend, marker_sizes, metric_axes
+        from urbangng.output.palette import NODES, ORIGINAL, SIMPLIFIED
+        from urbangng.output.plot import get_axes, legend, marker_sizes, metric_axes
 
         ax = get_axes(ax)
         self.roads.streets.plot(ax=ax, color=ORIGINAL, linewidth=0.4, alpha=0.7)
@@ -140,98 +137,35 @@ class BikeNetwork(LayeredResult):
         return ax
 
 
-@dataclass(frozen=True, eq=False)
-class _Streets:
-    """The undirected street graph as arrays: node positions, edges, lengths, costs, geometries."""
-
-    osmid: NDArray[np.int64]
-    xy: NDArray[np.float64]
-    u: NDArray[np.int64]
-    v: NDArray[np.int64]
-    length: NDArray[np.float64]
-    cost: NDArray[np.float64]
-    geometry: NDArray[np.object_]  # from u to v
-    crs: Any
-
-    def edge_index(self) -> dict[tuple[int, int], int]:
-        """(u, v) with u < v -> the cheapest street between them (the one a cheapest path takes)."""
-        index: dict[tuple[int, int], int] = {}
-        for e in np.argsort(-self.cost, kind="stable"):  # the cheapest written last
-            index[(int(self.u[e]), int(self.v[e]))] = int(e)
-        return index
-
-    def matrix(self, values: NDArray[np.float64], keep: NDArray[np.bool_] | None = None):
-        keep = np.isfinite(values) if keep is None else keep & np.isfinite(values)
-        n = len(self.xy)
-        # Parallel streets: the cheapest counts (a COO duplicate would add up, so keep the minimum first).
-        order = np.lexsort((values[keep], self.v[keep], self.u[keep]))
-        u, v, w = self.u[keep][order], self.v[keep][order], values[keep][order]
-        first = np.r_[True, (u[1:] != u[:-1]) | (v[1:] != v[:-1])][:len(u)]
-        return coo_matrix((w[first], (u[first], v[first])), shape=(n, n)).tocsr()
+def _street_weight(name: str, value: Any) -> None:
+    weight_spec("weight of a road network", value, arrays=False,
+                what="'road_class', the name of a numeric edge attribute or None",
+                hint="set the values as an edge attribute of roads.graph first")
 
 
-def street_arrays(roads: RoadNetwork) -> _Streets:
-    """The undirected street graph of ``roads`` as arrays (each street once, stored with u < v)."""
-    # Cyclists ride both ways: the streets are taken undirected (RoadNetwork.streets, a
-    # two-way street once), each geometry running from its u.
-    nodes, edges = roads.nodes, roads.streets
-    osmid = nodes.index.to_numpy()
-    u = nodes.index.get_indexer(edges["u"])
-    v = nodes.index.get_indexer(edges["v"])
-    length = edges["length"].to_numpy(dtype=np.float64)
-    geometry = np.asarray(edges.geometry.values).copy()
-    xy = nodes[["x", "y"]].to_numpy(dtype=np.float64)
-    # Store each edge with u < v, so that a path step (a, b) finds it either way.
-    swap = u > v
-    u, v = np.where(swap, v, u), np.where(swap, u, v)
-    geometry[swap] = shapely.reverse(geometry[swap])
-    return _Streets(osmid, xy, u, v, length, length * _bike_factor(edges), geometry, roads.crs)
+def _buildings(name: str, value: Any) -> None:
+    if value is not None:
+        check_layer(value, name, wanted="a GeoDataFrame of polygons (building footprints or parcels)",
+                    loader="urbangng.load_buildings")
 
 
-def _bike_factor(edges: gpd.GeoDataFrame) -> NDArray[np.float64]:
-    """:data:`BIKE_COST` of each street (the dearest class of a merged one) times its speed factor."""
-    factor = class_values(edges["highway"], BIKE_COST) if "highway" in edges else np.ones(len(edges))
-    if "maxspeed" in edges:
-        speed = edges["maxspeed"].map(_speed_kmh).to_numpy(dtype=np.float64)
-        factor = factor * np.where(speed <= 30, 0.8, np.where(speed >= 60, 1.5, 1.0))
-    return factor
+def _network_after(values: dict[str, Any]) -> None:
+    """The node count with GNG2D's parameters, and few enough key nodes that their pairs fit the memory."""
+    gng_run("n_nodes")(values)
+    n_nodes = values["n_nodes"]
+    k = int(n_nodes)
+    fit = int(np.sqrt(resources.memory_budget() / resources.NETWORK_BYTES_PER_PAIR))
+    resources.require_memory(
+        float(k) * k * resources.NETWORK_BYTES_PER_PAIR,
+        subject=f"n_nodes={k} key nodes would be linked and measured over {resources.format_count(k * (k - 1) / 2)} "
+                "pairs of them",
+        fix=f"ask for at most {fit:,} key nodes",
+    )
 
 
-def _speed_kmh(value: Any) -> float:
-    """An OSM ``maxspeed`` in km/h (the highest of a list; mph converted), NaN if not a number."""
-    values = tag_values(value)
-    best = np.nan
-    for v in values:
-        text = str(v).strip().lower()
-        scale = 1.609344 if text.endswith("mph") else 1.0
-        try:
-            best = np.fmax(best, float(text.removesuffix("mph").strip()) * scale)
-        except ValueError:
-            continue
-    return float(best)
-
-
-def check_roads(roads: Any, name: str = "roads") -> None:
-    """A RoadNetwork from :func:`urbangng.load_roads`, in a metric CRS, with streets; else a clear error."""
-    import networkx as nx
-
-    from urbangng.loaders.roads import RoadNetwork
-
-    if isinstance(roads, nx.MultiDiGraph):
-        raise ParameterError(f"{name} must be a RoadNetwork: pass load_roads(graph), which projects an osmnx "
-                             "graph to its UTM zone")
-    if not isinstance(roads, RoadNetwork):
-        raise ParameterError(f"{name} must be a RoadNetwork from load_roads, got {type(roads).__name__}")
-    crs = roads.graph.graph.get("crs")
-    from pyproj import CRS
-
-    if crs is None or not CRS.from_user_input(crs).is_projected:
-        raise CRSError(f"the street graph is in {crs or 'no CRS'}, not a metric CRS: load it with load_roads "
-                       "(which projects it) or ox.project_graph it first")
-    if roads.graph.number_of_edges() == 0:
-        raise DataError("the street network has no edges: check network_type (e.g. 'all' instead of 'bike')")
-
-
+@constrained(weight=Rule(_street_weight, str), link=Choice(LINKS, what=f"one of {', '.join(LINKS)}"),
+             max_link_m=Number(float, low=0.0, low_open=True, none=True, what="a positive distance in metres"),
+             buildings=Rule(_buildings, str), after=_network_after)
 def design_network(
     roads: RoadNetwork,
     n_nodes: int,
@@ -259,7 +193,7 @@ def design_network(
         merged (logged).
     weight : "road_class", column or None
         Importance of a street for the key nodes: ``"road_class"``
-        (:data:`urbangng.layers.ROAD_CLASS_WEIGHTS`: motorway 6 ... residential
+        (:data:`urbangng.mesh.layers.ROAD_CLASS_WEIGHTS`: motorway 6 ... residential
         1, paths 0.5, each street's weight shared by its two end nodes, so
         big junctions of main roads weigh the most), a numeric edge
         attribute, or None (every junction alike).
@@ -316,11 +250,9 @@ def design_network(
     import geopandas as gpd
     import pandas as pd
 
-    from urbangng.layers import mesh_from
+    from urbangng.mesh.layers import mesh_from
     from urbangng.simplification import simplify
 
-    check_network_parameters(n_nodes, weight=weight, link=link, max_link_m=max_link_m, buildings=buildings,
-                             random_state=random_state, progress=progress, **gng_params)
     check_roads(roads)
     centroids = None
     if buildings is not None:
@@ -403,51 +335,8 @@ def design_network(
                        {name: d for name, d in designs.items() if name != link}, result, roads)
 
 
-def check_network_parameters(
-    n_nodes: int,
-    *,
-    weight: str | None = "road_class",
-    link: Literal["mesh", "mst", "greedy_triangulation"] = "mesh",
-    max_link_m: float | None = None,
-    buildings: gpd.GeoDataFrame | None = None,
-    random_state: int | np.random.Generator | None = None,
-    progress: bool = False,
-    **gng_params: Any,
-) -> None:
-    """Check every parameter of :func:`design_network` without the streets.
-
-    Takes its keywords (all but ``roads``), so a caller can check them before
-    it reads any data: ``n_nodes`` (an integer >= 3, and few enough that the
-    pairs of key nodes fit the memory: :data:`urbangng.resources.NETWORK_BYTES_PER_PAIR`
-    bytes per pair), ``weight`` (``"road_class"``, an edge attribute name or
-    None), ``link``, ``max_link_m`` (a positive distance), ``buildings``
-    (a GeoDataFrame, when given), ``random_state``, ``progress`` and the
-    GNG2D parameters.
-
-    Raises
-    ------
-    ParameterError
-        Naming the parameter, its value and what it must be.
-    DataError
-        ``buildings`` is not a GeoDataFrame.
-    """
-    weight_spec("weight of a road network", weight, arrays=False,
-                what="'road_class', the name of a numeric edge attribute or None",
-                hint="set the values as an edge attribute of roads.graph first")
-    check_choice("link", link, LINKS, what=f"one of {', '.join(LINKS)}")
-    check_number("max_link_m", max_link_m, low=0.0, low_open=True, none=True, what="a positive distance in metres")
-    if buildings is not None:
-        check_layer(buildings, "buildings", wanted="a GeoDataFrame of polygons (building footprints or parcels)",
-                    loader="urbangng.load_buildings")
-    check_gng_run("n_nodes", n_nodes, random_state=random_state, progress=progress, gng_params=gng_params)
-    k = int(n_nodes)
-    fit = int(np.sqrt(resources.memory_budget() / resources.NETWORK_BYTES_PER_PAIR))
-    resources.require_memory(
-        float(k) * k * resources.NETWORK_BYTES_PER_PAIR,
-        subject=f"n_nodes={k} key nodes would be linked and measured over {resources.format_count(k * (k - 1) / 2)} "
-                "pairs of them",
-        fix=f"ask for at most {fit:,} key nodes",
-    )
+#: Every parameter of :func:`design_network` checked without the streets, as a call would check them.
+check_network_parameters = parameter_check(design_network, "check_network_parameters")
 
 
 def _check_network_memory(k: int, n_streets: int, grid: _Raster) -> None:
@@ -469,7 +358,7 @@ def _check_network_memory(k: int, n_streets: int, grid: _Raster) -> None:
     )
 
 
-def _route(streets: _Streets, key_street: NDArray[np.int64], pairs: NDArray[np.int64],
+def _route(streets: Streets, key_street: NDArray[np.int64], pairs: NDArray[np.int64],
            batch: int = 32) -> dict[tuple[int, int], NDArray[np.int64] | None]:
     """Key pair -> the street nodes of its cheapest path (bike cost), None when there is none.
 
@@ -494,7 +383,7 @@ def _route(streets: _Streets, key_street: NDArray[np.int64], pairs: NDArray[np.i
     return out
 
 
-def _links_layer(streets: _Streets, edge_of: dict[tuple[int, int], int], key_xy, pairs, routes):
+def _links_layer(streets: Streets, edge_of: dict[tuple[int, int], int], key_xy, pairs, routes):
     """``bike_links`` of one link rule, and the street edges it uses."""
     import geopandas as gpd
 
@@ -548,7 +437,7 @@ class _Raster:
         return float((distance <= COVER_M).sum() * COVER_CELL_M**2)
 
 
-def _cover_grid(streets: _Streets) -> _Raster:
+def _cover_grid(streets: Streets) -> _Raster:
     lo = streets.xy.min(axis=0) - COVER_M - COVER_CELL_M
     hi = streets.xy.max(axis=0) + COVER_M + COVER_CELL_M
     # Street geometries can bulge past their end nodes: grow the raster to their bounds too.
@@ -559,7 +448,7 @@ def _cover_grid(streets: _Streets) -> _Raster:
     return _Raster(lo, (int(n_rows), int(n_cols)))
 
 
-def _metrics(streets: _Streets, key_street, key_xy, links, used_edges, grid, near_streets: float, centroids):
+def _metrics(streets: Streets, key_street, key_xy, links, used_edges, grid, near_streets: float, centroids):
     k = len(key_street)
     on = np.zeros(len(streets.u), bool)
     on[used_edges] = True

@@ -18,27 +18,24 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import shapely
 
-from urbangng._errors import ParameterError
-from urbangng._validation import weight_spec
-from urbangng.barriers import check_barriers
+from urbangng._support.constraints import Flag, Rule, constrained, parameter_check
+from urbangng.domains._balance import cv, gini
 from urbangng.domains._catchments import (
-    check_gng_run,
-    check_study_area,
-    cut_by_cells,
-    cv,
-    even_points,
+    BARRIERS,
+    STUDY_AREA,
+    WEIGHT,
     feature_layer,
-    gini,
-    ground_in,
+    gng_run,
     nearest,
     numeric_column,
     optional_column,
     serve,
     with_weight_column,
 )
+from urbangng.domains._cells import cut_by_cells, even_points, ground_in
+from urbangng.gng.tiling import check_tiles
 from urbangng.results import LayeredResult
 from urbangng.simplification import Simplification
-from urbangng.tiling import check_tiles
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -108,10 +105,10 @@ class DensityResult(LayeredResult):
 
         North up, in metres, with a legend and a scale bar; ``features`` names the input in the legend (parcels).
         """
-        from urbangng.labels import weight_unit
-        from urbangng.loaders.buildings import building_sources
-        from urbangng.palette import CMAPS, CONTEXT, NODES, WEIGHT_RAMP
-        from urbangng.plot import colorbar, get_axes, legend, marker_sizes, metric_axes, plot_context
+        from urbangng.loaders.sources import building_sources
+        from urbangng.output.labels import weight_unit
+        from urbangng.output.palette import CMAPS, CONTEXT, NODES, WEIGHT_RAMP
+        from urbangng.output.plot import colorbar, get_axes, legend, marker_sizes, metric_axes, plot_context
 
         ax = get_axes(ax)
         plot_context(self.buildings, ax)
@@ -133,6 +130,20 @@ class DensityResult(LayeredResult):
         return ax
 
 
+def _density_after(values: dict[str, Any]) -> None:
+    check_tiles(values["tiles"], scheduler=values["scheduler"], workers=values["workers"])
+    gng_run("n_nodes")(values)
+
+
+def _streets_rule(name: str, value: Any) -> None:
+    if value is not None:
+        from urbangng.domains._streets import check_roads  # the street graph's modules load only when given
+
+        check_roads(value, name)
+
+
+@constrained(weight=WEIGHT, study_area=STUDY_AREA, barriers=BARRIERS,
+             balance=Flag(), streets=Rule(_streets_rule, str), after=_density_after)
 def concentration_nodes(
     buildings: gpd.GeoDataFrame,
     n_nodes: int,
@@ -208,7 +219,7 @@ def concentration_nodes(
         Train GNG2D on this many spatial tiles in parallel on Dask, for a
         region larger than one run should hold (``"auto"``: one tile per
         million buildings), stitched by the seam rule of
-        :mod:`urbangng.tiling`; the balancing and the catchments then run
+        :mod:`urbangng.gng.tiling`; the balancing and the catchments then run
         over all the nodes at once. None or 1: one run.
     scheduler : str, optional
         With ``tiles``: a Dask scheduler's address (default: the current
@@ -231,7 +242,7 @@ def concentration_nodes(
         distance from a building to its node); and the same four figures,
         prefixed ``baseline_``, for the buildings as they are, with no
         concentration: served by as many points spread evenly over the study
-        area (:func:`~urbangng.domains._catchments.even_points`, each serving
+        area (:func:`~urbangng.domains._cells.even_points`, each serving
         about the same area), so the load figures are those of the original
         distribution over equal areas and the rebalancing shows as the
         difference; ``n_nodes``, ``n_buildings``, ``weight`` (the weight
@@ -258,10 +269,6 @@ def concentration_nodes(
     """
     import geopandas as gpd
 
-    check_concentration_parameters(n_nodes, weight=weight, study_area=study_area, barriers=barriers,
-                                   balance=balance, streets=streets, random_state=random_state,
-                                   progress=progress, tiles=tiles, scheduler=scheduler, workers=workers,
-                                   **gng_params)
     tiled = {"tiles": tiles, "scheduler": scheduler, "workers": workers} if tiles is not None else {}
     buildings, weight = with_weight_column(buildings, weight)
     layer = feature_layer(buildings, "buildings")
@@ -323,47 +330,8 @@ def concentration_nodes(
     return DensityResult(nodes_gdf, catchments, s.served_layer(), metrics, s.simplification, s.area)
 
 
-def check_concentration_parameters(
-    n_nodes: int,
-    *,
-    weight: str | ArrayLike | None = "floor_area_m2",
-    study_area: Any = None,
-    barriers: Any = None,
-    balance: bool = True,
-    streets: RoadNetwork | None = None,
-    random_state: int | np.random.Generator | None = None,
-    progress: bool = False,
-    tiles: int | str | None = None,
-    scheduler: str | None = None,
-    workers: int | None = None,
-    **gng_params: Any,
-) -> None:
-    """Check every parameter of :func:`concentration_nodes` without the buildings.
-
-    Takes its keywords (all but ``buildings``), so a caller can check them
-    before it reads any data: ``n_nodes`` (an integer >= 3), ``weight`` (a
-    column name, one value per building, or None), the kind of
-    ``study_area`` and of ``barriers``, ``balance`` (a bool), ``streets`` (a
-    RoadNetwork in a metric CRS, or None), ``random_state``, ``progress``
-    and the GNG2D parameters (see
-    :func:`urbangng.simplification.check_simplify_parameters`).
-
-    Raises
-    ------
-    ParameterError
-        Naming the parameter, its value and what it must be.
-    """
-    weight_spec("weight", weight)
-    check_study_area(study_area)
-    check_barriers(barriers)
-    if not isinstance(balance, (bool, np.bool_)):
-        raise ParameterError(f"balance must be True or False, got {balance!r}")
-    if streets is not None:
-        from urbangng.domains.bikepaths import check_roads
-
-        check_roads(streets, "streets")
-    check_tiles(tiles, scheduler=scheduler, workers=workers)
-    check_gng_run("n_nodes", n_nodes, random_state=random_state, progress=progress, gng_params=gng_params)
+#: Every parameter of :func:`concentration_nodes` checked without the buildings, as a call would check them.
+check_concentration_parameters = parameter_check(concentration_nodes, "check_concentration_parameters")
 
 
 def balance_sentence(metrics: dict[str, Any]) -> str:
@@ -407,7 +375,7 @@ def walking_distances(
     from pyproj import CRS, Transformer
     from scipy.sparse.csgraph import connected_components, dijkstra
 
-    from urbangng.domains.bikepaths import street_arrays
+    from urbangng.domains._streets import street_arrays
 
     net = street_arrays(streets)
     lines = net.geometry

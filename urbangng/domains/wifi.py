@@ -29,17 +29,20 @@ import numpy as np
 import shapely
 
 from urbangng._errors import DataError, ParameterError
-from urbangng._validation import check_integer, check_number, warn, weight_spec
+from urbangng._support.constraints import Choice, Number, constrained, parameter_check
+from urbangng._support.feedback import warn
 from urbangng.domains._catchments import (
-    check_gng_run,
-    check_study_area,
+    STUDY_AREA,
+    WEIGHT,
     feature_layer,
+    gng_run,
     nearest,
     numeric_column,
     optional_column,
     serve,
     with_weight_column,
 )
+from urbangng.domains._covering import assign_loads, coverage_of
 from urbangng.results import LayeredResult
 
 if TYPE_CHECKING:
@@ -49,7 +52,11 @@ if TYPE_CHECKING:
 
     from urbangng.simplification import Simplification
 
-__all__ = ["AccessPoints", "site_access_points", "check_access_point_parameters"]
+__all__ = [
+    "AccessPoints",
+    "site_access_points",
+    "check_access_point_parameters",
+]
 
 log = logging.getLogger(__name__)
 
@@ -110,9 +117,17 @@ class AccessPoints(LayeredResult):
 
         North up, in metres, with a legend and a scale bar.
         """
-        from urbangng.labels import weight_noun
-        from urbangng.palette import CONTEXT, COVERAGE, FEATURES, GREY, NODES, SIMPLIFIED, UNSERVED
-        from urbangng.plot import get_axes, legend, marker_size, metric_axes, plot_context, points_per_metre, tiny
+        from urbangng.output.labels import weight_noun
+        from urbangng.output.palette import CONTEXT, COVERAGE, FEATURES, GREY, NODES, SIMPLIFIED, UNSERVED
+        from urbangng.output.plot import (
+            get_axes,
+            legend,
+            marker_size,
+            metric_axes,
+            plot_context,
+            points_per_metre,
+            tiny,
+        )
 
         ax = get_axes(ax)
         many = len(self.aps) > 300
@@ -150,6 +165,16 @@ class AccessPoints(LayeredResult):
         return ax
 
 
+@constrained(
+    radius_m=Number(float, low=0.0, low_open=True, what="a positive distance in metres"),
+    n_aps=Number(int, low=3, none=True),
+    target_coverage=Number(float, low=0.0, high=1.0, low_open=True, what="a share in (0, 1]"),
+    capacity=Number(float, low=0.0, low_open=True, none=True, what="a positive weight per access point"),
+    method=Choice(("coverage", "gng"), what="'coverage' (the fewest access points for the coverage) or 'gng' "
+                                            "(GNG2D's nodes as they are)"),
+    weight=WEIGHT, study_area=STUDY_AREA,
+    # The search (n_aps=None) trains at its smallest count first, 3.
+    after=gng_run("n_aps", count=lambda values: 3 if values["n_aps"] is None else values["n_aps"]))
 def site_access_points(
     buildings: gpd.GeoDataFrame,
     *,
@@ -257,14 +282,11 @@ def site_access_points(
     >>> wifi.metrics["weight_covered"] >= 0.95
     True
     """
-    check_access_point_parameters(radius_m=radius_m, n_aps=n_aps, target_coverage=target_coverage, weight=weight,
-                                  capacity=capacity, method=method, study_area=study_area,
-                                  random_state=random_state, progress=progress, **gng_params)
     buildings, weight = with_weight_column(buildings, weight)
     layer = feature_layer(buildings, "buildings")
     values = numeric_column(layer, weight)
     if capacity is not None and n_aps is None and study_area is None:  # (a study area would leave some out)
-        from urbangng._validation import count_distinct
+        from urbangng._support.points import count_distinct
 
         centroids = shapely.get_coordinates(shapely.centroid(np.asarray(layer.geometry.values)))
         most = count_distinct(centroids[values > 0]) - (method == "gng")
@@ -276,9 +298,10 @@ def site_access_points(
     if isinstance(random_state, np.random.Generator):
         # Every number of access points tried runs from the same seed, as with an integer.
         random_state = int(random_state.integers(2**63))
-    args = (layer, values, radius_m, n_aps, target_coverage, capacity, study_area, random_state, progress,
-            gng_params)
-    placed, search = (_by_coverage if method == "coverage" else _by_gng)(*args)
+    job = _Siting(layer, values, radius_m, n_aps, target_coverage, capacity,
+                  {"study_area": study_area, "random_state": random_state, "progress": progress,
+                   "gng_params": gng_params, "count_name": "n_aps"})
+    placed, search = (_by_coverage if method == "coverage" else _by_gng)(job)
     if n_aps is not None:
         cover = placed.cover
         if cover["weight_covered"] < target_coverage:
@@ -311,32 +334,52 @@ class _Placement:
     cover: dict[str, Any]
 
 
-def _by_gng(layer, values, radius_m, n_aps, target, capacity, study_area, random_state, progress, gng_params):
+@dataclass(frozen=True)
+class _Siting:
+    """What one siting is asked: the buildings and their weights, the radius, the count or the target, the capacity.
+
+    ``serving`` holds the keywords of :func:`~urbangng.domains._catchments.serve`
+    every GNG2D run of the siting takes (study area, seed, progress, GNG2D's parameters).
+    """
+
+    layer: gpd.GeoDataFrame
+    values: NDArray[np.float64]
+    radius_m: float
+    n_aps: int | None
+    target: float
+    capacity: float | None
+    serving: dict[str, Any]
+
+
+def _by_gng(job: _Siting) -> tuple[_Placement, list[dict[str, float]]]:
     """The GNG2D nodes, at ``n_aps`` or at the fewest found by doubling and bisection."""
+    layer, values, radius_m, n_aps, capacity = job.layer, job.values, job.radius_m, job.n_aps, job.capacity
+
     def run(n: int) -> _Placement:
-        s = serve(layer, values, n, study_area=study_area, random_state=random_state, progress=progress,
-                  gng_params=gng_params, count_name="n_aps")
-        cover = _coverage(s.centroids, s.values, s.nodes, s.node, s.distance, radius_m, capacity)
+        s = serve(layer, values, n, **job.serving)
+        cover = coverage_of(s.centroids, s.values, s.nodes, s.node, s.distance, radius_m, capacity)
         return _Placement(s.layer, s.values, s.centroids, s.area, s.simplification, s.nodes, s.node_ids,
                           cover.pop("node"), s.distance, cover)
 
     search: list[dict[str, float]] = []
     if n_aps is not None:
         return run(int(n_aps)), search
-    from urbangng._validation import count_distinct
+    from urbangng._support.points import count_distinct
 
     centroids = shapely.get_coordinates(shapely.centroid(np.asarray(layer.geometry.values)))
     most = count_distinct(centroids[values > 0]) - 1  # GNG2D needs fewer nodes than distinct points
-    return _search(run, target, capacity, most, search), search
+    return _search(run, job.target, capacity, most, search), search
 
 
-def _by_coverage(layer, values, radius_m, n_aps, target, capacity, study_area, random_state, progress, gng_params):
+def _by_coverage(job: _Siting) -> tuple[_Placement, list[dict[str, float]]]:
     """GNG2D's nodes snapped to the candidate sites, then the partial-cover local search."""
     from scipy.spatial import cKDTree
 
     from urbangng.domains._catchments import given_study_area
     from urbangng.domains._covering import best_k_sites, coverage_graph, fewest_sites
 
+    layer, values, radius_m, n_aps, capacity = job.layer, job.values, job.radius_m, job.n_aps, job.capacity
+    study_area, random_state = job.serving["study_area"], job.serving["random_state"]
     centroids = shapely.get_coordinates(shapely.centroid(np.asarray(layer.geometry.values)))
     inside = values > 0
     if study_area is not None:
@@ -355,12 +398,11 @@ def _by_coverage(layer, values, radius_m, n_aps, target, capacity, study_area, r
         raise ParameterError(f"n_aps must be at most the number of distinct inhabited buildings, which can "
                              f"each hold one ({len(sites)}), got {n_aps}; ask for fewer access points")
     graph = coverage_graph(sites, radius_m)
-    goal = target * demand.sum()
+    goal = job.target * demand.sum()
     seed = 0 if random_state is None else int(np.random.default_rng(random_state).integers(2**31))
     # GNG2D's density-proportional start, with as many nodes as a quick greedy cover needs.
     k = int(n_aps) if n_aps is not None else len(fewest_sites(graph, demand, goal, kicks_per_site=0, min_kicks=0))
-    s = serve(layer, values, min(max(k, 3), most), study_area=study_area, random_state=random_state,
-              progress=progress, gng_params=gng_params, count_name="n_aps")
+    s = serve(layer, values, min(max(k, 3), most), **job.serving)
     start = np.unique(cKDTree(sites).query(s.nodes)[1])
     if n_aps is None:
         chosen = fewest_sites(graph, demand, goal, start=start, seed=seed)
@@ -370,7 +412,7 @@ def _by_coverage(layer, values, radius_m, n_aps, target, capacity, study_area, r
         chosen = best_k_sites(graph, demand, k, start=start, seed=seed)
     xy = sites[chosen]
     node, distance = nearest(s.centroids, xy)
-    cover = _coverage(s.centroids, s.values, xy, node, distance, radius_m, capacity)
+    cover = coverage_of(s.centroids, s.values, xy, node, distance, radius_m, capacity)
     return _Placement(s.layer, s.values, s.centroids, s.area, s.simplification, xy, np.arange(len(xy)),
                       cover.pop("node"), distance, cover), []
 
@@ -378,7 +420,7 @@ def _by_coverage(layer, values, radius_m, n_aps, target, capacity, study_area, r
 def _add_for_capacity(graph, sites, demand, chosen, goal, radius_m, capacity):
     """Sites added, a few at a time, where the capacities leave the most weight unserved, until ``goal`` is served.
 
-    Each round solves the assignment (:func:`_assign`), then opens as many
+    Each round solves the assignment (:func:`assign_loads`), then opens as many
     new sites as the shortfall fills at full capacity, greedily, each at the
     closed site with the most unserved weight in range.
     """
@@ -388,7 +430,7 @@ def _add_for_capacity(graph, sites, demand, chosen, goal, radius_m, capacity):
     near = sparse.csr_matrix((np.ones(len(indices)), indices, indptr), shape=(len(sites), len(sites)))
     chosen = np.asarray(chosen)
     while True:
-        served = _assign(sites, demand, sites[chosen], radius_m, capacity)[0]
+        served = assign_loads(sites, demand, sites[chosen], radius_m, capacity)[0]
         if demand @ served >= goal * (1 - 1e-9):
             return chosen
         left = demand * (1 - served)
@@ -413,82 +455,8 @@ def _add_for_capacity(graph, sites, demand, chosen, goal, radius_m, capacity):
         chosen = np.union1d(chosen, extra)
 
 
-def _assign(xy, values, aps, radius_m, capacity):
-    """Each point's share served within capacity (min-cost assignment) and the load on each access point.
-
-    A linear programme over the (point, access point) pairs within range:
-    maximise the weight served, the distance breaking ties (each unit of
-    weight costs 1e-3 of itself per radius travelled), with every access
-    point's load at most ``capacity``. Returns the share of each point
-    served within capacity, the load on each access point, and for each
-    point the access point serving most of it (-1 for none).
-    """
-    from scipy import sparse
-    from scipy.optimize import linprog
-    from scipy.spatial import cKDTree
-
-    pairs = cKDTree(xy).sparse_distance_matrix(cKDTree(aps), radius_m, output_type="ndarray")
-    pairs = pairs[values[pairs["i"]] > 0]
-    p, a, d = pairs["i"], pairs["j"], pairs["v"]
-    served = np.zeros(len(xy))
-    load = np.zeros(len(aps))
-    main = np.full(len(xy), -1, np.int64)
-    if len(pairs) == 0:
-        return served, load, main
-    w = values[p]
-    cost = -w * (1 - 1e-3 * d / radius_m)
-    e = np.arange(len(pairs))
-    a_ub = sparse.vstack([sparse.csr_matrix((np.ones(len(e)), (p, e)), shape=(len(xy), len(e))),
-                          sparse.csr_matrix((w, (a, e)), shape=(len(aps), len(e)))]).tocsr()
-    b_ub = np.r_[np.ones(len(xy)), np.full(len(aps), float(capacity))]
-    x = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=(0, 1), method="highs").x
-    served = np.minimum(np.bincount(p, weights=x, minlength=len(xy)), 1.0)
-    load = np.bincount(a, weights=w * x, minlength=len(aps))
-    order = np.lexsort((-x, p))  # for each point, its pair of largest share first
-    first = order[np.r_[True, p[order][1:] != p[order][:-1]]]
-    main[p[first]] = np.where(x[first] > 0, a[first], -1)
-    return served, load, main
-
-
-def check_access_point_parameters(
-    *,
-    radius_m: float,
-    n_aps: int | None = None,
-    target_coverage: float = 0.95,
-    weight: str | ArrayLike | None = "dwellings",
-    capacity: float | None = None,
-    method: Literal["coverage", "gng"] = "coverage",
-    study_area: Any = None,
-    random_state: int | np.random.Generator | None = None,
-    progress: bool = False,
-    **gng_params: Any,
-) -> None:
-    """Check every parameter of :func:`site_access_points` without the buildings.
-
-    Takes its keywords (all but ``buildings``), so a caller can check them
-    before it reads any data: ``radius_m`` (a positive distance), ``n_aps``
-    (an integer >= 3 or None), ``target_coverage`` (a share in (0, 1]),
-    ``weight``, ``capacity`` (a positive weight or None), ``method``, the
-    kind of ``study_area``, ``random_state``, ``progress`` and the GNG2D
-    parameters (for the search, ``n_aps=None``, at its smallest count, 3).
-
-    Raises
-    ------
-    ParameterError
-        Naming the parameter, its value and what it must be.
-    """
-    check_number("radius_m", radius_m, low=0.0, low_open=True, what="a positive distance in metres")
-    check_integer("n_aps", n_aps, low=3, none=True)
-    check_number("target_coverage", target_coverage, low=0.0, high=1.0, low_open=True, what="a share in (0, 1]")
-    check_number("capacity", capacity, low=0.0, low_open=True, none=True,
-                 what="a positive weight per access point")
-    if method not in ("coverage", "gng"):
-        raise ParameterError(f"method must be 'coverage' (the fewest access points for the coverage) or 'gng' "
-                             f"(GNG2D's nodes as they are), got {method!r}")
-    weight_spec("weight", weight)
-    check_study_area(study_area)
-    check_gng_run("n_aps", 3 if n_aps is None else n_aps, random_state=random_state, progress=progress,
-                  gng_params=gng_params)
+#: Every parameter of :func:`site_access_points` checked without the buildings, as a call would check them.
+check_access_point_parameters = parameter_check(site_access_points, "check_access_point_parameters")
 
 
 def _meets(cover: dict[str, Any], target: float, capacity: float | None) -> bool:
@@ -533,29 +501,6 @@ def _search(run, target: float, capacity: float | None, most: int, search: list[
             low = mid
         del result
     return kept
-
-
-def _coverage(xy: NDArray[np.float64], values: NDArray[np.float64], aps: NDArray[np.float64],
-              node: NDArray[np.int64], distance: NDArray[np.float64], radius_m: float,
-              capacity: float | None) -> dict[str, Any]:
-    """Who is covered, each access point's load, and each building's access point (``node``).
-
-    Without a capacity a covered building's weight loads its nearest access
-    point. With one, the min-cost assignment (:func:`_assign`) decides, and
-    the weight it cannot hold loads the nearest access point all the same.
-    """
-    covered = distance <= radius_m
-    total = values.sum()
-    if capacity is None:
-        load = np.bincount(node[covered], weights=values[covered], minlength=len(aps))
-        return {"covered": covered, "load": load, "weight_covered": float(values[covered].sum() / total),
-                "max_load": float(load.max()), "node": node}
-    served, load, main = _assign(xy, values, aps, radius_m, capacity)
-    over = covered * values * (1 - served)  # covered, but beyond every capacity in range
-    load = load + np.bincount(node, weights=over, minlength=len(aps))
-    return {"covered": covered, "load": load, "weight_covered": float(values[covered].sum() / total),
-            "max_load": float(load.max()), "node": np.where(main >= 0, main, node),
-            "weight_within_capacity": float(values @ served / total)}
 
 
 def _result(p: _Placement, radius_m: float, weight: str | None, target: float, capacity: float | None,

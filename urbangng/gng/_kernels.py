@@ -32,116 +32,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-_INV_2_53 = 1.0 / 9007199254740992.0
-#: Cost of sweeping one grid row, in slots examined, in the cost model that
-#: chooses the grid resolution. Weights 4, 8 and 12 gave the same throughput
-#: within noise (benchmarks/README.md).
-ROW_COST = 4
-_U5 = np.uint64(5)
-_U9 = np.uint64(9)
-_U7 = np.uint64(7)
-_U57 = np.uint64(57)
-_U17 = np.uint64(17)
-_U45 = np.uint64(45)
-_U19 = np.uint64(19)
-_U11 = np.uint64(11)
-
-
-# --------------------------------------------------------------------------- RNG
-@njit(cache=True, inline="always")
-def _xoshiro_next(s0, s1, s2, s3):
-    """One step of xoshiro256**: returns (result, new state)."""
-    x = s1 * _U5
-    result = ((x << _U7) | (x >> _U57)) * _U9
-    t = s1 << _U17
-    s2 ^= s0
-    s3 ^= s1
-    s1 ^= s2
-    s0 ^= s3
-    s2 ^= t
-    s3 = (s3 << _U45) | (s3 >> _U19)
-    return result, s0, s1, s2, s3
-
-
-@njit(cache=True, inline="always")
-def _to_unit(r):
-    """Map a 64-bit integer to a float in [0, 1) with 53 random bits."""
-    return np.float64(r >> _U11) * _INV_2_53
-
-
-@njit(cache=True, inline="always")
-def _uniform_index(n, s0, s1, s2, s3):
-    """A uniform index in [0, n) from one generator step."""
-    r, s0, s1, s2, s3 = _xoshiro_next(s0, s1, s2, s3)
-    i = np.int64(_to_unit(r) * n)
-    if i >= n:  # guard against rounding up at the very top of [0, 1)
-        i = n - 1
-    return i, s0, s1, s2, s3
-
-
-@njit(cache=True, inline="always")
-def _draw_index(n, table, s0, s1, s2, s3):
-    """Draw a vertex index: uniform when ``table`` is empty, else by the alias table."""
-    i, s0, s1, s2, s3 = _uniform_index(n, s0, s1, s2, s3)
-    if table.shape[0] > 0:
-        r, s0, s1, s2, s3 = _xoshiro_next(s0, s1, s2, s3)
-        if _to_unit(r) >= table[i, 0]:
-            i = np.int64(table[i, 1])
-    return i, s0, s1, s2, s3
-
-
-@njit(cache=True)
-def build_alias_table(weights):
-    """Vose's alias method: O(N) tables for O(1) draws proportional to ``weights``.
-
-    Returns ``(prob, alias)``: draw ``i`` uniformly, keep it with probability
-    ``prob[i]``, otherwise take ``alias[i]``.
-    """
-    n = weights.shape[0]
-    total = 0.0
-    for i in range(n):
-        total += weights[i]
-    scaled = np.empty(n, np.float64)
-    for i in range(n):
-        scaled[i] = weights[i] * n / total
-    prob = np.ones(n, np.float64)
-    alias = np.arange(n).astype(np.int64)
-    small = np.empty(n, np.int64)
-    large = np.empty(n, np.int64)
-    ns = 0
-    nl = 0
-    for i in range(n):
-        if scaled[i] < 1.0:
-            small[ns] = i
-            ns += 1
-        else:
-            large[nl] = i
-            nl += 1
-    while ns > 0 and nl > 0:
-        ns -= 1
-        lo = small[ns]
-        hi = large[nl - 1]
-        prob[lo] = scaled[lo]
-        alias[lo] = hi
-        scaled[hi] = (scaled[hi] + scaled[lo]) - 1.0
-        if scaled[hi] < 1.0:
-            nl -= 1
-            small[ns] = hi
-            ns += 1
-    # Whatever is left has a scaled weight of 1 up to rounding: keep it always.
-    # A zero-weight vertex always ends in `small` with prob 0, so it is never drawn.
-    return prob, alias
-
-
-def draw_table(prob: np.ndarray, alias: np.ndarray) -> np.ndarray:
-    """The alias table as the kernels read it: row ``i`` is ``(prob[i], alias[i])``.
-
-    Both go in one float64 row so that a draw reads one cache line; an index
-    below 2**53 is exact as a float64. Empty tables (unweighted draws) stay
-    empty, of shape (0, 2).
-    """
-    return np.ascontiguousarray(np.column_stack([prob, alias.astype(np.float64)]), dtype=np.float64)
-
+from urbangng.gng._grid import clamp_floor, fill_grid, nearest_three, nodes_from_grid, refile, update_hint
+from urbangng.gng._sampling import draw_index, to_unit, uniform_index, xoshiro_next
 
 # -------------------------------------------------------------------------- grid
 # The search structure is a cell list with a skin, as in molecular dynamics.
@@ -152,257 +44,10 @@ def draw_table(prob: np.ndarray, alias: np.ndarray) -> np.ndarray:
 # scanned as a few linear sweeps. A node keeps its slot while it moves, as long
 # as it stays within `skin` cell sides of the cell it is filed in (cell_i,
 # cell_j); the search widens every square by the skin, so it stays exact. A
-# node that drifts further is refiled alone (_refile). The whole grid is sorted
+# node that drifts further is refiled alone (refile). The whole grid is sorted
 # only when it is built and when many dead nodes are relocated at once.
 #
 # grid = (x0, y0, inv_cell, gx, gy, skin, start, pos, ids, slot, cell_i, cell_j, hint)
-
-
-@njit(cache=True, inline="always")
-def _clamp_floor(f, g):
-    """Clamp floor(f) into [0, g - 1]."""
-    if f < 0.0:
-        return 0
-    i = np.int64(f)
-    return i if i < g else g - 1
-
-
-@njit(cache=True)
-def fill_grid(nodes, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j):
-    """(Re)file every node in the cell that contains it (a counting sort)."""
-    m = nodes.shape[0]
-    cursor = np.zeros(gx * gy, np.int64)  # counts, then each cell's next free slot
-    for k in range(m):
-        i = _clamp_floor((nodes[k, 0] - x0) * inv_cell, gx)
-        j = _clamp_floor((nodes[k, 1] - y0) * inv_cell, gy)
-        cell_i[k] = i
-        cell_j[k] = j
-        cursor[j * gx + i] += 1
-    total = 0
-    for c in range(gx * gy):
-        count = cursor[c]
-        start[c] = total
-        cursor[c] = total
-        total += count
-    start[gx * gy] = total
-    for k in range(m):
-        c = cell_j[k] * gx + cell_i[k]
-        p = cursor[c]
-        cursor[c] = p + 1
-        pos[p, 0] = nodes[k, 0]
-        pos[p, 1] = nodes[k, 1]
-        ids[p] = k
-        slot[k] = p
-
-
-@njit(cache=True, inline="always")
-def _swap_slots(p, q, pos, ids, slot):
-    """Exchange the contents of slots ``p`` and ``q`` and tell both nodes."""
-    x = pos[p, 0]
-    y = pos[p, 1]
-    k = ids[p]
-    pos[p, 0] = pos[q, 0]
-    pos[p, 1] = pos[q, 1]
-    ids[p] = ids[q]
-    pos[q, 0] = x
-    pos[q, 1] = y
-    ids[q] = k
-    slot[ids[p]] = p
-    slot[k] = q
-
-
-@njit(cache=True)
-def _refile(k, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j):
-    """File node ``k`` in the cell that now contains it; returns the cells crossed.
-
-    The slots stay sorted by cell: moving up one cell, the node swaps with the
-    last slot of its cell and the boundary to the next cell moves down by one,
-    so every cell between the old and the new one shifts by one slot and nothing
-    else moves.
-    """
-    p = slot[k]
-    i = _clamp_floor((pos[p, 0] - x0) * inv_cell, gx)
-    j = _clamp_floor((pos[p, 1] - y0) * inv_cell, gy)
-    old = cell_j[k] * gx + cell_i[k]
-    new = j * gx + i
-    cell_i[k] = i
-    cell_j[k] = j
-    for c in range(old, new):  # upwards: leave cell c through its last slot
-        q = start[c + 1] - 1
-        if q != p:
-            _swap_slots(p, q, pos, ids, slot)
-            p = q
-        start[c + 1] = q
-    for c in range(old, new, -1):  # downwards: leave cell c through its first slot
-        q = start[c]
-        if q != p:
-            _swap_slots(p, q, pos, ids, slot)
-            p = q
-        start[c] = q + 1
-    return abs(new - old)
-
-
-@njit(cache=True)
-def nodes_from_grid(nodes, pos, slot):
-    """Copy every node's position from its slot back into ``nodes``."""
-    for k in range(nodes.shape[0]):
-        p = slot[k]
-        nodes[k, 0] = pos[p, 0]
-        nodes[k, 1] = pos[p, 1]
-
-
-@njit(cache=True, inline="always")
-def _nearest_three(qx, qy, x0, y0, inv_cell, gx, gy, skin, start, pos, ids, hint):
-    """Three nearest nodes of (qx, qy), in order; exact, ties to the smaller node id.
-
-    Scans the slots of every cell meeting the square of half-side R + skin around
-    the query (cell units). Every node within Chebyshev distance R has then been
-    seen, because a node is never more than ``skin`` outside the cell it is filed
-    in. R starts at the query cell's hint, so one pass almost always suffices and
-    R follows the local node density; when the third node is not inside R, R
-    grows and the square is scanned again.
-
-    The best three are kept in order during the scan, by (squared distance, node
-    id): one comparison rejects almost every slot, so the selection costs next
-    to nothing beyond the distances, and it is exact (no packing of ids into
-    distance bits).
-
-    Returns ``(p1, p2, p3, k1, k2, k3, d1, c, need, work)``: the slots and node
-    ids of the three, the exact squared distance to the first, the query's cell
-    and the squared radius it needed (for :func:`_update_hint`), and ``work`` =
-    ``ROW_COST`` x rows swept + slots examined, the cost model by which the grid
-    resolution is chosen.
-    """
-    fqx = (qx - x0) * inv_cell
-    fqy = (qy - y0) * inv_cell
-    c = _clamp_floor(fqy, gy) * gx + _clamp_floor(fqx, gx)
-    widen = skin + 1e-9  # the slack covers rounding in the cell coordinates
-    scale = inv_cell * inv_cell * (1.0 + 1e-9)
-    rr = np.float64(hint[c])
-    need = 1.0
-    work = 0
-    while True:
-        fa = fqx - rr - widen
-        fb = fqx + rr + widen
-        fc = fqy - rr - widen
-        fd = fqy + rr + widen
-        ilo = _clamp_floor(fa, gx)
-        ihi = _clamp_floor(fb, gx) + 1
-        jlo = _clamp_floor(fc, gy)
-        jhi = _clamp_floor(fd, gy)
-        d1 = np.inf
-        d2 = np.inf
-        d3 = np.inf
-        k1 = -1
-        k2 = -1
-        k3 = -1
-        p1 = -1
-        p2 = -1
-        p3 = -1
-        for j in range(jlo, jhi + 1):
-            row = j * gx
-            a = start[row + ilo]
-            b = start[row + ihi]
-            work += ROW_COST + (b - a)
-            for p in range(a, b):
-                dx = pos[p, 0] - qx
-                dy = pos[p, 1] - qy
-                d = dx * dx + dy * dy
-                if d <= d3:
-                    k = ids[p]
-                    if d < d3 or k < k3:
-                        if d < d2 or (d == d2 and k < k2):
-                            d3 = d2
-                            k3 = k2
-                            p3 = p2
-                            if d < d1 or (d == d1 and k < k1):
-                                d2 = d1
-                                k2 = k1
-                                p2 = p1
-                                d1 = d
-                                k1 = k
-                                p1 = p
-                            else:
-                                d2 = d
-                                k2 = k
-                                p2 = p
-                        else:
-                            d3 = d
-                            k3 = k
-                            p3 = p
-        if k3 >= 0:
-            # d3 in cell units squared, with a margin for rounding: no unseen node
-            # (all are farther than rr) can then be closer than the third or tie it.
-            need = d3 * scale
-            guaranteed = rr * (1.0 - 1e-9)
-            # The scanned square is closed, so "<=" is exact; it also ends the
-            # search when several nodes sit exactly on the signal (need == 0).
-            if need <= guaranteed * guaranteed:
-                break
-        if fa <= 0.0 and fc <= 0.0 and fb >= gx and fd >= gy:
-            break  # the square covers the whole grid: every node has been seen
-        if k3 >= 0:
-            rr = max(np.sqrt(need) * (1.0 + 1e-6), 1.25 * rr)
-        else:
-            rr = 2.0 * rr + 0.5
-    return p1, p2, p3, k1, k2, k3, d1, c, need, work
-
-
-@njit(cache=True, inline="always")
-def _update_hint(hint, c, need):
-    """Make cell ``c``'s start radius sticky.
-
-    It shrinks by at most 2% per query and grows at once to 1.1 times the
-    radius a query needed, so it tracks the largest recent need and few
-    searches scan twice.
-    """
-    hint[c] = max(0.98 * hint[c], 1.1 * np.sqrt(need))
-
-
-def new_grid(m, x0, y0, cell, gx, gy, skin):
-    """Allocate an empty grid tuple for ``m`` nodes (filled by :func:`fill_grid`).
-
-    ``grid = (x0, y0, inv_cell, gx, gy, skin, start, pos, ids, slot, cell_i,
-    cell_j, hint)``; ``hint`` starts at one cell side.
-    """
-    # 32-bit cell starts, ids and hints: half the cache footprint of the parts
-    # read at random, which is what limits the search at 100,000 nodes.
-    return (
-        float(x0), float(y0), 1.0 / cell, int(gx), int(gy), float(skin),
-        np.zeros(gx * gy + 1, np.int32),
-        np.zeros((m, 2), np.float64), np.zeros(m, np.int32), np.zeros(m, np.int32),
-        np.zeros(m, np.int32), np.zeros(m, np.int32),
-        np.ones(gx * gy, np.float32),
-    )
-
-
-@njit(cache=True)
-def probe_cost(queries, nodes, grid):
-    """File ``nodes`` in ``grid``; mean search work at ``queries`` (0 when there are none)."""
-    x0, y0, inv_cell, gx, gy, skin, start, pos, ids, slot, cell_i, cell_j, hint = grid
-    fill_grid(nodes, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
-    total = 0
-    for q in range(queries.shape[0]):
-        p1, p2, p3, k1, k2, k3, d1, c, need, work = _nearest_three(
-            queries[q, 0], queries[q, 1], x0, y0, inv_cell, gx, gy, skin, start, pos, ids, hint)
-        _update_hint(hint, c, need)
-        total += work
-    return total / max(queries.shape[0], 1)
-
-
-@njit(cache=True)
-def nearest_three_many(queries, grid):
-    """The three nearest nodes (ids, in order) of every query, by the training's own search."""
-    x0, y0, inv_cell, gx, gy, skin, start, pos, ids, slot, cell_i, cell_j, hint = grid
-    out = np.empty((queries.shape[0], 3), np.int64)
-    for q in range(queries.shape[0]):
-        p1, p2, p3, k1, k2, k3, d1, c, need, work = _nearest_three(
-            queries[q, 0], queries[q, 1], x0, y0, inv_cell, gx, gy, skin, start, pos, ids, hint)
-        _update_hint(hint, c, need)
-        out[q, 0] = k1
-        out[q, 1] = k2
-        out[q, 2] = k3
-    return out
 
 
 # ---------------------------------------------------------------------- training
@@ -418,15 +63,15 @@ def _gather(points, table, qbuf, nbatch, s0, s1, s2, s3):
     n = points.shape[0]
     if table.shape[0] > 0:
         for b in range(nbatch):
-            i, s0, s1, s2, s3 = _uniform_index(n, s0, s1, s2, s3)
-            r, s0, s1, s2, s3 = _xoshiro_next(s0, s1, s2, s3)
-            if _to_unit(r) >= table[i, 0]:
+            i, s0, s1, s2, s3 = uniform_index(n, s0, s1, s2, s3)
+            r, s0, s1, s2, s3 = xoshiro_next(s0, s1, s2, s3)
+            if to_unit(r) >= table[i, 0]:
                 i = np.int64(table[i, 1])
             qbuf[b, 0] = points[i, 0]
             qbuf[b, 1] = points[i, 1]
     else:
         for b in range(nbatch):
-            i, s0, s1, s2, s3 = _uniform_index(n, s0, s1, s2, s3)
+            i, s0, s1, s2, s3 = uniform_index(n, s0, s1, s2, s3)
             qbuf[b, 0] = points[i, 0]
             qbuf[b, 1] = points[i, 1]
     return s0, s1, s2, s3
@@ -454,12 +99,12 @@ def _relocate_dead(points, table, local_counter, grid, rng):
     crossing = 0
     for k in range(m):
         if local_counter[k] == 0:
-            j, b0, b1, b2, b3 = _draw_index(n, table, b0, b1, b2, b3)
+            j, b0, b1, b2, b3 = draw_index(n, table, b0, b1, b2, b3)
             p = slot[k]
             pos[p, 0] = points[j, 0]
             pos[p, 1] = points[j, 1]
-            ci = _clamp_floor((points[j, 0] - x0) * inv_cell, gx)
-            cj = _clamp_floor((points[j, 1] - y0) * inv_cell, gy)
+            ci = clamp_floor((points[j, 0] - x0) * inv_cell, gx)
+            cj = clamp_floor((points[j, 1] - y0) * inv_cell, gy)
             crossing += abs((cj - cell_j[k]) * gx + (ci - cell_i[k]))
             moved[dead] = k
             dead += 1
@@ -476,7 +121,7 @@ def _relocate_dead(points, table, local_counter, grid, rng):
         fill_grid(nodes, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
         return dead, 1
     for t in range(dead):
-        _refile(moved[t], x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
+        refile(moved[t], x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
     return dead, dead
 
 
@@ -512,17 +157,17 @@ def _move_three(qx, qy, p1, p2, p3, w1, w2, w3, ew, en,
     f = (x1 - x0) * inv_cell - cell_i[w1]
     g = (y1 - y0) * inv_cell - cell_j[w1]
     if f < lo or f > hi or g < lo or g > hi:
-        _refile(w1, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
+        refile(w1, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
         refills += 1
     f = (x2 - x0) * inv_cell - cell_i[w2]
     g = (y2 - y0) * inv_cell - cell_j[w2]
     if f < lo or f > hi or g < lo or g > hi:
-        _refile(w2, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
+        refile(w2, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
         refills += 1
     f = (x3 - x0) * inv_cell - cell_i[w3]
     g = (y3 - y0) * inv_cell - cell_j[w3]
     if f < lo or f > hi or g < lo or g > hi:
-        _refile(w3, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
+        refile(w3, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
         refills += 1
     return refills
 
@@ -639,9 +284,9 @@ def train_segment(
                 ew, en = _steps(t, n_iter, eps_winner, eps_neighbor, final_step_ratio)
             qx = qbuf[b, 0]
             qy = qbuf[b, 1]
-            p1, p2, p3, w1, w2, w3, d1, c, need, _ = _nearest_three(
+            p1, p2, p3, w1, w2, w3, d1, c, need, _ = nearest_three(
                 qx, qy, x0, y0, inv_cell, gx, gy, skin, start, pos, ids, hint)
-            _update_hint(hint, c, need)
+            update_hint(hint, c, need)
             qe += d1
             local_counter[w1] += 1
             # _move_three, written out: IR inlining of the helper here measured
@@ -667,17 +312,17 @@ def train_segment(
             f = (x1 - x0) * inv_cell - cell_i[w1]
             g = (y1 - y0) * inv_cell - cell_j[w1]
             if f < lo or f > hi or g < lo or g > hi:
-                _refile(w1, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
+                refile(w1, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
                 refills += 1
             f = (x2 - x0) * inv_cell - cell_i[w2]
             g = (y2 - y0) * inv_cell - cell_j[w2]
             if f < lo or f > hi or g < lo or g > hi:
-                _refile(w2, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
+                refile(w2, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
                 refills += 1
             f = (x3 - x0) * inv_cell - cell_i[w3]
             g = (y3 - y0) * inv_cell - cell_j[w3]
             if f < lo or f > hi or g < lo or g > hi:
-                _refile(w3, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
+                refile(w3, x0, y0, inv_cell, gx, gy, start, pos, ids, slot, cell_i, cell_j)
                 refills += 1
             until_epoch_end -= 1
             if until_epoch_end == 0:
@@ -741,13 +386,13 @@ def train_segment_batched(
         nbatch = min(batch, t_stop - t, until_epoch_end)
         if table.shape[0] > 0:
             for b in range(nbatch):
-                drawn[b], a0, a1, a2, a3 = _draw_index(n, table, a0, a1, a2, a3)
+                drawn[b], a0, a1, a2, a3 = draw_index(n, table, a0, a1, a2, a3)
         else:
             for b in range(nbatch):
-                drawn[b], a0, a1, a2, a3 = _uniform_index(n, a0, a1, a2, a3)
+                drawn[b], a0, a1, a2, a3 = uniform_index(n, a0, a1, a2, a3)
         for b in prange(nbatch):
             i = drawn[b]
-            p1, p2, p3, k1, k2, k3, d1, c, r2, work = _nearest_three(
+            p1, p2, p3, k1, k2, k3, d1, c, r2, work = nearest_three(
                 points[i, 0], points[i, 1], x0, y0, inv_cell, gx, gy, skin, start, pos, ids, hint)
             found[b, 0] = k1
             found[b, 1] = k2
@@ -758,7 +403,7 @@ def train_segment_batched(
         for b in range(nbatch):
             if decay and (t & 1023) == 0:
                 ew, en = _steps(t, n_iter, eps_winner, eps_neighbor, final_step_ratio)
-            _update_hint(hint, cell[b], need[b])
+            update_hint(hint, cell[b], need[b])
             i = drawn[b]
             w1 = found[b, 0]
             w2 = found[b, 1]

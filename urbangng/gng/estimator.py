@@ -16,24 +16,19 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from urbangng import resources
 from urbangng._errors import NotFittedError, ParameterError
-from urbangng._validation import (
-    as_points,
-    as_weights,
-    check_choice,
-    check_flag,
-    check_integer,
-    check_number,
-    check_seed,
-    count_distinct,
-    has_more_distinct,
-)
-from urbangng.gng import _kernels
+from urbangng._support.constraints import checked_already
+from urbangng._support.points import as_points, as_weights, count_distinct, has_more_distinct
+from urbangng._support.signals import query_on_every_core
+from urbangng.gng import _kernels, _sampling
+from urbangng.gng._grid import SearchGrid
+from urbangng.gng._start import spread_start
 from urbangng.gng.lloyd import lloyd_polish
-from urbangng.safefiles import query_on_every_core
+from urbangng.gng.parameters import GNG_CONSTRAINTS, check_gng_values
 
-__all__ = ["GNG2D", "check_gng_parameters"]
+__all__ = [
+    "GNG2D",
+]
 
 log = logging.getLogger(__name__)
 
@@ -43,118 +38,11 @@ _SEGMENT = 1 << 20
 #: ``min(n_nodes, this)`` signals, so a batch never holds more signals than
 #: there are nodes to share them.
 _BATCH_SIGNALS = 1024
-#: Grid sizes tried when the search grid is (re)built, in cells per node.
-_CELLS_PER_NODE = (0.5, 1.0, 2.0, 4.0, 8.0)
-#: Grids with more cells than this are tried only when no smaller one is: the
-#: cell starts and hints (8 bytes a cell) are read at random, and once they
-#: outgrow a core's L2 cache (2 MiB here) every row swept is a cache miss.
-#: The probe counts rows and slots, not misses: at 100,000 nodes it preferred 8
-#: cells per node, which trained at half the speed of 1 cell per node.
-_CACHE_CELLS = 1 << 17
-#: How far (in cell sides) a node may drift outside its cell before it is
-#: refiled. Refiling one node costs O(cells crossed), so a thin skin, which
-#: keeps the searched squares small, pays (benchmarks/README.md).
-_SKIN = 0.1
-#: Upper bound on grid cells (start, count and hint arrays: 96 MiB at this size).
-_MAX_CELLS = 1 << 22
-#: Most epochs one fit may have (per-epoch statistics are kept in memory).
-_MAX_EPOCHS = 1_000_000
-#: Largest budget: the kernels count signals in int64.
-_MAX_SIGNALS = 1 << 62
-#: Most nodes: the search packs node ids into the low 25 mantissa bits of a
-#: squared distance, and its exactness margin (1e-8) covers no more bits.
-_MAX_NODES = 1 << 25
-#: Signals used to measure the cost of a candidate grid.
-_PROBE_QUERIES = 2048
 #: What fit learns: reading one of these before fit raises NotFittedError.
 _FITTED_ATTRIBUTES = frozenset({
     "nodes_", "local_counter_", "n_relocated_", "n_dead_", "history_",
     "n_iter_", "epoch_length_", "n_epochs_", "n_grid_refills_", "n_lloyd_iter_",
 })
-#: Most Lloyd iterations of the polish: each costs one query of every point.
-#: The most Lloyd iterations a polish may run (``lloyd_iter``).
-MAX_LLOYD_ITER = 10_000
-
-
-def check_gng_parameters(
-    n_nodes: int,
-    *,
-    eps_winner: float = 0.1,
-    eps_neighbor: float = 0.001,
-    epoch_length: int | None = None,
-    n_iter: int | None = None,
-    init: Literal["spread", "sample", "uniform"] = "spread",
-    schedule: Literal["constant", "exponential"] = "constant",
-    final_step_ratio: float = 0.01,
-    random_state: int | np.random.Generator | None = None,
-    progress: bool = False,
-    n_jobs: int | None = 1,
-    lloyd_iter: int = 0,
-    count_name: str = "n_nodes",
-) -> None:
-    """Check every :class:`GNG2D` parameter without the data; raise ParameterError on the first bad one.
-
-    Takes the keywords of :class:`GNG2D`. Besides each value's type and range,
-    the training budget is checked against memory: the number of epochs,
-    ``ceil(n_iter / epoch_length)`` with the defaults resolved from
-    ``n_nodes``, is at most 1,000,000, and their per-epoch statistics
-    (:data:`urbangng.resources.EPOCH_BYTES` each) must fit the memory
-    available. What needs the points (``n_nodes`` below their number of
-    distinct points) is checked by :meth:`GNG2D.fit`.
-
-    Parameters
-    ----------
-    n_nodes, eps_winner, eps_neighbor, epoch_length, n_iter, init, schedule, final_step_ratio, random_state
-        As for :class:`GNG2D` (types, defaults and ranges there).
-    progress, n_jobs, lloyd_iter
-        As for :class:`GNG2D` (types, defaults and ranges there).
-    count_name : str, default "n_nodes"
-        What the caller calls the node count (``n_points`` for hot points), for
-        the messages.
-
-    Raises
-    ------
-    ParameterError
-        Naming the parameter, its value and what it must be.
-    """
-    m = check_integer(count_name, n_nodes, low=3, high=_MAX_NODES)
-    check_number("eps_winner", eps_winner, low=0.0, high=1.0, low_open=True)
-    check_number("eps_neighbor", eps_neighbor, low=0.0, high=1.0, low_open=True)
-    if eps_neighbor > eps_winner:
-        raise ParameterError(
-            f"eps_neighbor ({eps_neighbor!r}) must not exceed eps_winner ({eps_winner!r}): "
-            "the winner is meant to move the most"
-        )
-    for name, value in (("epoch_length", epoch_length), ("n_iter", n_iter)):
-        check_integer(name, value, low=1, high=_MAX_SIGNALS, none=True,
-                      what="a positive integer (signals) up to 2**62, or None")
-    check_choice("init", init, ("sample", "spread", "uniform"))
-    check_choice("schedule", schedule, ("constant", "exponential"))
-    check_number("final_step_ratio", final_step_ratio, low=0.0, high=1.0, low_open=True)
-    check_seed("random_state", random_state)
-    check_flag("progress", progress)
-    if n_jobs != -1:
-        check_integer("n_jobs", n_jobs, low=1, none=True,
-                      what="a positive integer, -1 (every core) or None (1)")
-    check_integer("lloyd_iter", lloyd_iter, low=0, high=MAX_LLOYD_ITER,
-                  what=f"an integer from 0 (no polish, the paper) to {MAX_LLOYD_ITER:,}")
-    total = int(n_iter) if n_iter is not None else 3000 * m
-    length = int(epoch_length) if epoch_length is not None else 100 * m
-    n_epochs = -(-total // length)
-    if n_epochs > _MAX_EPOCHS:
-        raise ParameterError(
-            f"n_iter / epoch_length gives {n_epochs:,} epochs, more than {_MAX_EPOCHS:,}; "
-            f"use a longer epoch_length (each epoch ends with an O(n_nodes) dead-node check)"
-        )
-    resources.require_memory(
-        n_epochs * resources.EPOCH_BYTES,
-        subject=f"n_iter / epoch_length gives {n_epochs:,} epochs of training statistics",
-        fix=f"use a longer epoch_length (at least {-(-total // max(_epochs_that_fit(), 1)):,} signals)",
-    )
-
-
-def _epochs_that_fit() -> int:
-    return int(resources.memory_budget() // resources.EPOCH_BYTES)
 
 
 class GNG2D:
@@ -313,6 +201,9 @@ class GNG2D:
     (50, 2)
     """
 
+    #: What each parameter may be (:data:`urbangng.gng.parameters.GNG_CONSTRAINTS`), checked by :meth:`fit`.
+    _parameter_constraints = GNG_CONSTRAINTS
+
     def __init__(
         self,
         n_nodes: int,
@@ -433,12 +324,8 @@ class GNG2D:
 
     # ------------------------------------------------------------------ checks
     def _check_params(self) -> None:
-        check_gng_parameters(
-            self.n_nodes, eps_winner=self.eps_winner, eps_neighbor=self.eps_neighbor,
-            epoch_length=self.epoch_length, n_iter=self.n_iter, init=self.init, schedule=self.schedule,
-            final_step_ratio=self.final_step_ratio, random_state=self.random_state, progress=self.progress,
-            n_jobs=self.n_jobs, lloyd_iter=self.lloyd_iter,
-        )
+        if not checked_already():  # a planning use or simplify checked these parameters before training
+            check_gng_values(self.get_params())
 
     # --------------------------------------------------------------------- fit
     def fit(
@@ -510,18 +397,18 @@ class GNG2D:
         rng = np.random.default_rng(self.random_state)
         n_iter = int(self.n_iter) if self.n_iter is not None else 3000 * m
         epoch_length = int(self.epoch_length) if self.epoch_length is not None else 100 * m
-        n_epochs = math.ceil(n_iter / epoch_length)  # within _MAX_EPOCHS and the memory: checked above
+        n_epochs = math.ceil(n_iter / epoch_length)  # within MAX_EPOCHS and the memory: checked above
 
         if w is None:
             prob = np.empty(0, np.float64)
             alias = np.empty(0, np.int64)
         else:
             w = w / w.max()  # the sums below cannot overflow, whatever the weights' scale
-            prob, alias = _kernels.build_alias_table(w)
-        table = _kernels.draw_table(prob, alias)
+            prob, alias = _sampling.build_alias_table(w)
+        table = _sampling.draw_table(prob, alias)
 
         if self.init == "spread":
-            nodes = np.ascontiguousarray(pts[_spread_start(pts, w, m, rng)], dtype=np.float64)
+            nodes = np.ascontiguousarray(pts[spread_start(pts, w, m, rng)], dtype=np.float64)
         elif self.init == "sample":
             p = None if w is None else w / w.sum()
             start = rng.choice(len(pts), size=m, replace=False, p=p)
@@ -540,7 +427,7 @@ class GNG2D:
         relocated_buf = np.zeros(n_epochs, np.int64)
         ratio = 1.0 if self.schedule == "constant" else float(self.final_step_ratio)
 
-        grid = _SearchGrid(pts, prob, alias)
+        grid = SearchGrid(pts, prob, alias)
         grid.rebuild(nodes)
         n_refills = np.zeros(1, np.int64)
         threads = _threads(self.n_jobs)
@@ -631,59 +518,6 @@ class GNG2D:
         return float(np.mean(d * d))
 
 
-class _SearchGrid:
-    """The cell list of the three-nearest search, resized to the nodes it holds.
-
-    The resolution is chosen by measurement: for each candidate size the search is
-    run on a fixed sample of signals and the cheapest grid (fewest rows swept and
-    slots examined) wins, among the sizes whose cell arrays fit a core's cache
-    (``_CACHE_CELLS``) when there are any. Clustered cities get the resolution
-    their dense centre needs without a hand-tuned constant. The grid never
-    changes which nodes are found, only how fast.
-    """
-
-    def __init__(self, points: NDArray[np.float64], prob: NDArray, alias: NDArray) -> None:
-        # Column by column: a reduction along axis 0 of an (N, 2) array is
-        # several times slower than two over contiguous columns' strides.
-        lo = np.array([points[:, 0].min(), points[:, 1].min()])
-        hi = np.array([points[:, 0].max(), points[:, 1].max()])
-        span = np.maximum(hi - lo, 1e-9 * max(1.0, float(np.abs(np.concatenate([lo, hi])).max())))
-        margin = 1e-6 * span
-        self._lo = lo - margin
-        self._span = span + 2 * margin
-        # Fixed probe signals (seeded apart from the user's stream: the grid only
-        # affects speed, never results).
-        probe_rng = np.random.default_rng(0x5EED)
-        idx = probe_rng.integers(0, len(points), _PROBE_QUERIES)
-        if prob.shape[0]:  # weighted: the same alias draw as the signals
-            coin = probe_rng.random(_PROBE_QUERIES)
-            idx = np.where(coin < prob[idx], idx, alias[idx])
-        self._probe = np.ascontiguousarray(points[idx])
-
-    def _geometry(self, n_cells: float) -> tuple[float, int, int]:
-        w, h = float(self._span[0]), float(self._span[1])
-        cell = math.sqrt(w * h / max(n_cells, 1.0))
-        cell = max(cell, w / 4096.0, h / 4096.0)  # keep each side <= 4096 cells
-        gx = max(1, math.ceil(w / cell))
-        gy = max(1, math.ceil(h / cell))
-        return cell, gx, gy
-
-    def rebuild(self, nodes: NDArray[np.float64]) -> None:
-        """Choose the cheapest grid for the current nodes and file them in it."""
-        m = nodes.shape[0]
-        best = None
-        sizes = [c for c in _CELLS_PER_NODE if c * m <= _CACHE_CELLS] or [_CELLS_PER_NODE[0]]
-        for per_node in sizes:
-            cell, gx, gy = self._geometry(min(per_node * m, _MAX_CELLS))
-            grid = _kernels.new_grid(m, self._lo[0], self._lo[1], cell, gx, gy, _SKIN)
-            cost = _kernels.probe_cost(self._probe, nodes, grid)
-            if best is None or cost < best[0]:
-                best = (cost, grid)
-        self.tuple = best[1]
-        _kernels.probe_cost(self._probe[:0], nodes, self.tuple)  # refile in the chosen grid
-        log.debug("search grid %d x %d cells, probe cost %.1f", self.tuple[3], self.tuple[4], best[0])
-
-
 def _threads(n_jobs: int | None) -> int | None:
     """Threads of the batch-synchronous mode for ``n_jobs``, or None for serial training.
 
@@ -712,47 +546,23 @@ def _progress_bar(total: int, enabled: bool):
     return tqdm(total=total, desc="GNG2D training", unit="signal", unit_scale=True)
 
 
-#: Neighbours counted for the local point density of ``init="spread"``.
-_SPREAD_NEIGHBOURS = 8
-#: Points per node of the subsample on which ``init="spread"`` estimates the
-#: local density (all points when there are fewer).
-_SPREAD_SAMPLE_PER_NODE = 32
+def check_gng_parameters(n_nodes: int, *, count_name: str = "n_nodes", **params: Any) -> None:
+    """Check every :class:`GNG2D` parameter without the data; raise ParameterError on the first bad one.
 
+    Takes the keywords of :class:`GNG2D` (its defaults for those not given),
+    checked by their declarations (:data:`urbangng.gng.parameters.GNG_CONSTRAINTS`)
+    and against the memory (:func:`urbangng.gng.parameters.check_gng_values`).
+    What needs the points (``n_nodes`` below their number of distinct points)
+    is checked by :meth:`GNG2D.fit`. ``count_name`` is what the caller calls
+    the node count (``n_points`` for hot points), for the messages.
 
-def _spread_start(
-    pts: NDArray[np.float64], w: NDArray[np.float64] | None, m: int, rng: np.random.Generator
-) -> NDArray[np.int64]:
-    """Indices of ``m`` distinct start points whose density is ~ sqrt(signal density).
-
-    The local density of points near point i is about k / (pi r_i^2), with r_i
-    the distance to its k-th nearest neighbour. Drawing i with probability
-    proportional to r_i * sqrt(w_i) therefore places start nodes with density
-    proportional to the square root of the signal density: the density of a
-    quantizer with the least mean squared error in the plane (Zador/Gersho).
-    Online training moves nodes only locally, so starting there rather than at
-    density-proportional samples avoids a local optimum with too many nodes in
-    the dense districts.
-
-    With more than ``32 * m`` points (with positive weight), r_i is measured in
-    a uniform subsample of ``32 * m`` of them, drawn from ``rng``, and the start
-    points are drawn from that subsample. A uniform subsample thins the density
-    everywhere by the same factor, so r_i grows by the same factor everywhere
-    and the drawing probabilities keep their proportions; the density is then
-    resolved at about a thirtieth of a node's share of the points, finer than
-    the start needs, and the start costs O(m log m) instead of a neighbour
-    query over every point.
+    Raises
+    ------
+    ParameterError
+        Naming the parameter, its value and what it must be.
+    TypeError
+        A keyword that is no GNG2D parameter.
     """
-    eligible = len(pts) if w is None else int(np.count_nonzero(w > 0))
-    size = _SPREAD_SAMPLE_PER_NODE * m
-    if eligible > size:
-        pool = len(pts) if w is None else np.flatnonzero(w > 0)  # choice(n) draws as choice(arange(n))
-        sample = np.sort(rng.choice(pool, size=size, replace=False))
-    else:
-        sample = np.arange(len(pts))
-    sub = pts[sample]
-    k = min(_SPREAD_NEIGHBOURS, len(sub) - 1)
-    dist, _ = query_on_every_core(cKDTree(sub), sub, k=k + 1)
-    r = dist[:, -1]
-    r = np.where(r > 0, r, r[r > 0].min() if (r > 0).any() else 1.0)
-    score = r if w is None else r * np.sqrt(w[sample])
-    return sample[rng.choice(len(sample), size=m, replace=False, p=score / score.sum())]
+    bound = inspect.signature(GNG2D).bind(n_nodes, **params)
+    bound.apply_defaults()
+    check_gng_values(dict(bound.arguments), count_name)

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from urbangng.safefiles import query_on_every_core
+from urbangng._support.signals import query_on_every_core
 
 __all__ = ["lloyd_polish"]
 

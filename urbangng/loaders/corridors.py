@@ -10,8 +10,8 @@ import numpy as np
 
 from urbangng._errors import DataError
 from urbangng.loaders.osm import is_osm_file, osm_tag, read_osm_layer
+from urbangng.loaders.projection import to_metric
 from urbangng.loaders.vector import flat, read_layer
-from urbangng.projection import to_metric
 
 if TYPE_CHECKING:
     import geopandas as gpd

@@ -16,10 +16,10 @@ import numpy as np
 import shapely
 
 from urbangng._errors import DataError, ParameterError
-from urbangng._validation import column_hint
+from urbangng._support.weights import column_hint
 from urbangng.loaders.osm import is_osm_file, read_osm_layer
+from urbangng.loaders.projection import declare_crs, require_metric_crs, to_metric
 from urbangng.loaders.vector import finite, flat, read_layer
-from urbangng.projection import declare_crs, require_metric_crs, to_metric
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -64,7 +64,7 @@ def load_parcels(
         declares a different CRS.
     check_crs : bool, default True
         Check that the coordinates fit the CRS they are declared in
-        (:func:`urbangng.projection.check_coordinates`). ``False`` skips the
+        (:func:`urbangng.loaders.projection.check_coordinates`). ``False`` skips the
         check that coordinates lie in the CRS's area of use.
     encoding : str, optional
         The text encoding of a file that does not declare one (a Shapefile's

@@ -34,7 +34,7 @@ import re
 import warnings
 from os import PathLike
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyogrio
@@ -42,9 +42,9 @@ import shapely
 from pyogrio.errors import DataLayerError, DataSourceError
 
 from urbangng._errors import DataError, InputFileError
+from urbangng._support.safefiles import check_input_path
 from urbangng.loaders.osm import OSM_LAYERS, is_osm_file, read_osm_layer
-from urbangng.projection import DEFAULT_CRS_ATTR
-from urbangng.safefiles import check_input_path
+from urbangng.loaders.projection import DEFAULT_CRS_ATTR
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -84,10 +84,10 @@ def read_layer(path: str | PathLike[str], *, layer: str | None = None,
     GeoDataFrame
         The features with a non-empty, valid geometry (invalid ones repaired,
         see the module docstring), in the file's CRS (which may be
-        missing: see :func:`urbangng.projection.to_metric`). A GeoJSON file
+        missing: see :func:`urbangng.loaders.projection.to_metric`). A GeoJSON file
         without a top-level ``"crs"`` member (or with ``"crs": null``), and any
         GeoJSON Text Sequence file, is WGS84 by RFC 7946 / RFC 8142: GDAL gives
-        it EPSG:4326, and ``attrs[urbangng.projection.DEFAULT_CRS_ATTR]`` names
+        it EPSG:4326, and ``attrs[urbangng.loaders.projection.DEFAULT_CRS_ATTR]`` names
         the format (``"GeoJSON"`` or ``"GeoJSONSeq"``) so that ``assume_crs``
         may replace that default, where it is refused against a CRS the file
         declares. Finding the member reads the file's head, and its tail when
@@ -342,6 +342,21 @@ def _decode(data: bytes) -> str:
     return data.decode("utf-8", errors="replace").lstrip("\ufeff")
 
 
+def _past_features(text: str, i: int, decoder: json.JSONDecoder, skip: Any) -> int:
+    """The index just past a "features" array whose first item (or closing bracket) is at ``i``, one at a time."""
+    if text[i:i + 1] == "]":
+        return i + 1
+    while True:
+        _, i = decoder.raw_decode(text, i)
+        i = skip(i)
+        if text[i:i + 1] == ",":
+            i = skip(i + 1)
+        elif text[i:i + 1] == "]":
+            return i + 1
+        else:
+            raise ValueError("expected ',' or ']'")
+
+
 def _top_level_crs(text: str, *, stop_at_features: bool) -> bool | str:
     """Walk the members of the top-level JSON object: True if a non-null "crs" is one of them.
 
@@ -370,20 +385,7 @@ def _top_level_crs(text: str, *, stop_at_features: bool) -> bool | str:
             if key == "features" and stop_at_features:
                 return _FEATURES_FIRST
             if key == "features" and text[i:i + 1] == "[":
-                i = skip(i + 1)
-                if text[i:i + 1] == "]":
-                    i += 1
-                else:
-                    while True:
-                        _, i = decoder.raw_decode(text, i)
-                        i = skip(i)
-                        if text[i:i + 1] == ",":
-                            i = skip(i + 1)
-                        elif text[i:i + 1] == "]":
-                            i += 1
-                            break
-                        else:
-                            raise ValueError("expected ',' or ']'")
+                i = _past_features(text, skip(i + 1), decoder, skip)
             else:
                 value, i = decoder.raw_decode(text, i)
                 if key == "crs":
