@@ -481,3 +481,20 @@ def test_missing_weights_are_seen_at_the_warning_level_that_quiet_keeps(points_l
         mesh_from(layer, weight="w", clip=None)
     assert any("1 of 50 values are missing" in r.getMessage() and r.levelno == logging.WARNING
                for r in caplog.records)
+
+
+def test_a_count_a_use_works_out_itself_is_still_checked_by_gng2d():
+    # 400 buildings 100 m apart, each out of every other's reach: the covering search trains GNG2D at about 380
+    # nodes, a count it works out itself. The outer check saw the search's smallest count (3: 9,000 epochs of
+    # one signal); at 380 the default budget makes 1.14 million, more than the limit, and GNG2D says so.
+    scattered = square_footprints(grid_centres(2000.0, 100.0), size=4)
+    with pytest.raises(ParameterError, match="epochs, more than 1,000,000"):
+        site_access_points(scattered, radius_m=10, weight=None, epoch_length=1, random_state=0)
+
+
+def test_a_reference_layer_is_checked_when_a_face_runs_the_use(town):
+    from urbangng.analyses import run_analysis
+
+    # A case file can read an input under another kind than the parameter wants: the use still refuses it.
+    with pytest.raises(ParameterError, match="streets must be a RoadNetwork"):
+        run_analysis("density", town, kind="buildings", n_nodes=5, streets=town, random_state=0)

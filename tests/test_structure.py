@@ -373,18 +373,35 @@ def test_every_planning_use_lives_in_its_domain_module_and_its_analysis_module()
 
 
 def test_every_moved_module_still_imports_at_its_old_path_as_the_same_module():
-    code = ("import importlib, warnings, urbangng\n"
+    code = ("import importlib, pickle, warnings, urbangng\n"
             "for old, new in urbangng._MOVED.items():\n"
             "    with warnings.catch_warnings(record=True) as caught:\n"
             "        warnings.simplefilter('always')\n"
             "        module = importlib.import_module(old)\n"
-            "    assert module is importlib.import_module(new), old\n"
             "    said = [str(w.message) for w in caught if issubclass(w.category, DeprecationWarning)]\n"
-            "    assert any(new in text for text in said), old\n"
+            "    assert any(old in text and 'moved to' in text for text in said), old\n"
+            "    if isinstance(new, str):\n"
+            "        assert module is importlib.import_module(new) and module.__spec__.name == new, old\n"
+            "        importlib.reload(module)  # finds its code at its new path\n"
             "from urbangng.cli import main\n"
             "from urbangng.export import write_layers\n"
-            "assert write_layers is urbangng.write_layers and main.__module__ == 'urbangng.faces.cli'\n")
+            "assert write_layers is urbangng.write_layers and main.__module__ == 'urbangng.faces.cli'\n"
+            # Names that moved out of a module that stayed, and the summary lines and findings that moved to
+            # each use's module, are still found at their old paths.
+            "from urbangng.findings import Findings, density_findings, place\n"
+            "from urbangng.summaries import quality_lines, wifi_lines\n"
+            "from urbangng.loaders.buildings import BuildingSources, building_sources\n"
+            "from urbangng.safefiles import Terminated, signals_as_exceptions, query_on_every_core\n"
+            "from urbangng.domains.acupuncture import GI_ALPHA, GI_MAX_CELLS\n"
+            "from urbangng.domains.bikepaths import BIKE_COST\n"
+            "from urbangng.gng.estimator import MAX_LLOYD_ITER\n"
+            "assert density_findings.__module__ == 'urbangng.analyses.density'\n"
+            "assert pickle.loads(pickle.dumps(BuildingSources)) is BuildingSources\n")
     subprocess.run([sys.executable, "-W", "ignore::DeprecationWarning", "-c", code], check=True, cwd=PACKAGE.parent)
+    # python -m with an old path runs the module at its new one.
+    done = subprocess.run([sys.executable, "-W", "ignore::DeprecationWarning", "-m", "urbangng.cli", "--version"],
+                          capture_output=True, text=True, check=True, cwd=PACKAGE.parent)
+    assert done.stdout.startswith("urbangng ")
 
 
 def test_every_public_name_of_the_package_imports():

@@ -130,8 +130,12 @@ _LAZY = {
     "__version__": "urbangng._support.metadata",
 }
 
-#: The modules that moved into the package's folders, old path -> new path; each old path still imports
-#: (the same module object, with a DeprecationWarning) for one release.
+#: Where the summary lines and findings went: the shared words, and each planning use's own module.
+_WORDS = ("urbangng.analyses.wording", *(f"urbangng.analyses.{use}" for use in (
+    "mesh", "simplification", "density", "acupuncture", "bikepaths", "wifi")))
+
+#: The modules that moved into the package's folders, old path -> new path (or the new paths its names went
+#: to); each old path still imports, with a DeprecationWarning, for one release.
 _MOVED = {
     "urbangng.resources": "urbangng._support.resources",
     "urbangng.cluster": "urbangng._support.cluster",
@@ -147,8 +151,9 @@ _MOVED = {
     "urbangng.plot": "urbangng.output.plot",
     "urbangng.palette": "urbangng.output.palette",
     "urbangng.labels": "urbangng.output.labels",
-    "urbangng.summaries": "urbangng.analyses.wording",
-    "urbangng.findings": "urbangng.analyses.wording",
+    # Their names went to the shared words and to each use's module.
+    "urbangng.summaries": _WORDS,
+    "urbangng.findings": _WORDS,
     "urbangng.cli": "urbangng.faces.cli",
     "urbangng.casefile": "urbangng.faces.casefile",
     "urbangng.casestudy": "urbangng.faces.casestudy",

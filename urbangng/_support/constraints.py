@@ -9,10 +9,12 @@ parameter's type, range and choices from them instead of restating them, and
 :func:`parameter_check` gives the function's check alone (before any data is
 read) without a second signature to keep in step.
 
-A check runs at the outermost call only: inside a checked call (or inside
-:func:`already_checked`, which a face enters after checking the parameters
-itself), the checks of the functions it calls are skipped, so a node count is
-checked once however deep it is passed on.
+A declared check runs at the outermost call only: inside a checked call (or
+inside :func:`already_checked`), the declared checks of the functions it calls
+are skipped, as what they would check came from values checked already.
+:meth:`urbangng.GNG2D.fit` checks its parameters at every call all the same: a
+planning use trains with counts it works out itself (the Wi-Fi search doubles
+from 3), which no outer check has seen.
 
 Examples
 --------
@@ -38,8 +40,8 @@ from typing import Any, TypeVar
 
 from urbangng._support.validation import check_choice, check_flag, check_integer, check_number, check_seed
 
-__all__ = ["Choice", "Flag", "Number", "Rule", "Seed", "already_checked", "check_arguments", "checked_already",
-           "constrained", "constraints_of", "parameter_check"]
+__all__ = ["Choice", "Flag", "Number", "Rule", "Seed", "already_checked", "check_arguments", "constrained",
+           "constraints_of", "parameter_check"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -208,8 +210,13 @@ def parameter_check(function: Callable[..., Any], name: str, doc: str | None = N
     """
     skip = getattr(function, "__data_parameters__", 1)
     signature = inspect.signature(function)
+    rest = signature.replace(parameters=list(signature.parameters.values())[skip:])
 
     def check(*args: Any, **kwargs: Any) -> None:
+        try:
+            rest.bind(*args, **kwargs)
+        except TypeError as exc:  # a call of the wrong shape, named as Python names a function's
+            raise TypeError(f"{name}() {exc}") from None
         check_arguments(function, *args, **kwargs)
 
     check.__name__ = check.__qualname__ = name
@@ -221,11 +228,6 @@ def parameter_check(function: Callable[..., Any], name: str, doc: str | None = N
                      f"any data; the constraints are those :func:`{function.__name__}` declares.\n\n"
                      "Raises\n------\nParameterError\n    Naming the parameter, its value and what it must be.\n")
     return check
-
-
-def checked_already() -> bool:
-    """Whether the current call runs inside a checked call (or :func:`already_checked`): its checks are done."""
-    return _CHECKED.get()
 
 
 @contextlib.contextmanager

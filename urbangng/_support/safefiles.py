@@ -32,7 +32,7 @@ from os import PathLike
 from pathlib import Path
 
 from urbangng._errors import InputFileError, OutputExistsError, ParameterError, UrbanGNGError
-from urbangng._support.signals import deferred_signals
+from urbangng._support.signals import Terminated, deferred_signals, query_on_every_core, signals_as_exceptions
 
 __all__ = [
     "check_output_path",
@@ -49,6 +49,10 @@ __all__ = [
     "as_write_error",
     "storage_trouble",
     "write_reason",
+    "Terminated",
+    "signals_as_exceptions",
+    "deferred_signals",
+    "query_on_every_core",
 ]
 
 

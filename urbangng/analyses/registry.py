@@ -74,7 +74,6 @@ def run_analysis(
     -------
     AnalysisRun
     """
-    from urbangng._support.constraints import already_checked
     from urbangng._support.feedback import each_warning_once, info_as_debug
 
     analysis = ANALYSES[name]
@@ -88,9 +87,7 @@ def run_analysis(
     # A planning use repeats the pipeline (Wi-Fi tries one count after another): its stages' INFO lines would
     # bury the log, so they count as DEBUG, and one line says what ran. For mesh and simplify the stages are
     # the news.
-    # check_parameters checked every value: the functions the run calls skip their own checks of them.
-    with contextlib.nullcontext() if analysis.stages_at_info else info_as_debug(), each_warning_once(), \
-            already_checked():
+    with contextlib.nullcontext() if analysis.stages_at_info else info_as_debug(), each_warning_once():
         if analysis.runner is not None:
             run.result = analysis.runner(run, data, call, random_state=random_state, progress=progress)
         else:

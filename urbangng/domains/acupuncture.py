@@ -40,7 +40,15 @@ from urbangng.domains._catchments import (
     serve,
     with_weight_column,
 )
-from urbangng.domains._gistar import GI_MAX_PERMUTATIONS, check_gi_cells, gi_available, gi_star_grid, inside_study_area
+from urbangng.domains._gistar import (
+    GI_ALPHA,
+    GI_MAX_CELLS,
+    GI_MAX_PERMUTATIONS,
+    check_gi_cells,
+    gi_available,
+    gi_star_grid,
+    inside_study_area,
+)
 from urbangng.results import LayeredResult
 from urbangng.simplification import Simplification
 
@@ -58,6 +66,9 @@ __all__ = [
     "check_stability_parameters",
     "HOTSPOT_GNG",
     "STABILITY_MAX_RUNS",
+    "GI_ALPHA",
+    "GI_MAX_CELLS",
+    "GI_MAX_PERMUTATIONS",
 ]
 
 log = logging.getLogger(__name__)

@@ -31,7 +31,7 @@ from urbangng._support.validation import check_layer
 from urbangng._support.weights import weight_spec
 from urbangng.domains._catchments import gng_run
 from urbangng.domains._links import greedy_triangulation_links, mesh_links, mst_links
-from urbangng.domains._streets import Streets, check_roads, street_arrays
+from urbangng.domains._streets import BIKE_COST, Streets, check_roads, street_arrays
 from urbangng.results import LayeredResult
 
 if TYPE_CHECKING:
@@ -48,6 +48,7 @@ __all__ = [
     "check_network_parameters",
     "LINKS",
     "COVER_M",
+    "BIKE_COST",
 ]
 
 log = logging.getLogger(__name__)

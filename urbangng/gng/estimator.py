@@ -17,17 +17,17 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from urbangng._errors import NotFittedError, ParameterError
-from urbangng._support.constraints import checked_already
 from urbangng._support.points import as_points, as_weights, count_distinct, has_more_distinct
 from urbangng._support.signals import query_on_every_core
 from urbangng.gng import _kernels, _sampling
 from urbangng.gng._grid import SearchGrid
 from urbangng.gng._start import spread_start
 from urbangng.gng.lloyd import lloyd_polish
-from urbangng.gng.parameters import GNG_CONSTRAINTS, check_gng_values
+from urbangng.gng.parameters import GNG_CONSTRAINTS, MAX_LLOYD_ITER, check_gng_values
 
 __all__ = [
     "GNG2D",
+    "MAX_LLOYD_ITER",
 ]
 
 log = logging.getLogger(__name__)
@@ -324,8 +324,9 @@ class GNG2D:
 
     # ------------------------------------------------------------------ checks
     def _check_params(self) -> None:
-        if not checked_already():  # a planning use or simplify checked these parameters before training
-            check_gng_values(self.get_params())
+        # Always, even inside a checked call: a planning use trains with counts it works out itself (the Wi-Fi
+        # search doubles from 3), which no outer check has seen.
+        check_gng_values(self.get_params())
 
     # --------------------------------------------------------------------- fit
     def fit(

@@ -42,7 +42,7 @@ GNG_CONSTRAINTS: dict[str, Any] = {
     "epoch_length": Number(int, low=1, high=MAX_SIGNALS, none=True,
                            what="a positive integer (signals) up to 2**62, or None"),
     "n_iter": Number(int, low=1, high=MAX_SIGNALS, none=True, what="a positive integer (signals) up to 2**62, or None"),
-    "init": Choice(("sample", "spread", "uniform")),
+    "init": Choice(("spread", "sample", "uniform"), what="'sample', 'spread' or 'uniform'"),
     "schedule": Choice(("constant", "exponential")),
     "final_step_ratio": Number(float, low=0.0, high=1.0, low_open=True),
     "random_state": Seed(),

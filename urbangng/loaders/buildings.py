@@ -46,7 +46,7 @@ from urbangng._errors import DataError, ParameterError
 from urbangng.loaders import schemas
 from urbangng.loaders.osm import OSM_LAYERS, osm_tag
 from urbangng.loaders.polygons import column_hint, is_osm, polygons, read_source
-from urbangng.loaders.sources import ASSUMED, GIVEN, PARTS, UNKNOWN, building_sources
+from urbangng.loaders.sources import ASSUMED, GIVEN, PARTS, UNKNOWN, BuildingSources, building_sources
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -59,6 +59,8 @@ __all__ = [
     "OUTBUILDING_FOOTPRINT_M2",
     "STOREY_HEIGHT_M",
     "TERRACE_HOUSE_FOOTPRINT_M2",
+    "BuildingSources",
+    "building_sources",
 ]
 
 log = logging.getLogger(__name__)
