@@ -267,8 +267,64 @@ def design_network(
     mesh = mesh_from(roads, weight=weight)
     result = simplify(mesh, n_nodes, random_state=random_state, progress=progress, **gng_params)
 
-    # Key nodes: each GNG2D node snapped to the nearest street node a cyclist can use (one with a
-    # street that is not closed to bikes); two on one street node are one.
+    keys = _key_nodes(streets, result)
+    candidates, n_across = _candidate_links(result, keys, max_link_m)
+    routes = _route(streets, keys.street, np.unique(np.concatenate(list(candidates.values())), axis=0))
+    edge_of = streets.edge_index()
+    near_streets = grid.covered_area(streets.geometry)
+    designs, rows = {}, {}
+    for name, pairs in candidates.items():
+        links, used_edges = _links_layer(streets, edge_of, keys.xy, pairs, routes)
+        metrics = _metrics(streets, keys.street, keys.xy, links, used_edges, grid, near_streets, centroids)
+        designs[name], rows[name] = links, {"link": name, "n_nodes": keys.k,
+                                            "n_street_parts": len(np.unique(keys.group)), **metrics}
+    for name in rows:  # the baselines are built within parts: nothing of theirs is left out
+        rows[name]["n_across_parts"] = n_across if name == "mesh" else 0
+    links = designs[link]
+    k, key_of = keys.k, keys.of
+    node_gdf = gpd.GeoDataFrame(
+        {"node_id": np.arange(k), "osmid": streets.osmid[keys.street], "weight": keys.weight,
+         "degree": np.bincount(np.r_[links["from"], links["to"]].astype(np.int64), minlength=k),
+         "snap_m": np.bincount(key_of, weights=keys.snap_m, minlength=k) / np.bincount(key_of, minlength=k),
+         "main_component": ~keys.off_main},
+        geometry=shapely.points(keys.xy), crs=roads.crs)
+    dissolved = shapely.line_merge(shapely.union_all(np.asarray(links.geometry.values))) if len(links) else \
+        shapely.MultiLineString()
+    if dissolved.geom_type == "LineString":  # one geometry type for the layer
+        dissolved = shapely.MultiLineString([dissolved])
+    network = gpd.GeoDataFrame({"link": [link], "length_m": [rows[link]["length_km"] * 1000]},
+                               geometry=[dissolved], crs=roads.crs)
+    metrics = dict(rows[link])
+    comparison = pd.DataFrame.from_dict(rows, orient="index").drop(columns="link")
+    return BikeNetwork(node_gdf, links, network, metrics, comparison,
+                       {name: d for name, d in designs.items() if name != link}, result, roads)
+
+
+@dataclass(frozen=True)
+class _KeyNodes:
+    """GNG2D's nodes snapped to the street nodes a cyclist can use, and the parts of the street graph they are in."""
+
+    street: NDArray[np.int64]  # each key node's street node
+    of: NDArray[np.int64]  # each GNG2D node's key node
+    xy: NDArray[np.float64]
+    weight: NDArray[np.float64]
+    snap_m: NDArray[np.float64]  # each GNG2D node's distance to its street node
+    group: NDArray[np.int64]  # each key node's part of the street graph
+    off_main: NDArray[np.bool_]  # in a part cut off from the largest
+
+    @property
+    def k(self) -> int:
+        """How many key nodes."""
+        return len(self.street)
+
+
+def _key_nodes(streets: Streets, result: Simplification) -> _KeyNodes:
+    """Each GNG2D node snapped to the nearest street node a cyclist can use; two on one street node are one.
+
+    A usable street node has a street that is not closed to bikes. The parts of
+    the street graph are as a cyclist rides it: closed streets (motorways) do
+    not join; a key node outside the largest part is warned of.
+    """
     cost_graph = streets.matrix(streets.cost)
     bikeable = np.flatnonzero(np.diff(cost_graph.indptr) + np.diff(cost_graph.tocsc().indptr) > 0)
     if len(bikeable) == 0:
@@ -280,9 +336,6 @@ def design_network(
         warn(f"{len(result.nodes) - len(key_street)} key node(s) snapped to the street node of another: "
              f"{len(key_street)} distinct key nodes of the {len(result.nodes)} asked; ask for fewer nodes to "
              "get as many distinct ones", logger=log)
-    k = len(key_street)
-    key_xy = streets.xy[key_street]
-    # Parts of the street graph as a cyclist can ride it: closed streets (motorways) do not join.
     _, part = connected_components(cost_graph, directed=False)
     main = part == np.bincount(part).argmax()
     off_main = ~main[key_street]
@@ -290,50 +343,30 @@ def design_network(
         warn(f"{int(off_main.sum())} key node(s) lie in a part of the street graph cut off from its largest "
              "part: they are linked only within their part; give a street network whose parts join "
              "(a larger extract, or the missing streets) to link them", logger=log)
-    key_weight = np.bincount(key_of, weights=result.simplified.weights if result.simplified.weights is not None
-                             else np.ones(len(result.nodes)), minlength=k)
+    weights = result.simplified.weights if result.simplified.weights is not None else np.ones(len(result.nodes))
+    return _KeyNodes(key_street, key_of, streets.xy[key_street],
+                     np.bincount(key_of, weights=weights, minlength=len(key_street)), snap_m, part[key_street],
+                     off_main)
 
-    # Links stay within a part of the street graph: across parts no street path exists.
-    group = part[key_street]
-    mesh_pairs = mesh_links(result.simplified.edges, key_of, key_xy)
-    n_across = int((group[mesh_pairs[:, 0]] != group[mesh_pairs[:, 1]]).sum())
+
+def _candidate_links(result: Simplification, keys: _KeyNodes, max_link_m: float | None
+                     ) -> tuple[dict[str, NDArray[np.int64]], int]:
+    """The key-node pairs of each link rule, within the parts of the street graph, and how many mesh links cross.
+
+    Across parts no street path exists, so links stay within a part; with
+    ``max_link_m``, longer pairs are left out.
+    """
+    mesh_pairs = mesh_links(result.simplified.edges, keys.of, keys.xy)
+    n_across = int((keys.group[mesh_pairs[:, 0]] != keys.group[mesh_pairs[:, 1]]).sum())
     candidates = {
-        "mesh": mesh_links(result.simplified.edges, key_of, key_xy, group),
-        "mst": mst_links(key_xy, group),
-        "greedy_triangulation": greedy_triangulation_links(key_xy, max_link_m, group),
+        "mesh": mesh_links(result.simplified.edges, keys.of, keys.xy, keys.group),
+        "mst": mst_links(keys.xy, keys.group),
+        "greedy_triangulation": greedy_triangulation_links(keys.xy, max_link_m, keys.group),
     }
     if max_link_m is not None:
         for name, pairs in candidates.items():
-            candidates[name] = pairs[np.hypot(*(key_xy[pairs[:, 0]] - key_xy[pairs[:, 1]]).T) <= max_link_m]
-    routes = _route(streets, key_street, np.unique(np.concatenate(list(candidates.values())), axis=0))
-    edge_of = streets.edge_index()
-
-    near_streets = grid.covered_area(streets.geometry)
-    designs, rows = {}, {}
-    for name, pairs in candidates.items():
-        links, used_edges = _links_layer(streets, edge_of, key_xy, pairs, routes)
-        metrics = _metrics(streets, key_street, key_xy, links, used_edges, grid, near_streets, centroids)
-        designs[name], rows[name] = links, {"link": name, "n_nodes": k, "n_street_parts": len(np.unique(group)),
-                                            **metrics}
-    for name in rows:  # the baselines are built within parts: nothing of theirs is left out
-        rows[name]["n_across_parts"] = n_across if name == "mesh" else 0
-    links = designs[link]
-    node_gdf = gpd.GeoDataFrame(
-        {"node_id": np.arange(k), "osmid": streets.osmid[key_street], "weight": key_weight,
-         "degree": np.bincount(np.r_[links["from"], links["to"]].astype(np.int64), minlength=k),
-         "snap_m": np.bincount(key_of, weights=snap_m, minlength=k) / np.bincount(key_of, minlength=k),
-         "main_component": ~off_main},
-        geometry=shapely.points(key_xy), crs=roads.crs)
-    dissolved = shapely.line_merge(shapely.union_all(np.asarray(links.geometry.values))) if len(links) else \
-        shapely.MultiLineString()
-    if dissolved.geom_type == "LineString":  # one geometry type for the layer
-        dissolved = shapely.MultiLineString([dissolved])
-    network = gpd.GeoDataFrame({"link": [link], "length_m": [rows[link]["length_km"] * 1000]},
-                               geometry=[dissolved], crs=roads.crs)
-    metrics = dict(rows[link])
-    comparison = pd.DataFrame.from_dict(rows, orient="index").drop(columns="link")
-    return BikeNetwork(node_gdf, links, network, metrics, comparison,
-                       {name: d for name, d in designs.items() if name != link}, result, roads)
+            candidates[name] = pairs[np.hypot(*(keys.xy[pairs[:, 0]] - keys.xy[pairs[:, 1]]).T) <= max_link_m]
+    return candidates, n_across
 
 
 #: Every parameter of :func:`design_network` checked without the streets, as a call would check them.

@@ -323,6 +323,50 @@ class GNG2D:
             raise NotFittedError(f"this GNG2D is not fitted yet: call fit(X) before {method}")
 
     # ------------------------------------------------------------------ checks
+    def _fit_input(self, X: ArrayLike, y: Any, sample_weight: ArrayLike | None, weights: ArrayLike | None
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+        """The points and weights ``fit`` trains on, checked with the parameters; ParameterError if not."""
+        if y is not None:
+            shape = getattr(y, "shape", None)
+            got = f"an array of shape {tuple(shape)}" if shape is not None else f"a {type(y).__name__}"
+            raise ParameterError(
+                f"GNG2D.fit takes no target: y must be None (it is unused), got {got}; "
+                "pass point weights by name, fit(X, sample_weight=w)"
+            )
+        if weights is not None:
+            if sample_weight is not None:
+                raise ParameterError(
+                    "fit got both sample_weight and weights (its alias); give the point weights once, "
+                    "as sample_weight"
+                )
+            sample_weight = weights
+        self._check_params()
+        pts = as_points(X)
+        w = as_weights(sample_weight, len(pts))
+        m = int(self.n_nodes)
+        candidates = pts if w is None else pts[w > 0]
+        if not has_more_distinct(candidates, m):
+            n_distinct = count_distinct(candidates)
+            what = "distinct points" if w is None else "distinct points with positive weight"
+            raise ParameterError(
+                f"n_nodes must be smaller than the number of {what} ({n_distinct}), got {m}; "
+                "ask for fewer nodes"
+            )
+        return pts, w
+
+    def _start_nodes(self, pts: NDArray[np.float64], w: NDArray[np.float64] | None, m: int,
+                     rng: np.random.Generator) -> NDArray[np.float64]:
+        """The nodes training starts from, as ``init`` says (drawn from ``rng`` first, before the signals)."""
+        if self.init == "spread":
+            return np.ascontiguousarray(pts[spread_start(pts, w, m, rng)], dtype=np.float64)
+        if self.init == "sample":
+            p = None if w is None else w / w.sum()
+            start = rng.choice(len(pts), size=m, replace=False, p=p)
+            return np.ascontiguousarray(pts[start], dtype=np.float64)
+        lo = pts.min(axis=0)
+        hi = pts.max(axis=0)
+        return lo + rng.random((m, 2)) * (hi - lo)
+
     def _check_params(self) -> None:
         # Always, even inside a checked call: a planning use trains with counts it works out itself (the Wi-Fi
         # search doubles from 3), which no outer check has seen.
@@ -369,32 +413,8 @@ class GNG2D:
         DataError
             For unusable points or weights.
         """
-        if y is not None:
-            shape = getattr(y, "shape", None)
-            got = f"an array of shape {tuple(shape)}" if shape is not None else f"a {type(y).__name__}"
-            raise ParameterError(
-                f"GNG2D.fit takes no target: y must be None (it is unused), got {got}; "
-                "pass point weights by name, fit(X, sample_weight=w)"
-            )
-        if weights is not None:
-            if sample_weight is not None:
-                raise ParameterError(
-                    "fit got both sample_weight and weights (its alias); give the point weights once, "
-                    "as sample_weight"
-                )
-            sample_weight = weights
-        self._check_params()
-        pts = as_points(X)
-        w = as_weights(sample_weight, len(pts))
+        pts, w = self._fit_input(X, y, sample_weight, weights)
         m = int(self.n_nodes)
-        candidates = pts if w is None else pts[w > 0]
-        if not has_more_distinct(candidates, m):
-            n_distinct = count_distinct(candidates)
-            what = "distinct points" if w is None else "distinct points with positive weight"
-            raise ParameterError(
-                f"n_nodes must be smaller than the number of {what} ({n_distinct}), got {m}; "
-                "ask for fewer nodes"
-            )
         rng = np.random.default_rng(self.random_state)
         n_iter = int(self.n_iter) if self.n_iter is not None else 3000 * m
         epoch_length = int(self.epoch_length) if self.epoch_length is not None else 100 * m
@@ -408,16 +428,7 @@ class GNG2D:
             prob, alias = _sampling.build_alias_table(w)
         table = _sampling.draw_table(prob, alias)
 
-        if self.init == "spread":
-            nodes = np.ascontiguousarray(pts[spread_start(pts, w, m, rng)], dtype=np.float64)
-        elif self.init == "sample":
-            p = None if w is None else w / w.sum()
-            start = rng.choice(len(pts), size=m, replace=False, p=p)
-            nodes = np.ascontiguousarray(pts[start], dtype=np.float64)
-        else:
-            lo = pts.min(axis=0)
-            hi = pts.max(axis=0)
-            nodes = lo + rng.random((m, 2)) * (hi - lo)
+        nodes = self._start_nodes(pts, w, m, rng)
         signal_rng = _xoshiro_state(rng)
         relocation_rng = _xoshiro_state(rng)
 
@@ -452,24 +463,7 @@ class GNG2D:
         # before the progress bar starts, so the bar never counts compile time
         # as training.
         train(0, 0)
-        bar = _progress_bar(n_iter, self.progress)
-        t = 0
-        next_rebuild = 4 * m
-        try:
-            while t < n_iter:
-                if t >= next_rebuild:
-                    grid.rebuild(nodes)
-                    # The node distribution changes fastest at the start: re-choose
-                    # the grid at geometrically spaced signal counts.
-                    next_rebuild = 2 * next_rebuild
-                stop = min(n_iter, t + _SEGMENT, next_rebuild)
-                train(t, stop)
-                if bar is not None:
-                    bar.update(stop - t)
-                t = stop
-        finally:
-            if bar is not None:
-                bar.close()
+        _in_segments(train, n_iter, 4 * m, lambda: grid.rebuild(nodes), self.progress)
         n_relocated[:] = relocated_buf[: n_epochs - 1]
         n_lloyd = lloyd_polish(pts, w, nodes, int(self.lloyd_iter))
 
@@ -529,6 +523,30 @@ def _threads(n_jobs: int | None) -> int | None:
         return None
     most = numba.config.NUMBA_NUM_THREADS
     return most if n_jobs == -1 else min(int(n_jobs), most)
+
+
+def _in_segments(train: Any, n_iter: int, first_rebuild: int, rebuild: Any, progress: bool) -> None:
+    """``train(t_start, t_stop)`` over ``n_iter`` signals in segments, with a progress bar when asked for.
+
+    The grid is rebuilt (``rebuild()``) at geometrically spaced signal counts
+    from ``first_rebuild`` on: the node distribution changes fastest at the start.
+    """
+    bar = _progress_bar(n_iter, progress)
+    t = 0
+    next_rebuild = first_rebuild
+    try:
+        while t < n_iter:
+            if t >= next_rebuild:
+                rebuild()
+                next_rebuild = 2 * next_rebuild
+            stop = min(n_iter, t + _SEGMENT, next_rebuild)
+            train(t, stop)
+            if bar is not None:
+                bar.update(stop - t)
+            t = stop
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 def _xoshiro_state(rng: np.random.Generator) -> NDArray[np.uint64]:
