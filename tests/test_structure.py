@@ -372,6 +372,39 @@ def test_every_planning_use_lives_in_its_domain_module_and_its_analysis_module()
             assert functions[0].__module__ == f"urbangng.domains.{module}", name
 
 
+def test_a_planning_use_brings_the_words_and_styles_of_its_own_layers_and_measures():
+    """Its analysis module names and explains its measures and layers, its domain module styles and labels them.
+
+    Nothing of a use is in the output's tables (adding a use touches no other file), and each is
+    there once the use's modules are imported.
+    """
+    import importlib
+
+    from urbangng.analyses.registry import ANALYSES
+    from urbangng.output import labels, styles
+
+    uses = {"density": "density", "hotspots": "acupuncture", "bikepaths": "bikepaths", "wifi": "wifi"}
+    pipeline = subprocess.run(  # the output's tables before any use is imported
+        [sys.executable, "-c", "from urbangng.output import labels, styles\n"
+         "print(sorted(labels.MEASURES), sorted(labels.LAYERS), sorted(labels.FIELDS), sorted(styles.RULES))"],
+        capture_output=True, text=True, check=True, cwd=PACKAGE.parent).stdout
+    for name, module in uses.items():
+        entry = ANALYSES[name]
+        analysis = importlib.import_module(f"urbangng.analyses.{module}")
+        domain = importlib.import_module(f"urbangng.domains.{module}")
+        every_layer = {layer for p in ({}, {"baselines": True, "gi_star": True}, {"baselines": True, "link": "mst"})
+                       for layer in entry.layers(p)}
+        assert every_layer <= set(analysis.LAYERS), (name, every_layer - set(analysis.LAYERS))
+        assert every_layer <= set(domain.STYLES), (name, every_layer - set(domain.STYLES))
+        assert set(entry.key_metrics) - set(labels.MEASURES) == set(), name
+        assert analysis.MEASURES and domain.FIELDS, name
+        for table, own in ((labels.MEASURES, analysis.MEASURES), (labels.LAYERS, analysis.LAYERS),
+                           (labels.FIELDS, domain.FIELDS), (styles.RULES, domain.STYLES)):
+            assert all(table[k] == v for k, v in own.items()), name  # added where the output looks
+        for own in (analysis.MEASURES, analysis.LAYERS, domain.FIELDS, domain.STYLES):
+            assert not any(repr(k) in pipeline for k in own), (name, [k for k in own if repr(k) in pipeline])
+
+
 def test_every_moved_module_still_imports_at_its_old_path_as_the_same_module():
     code = ("import importlib, pickle, warnings, urbangng\n"
             "for old, new in urbangng._MOVED.items():\n"

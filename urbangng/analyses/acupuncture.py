@@ -1,4 +1,4 @@
-"""Urban acupuncture, the hot points: its entry, summary lines and findings."""
+"""Urban acupuncture, the hot points: its entry, measures, layers, summary lines and findings."""
 
 from __future__ import annotations
 
@@ -22,7 +22,32 @@ from urbangng.analyses.wording import (
     place,
     times_of,
 )
-from urbangng.output.labels import format_measure, format_value
+from urbangng.output.labels import Measure, add_vocabulary, format_measure, format_value
+
+#: What this use's measures and layers are called and mean (:mod:`urbangng.output.labels`).
+MEASURES = {
+    "n_points": Measure("Hot points", "count", "the points where projects should act"),
+    "value": Measure("Value", "text", "the column whose amount makes a place hot"),
+    "top3_share": Measure("Top 3 hot points' share", "share", "of the weight is drawn by the three hottest points"),
+    "gi_cell_m": Measure("Gi* cell size", "m", "the side of the grid cells the Gi* check counts in"),
+    "gi_cells": Measure("Gi* cells", "count", "the grid cells of the Gi* check"),
+    "gi_permutations": Measure("Gi* permutations", "count",
+                               "random relabellings for the p-values (0: the analytical p-values)"),
+    "gi_hot_cells": Measure("Significant hot cells", "count",
+                            "cells whose surroundings hold markedly more than the average (Gi*, FDR 5%)"),
+    "gi_fdr_p": Measure("Gi* p-value threshold", "p",
+                        "the p-value below which a cell is significant, after the false-discovery-rate correction"),
+    "gi_hot_share": Measure("Hot points in a hot cluster", "share",
+                            "of the hot points lie in a statistically significant hot cluster (Gi*)"),
+    "gi_hot_share_top3": Measure("Top 3 in a hot cluster", "share",
+                                 "of the three hottest points lie in a statistically significant hot cluster"),
+}
+LAYERS = {
+    "hotspots": "the hot points, ranked by score (with the Gi* check at each, when it ran)",
+    "hotspot_areas": "the ground each hot point draws from",
+    "gi_star_cells": "the Gi* grid: each cell's z-score, p-value and whether it is a significant hot cluster",
+}
+add_vocabulary(measures=MEASURES, layers=LAYERS)
 
 STABILITY = Parameter("stability", int, None, "also rerun this many times with other seeds (and with 5% of the "
                        "features dropped) and report how much the top 3 move", nullable=True, group="run",

@@ -1,4 +1,4 @@
-"""A bike network along the streets: its entry, summary lines and findings."""
+"""A bike network along the streets: its entry, measures, layers, summary lines and findings."""
 
 from __future__ import annotations
 
@@ -15,7 +15,38 @@ from urbangng.analyses.wording import (
     figure_of,
     place,
 )
-from urbangng.output.labels import format_measure, format_value, measure
+from urbangng.output.labels import Measure, add_vocabulary, format_measure, format_value, measure
+
+#: What this use's measures and layers are called and mean (:mod:`urbangng.output.labels`).
+MEASURES = {
+    "link": Measure("Link rule", "text", "how the key nodes were joined into a network"),
+    "n_street_parts": Measure("Street network parts", "count",
+                              "parts of the street graph that no bikeable street joins"),
+    "n_links": Measure("Links", "count", "the routes between key nodes"),
+    "n_unrouted": Measure("Links with no route", "count", "links that found no street path open to bikes"),
+    "length_km": Measure("Network length", "km", "the length of street the network uses"),
+    "n_components": Measure("Separate pieces", "count", "pieces of the network not joined to each other (1: one "
+                            "connected network)"),
+    "coverage_km2": Measure("Area served", "km2", "the area within reach of the network"),
+    "coverage_share": Measure("Street area served", "share", "of the area near any street lies within reach of the "
+                              "network"),
+    "buildings_within_300m": Measure("Buildings within 300 m", "share", "of the buildings lie within 300 m of the "
+                                     "network"),
+    "directness": Measure("Directness", "ratio", "straight-line distance over network distance between the key "
+                          "nodes (1: as the crow flies)"),
+    "efficiency": Measure("Efficiency", "ratio", "how well the network joins every pair of key nodes, against "
+                          "straight lines between all of them (1: as good as straight lines)"),
+    "n_across_parts": Measure("Links across parts", "count", "links between parts of the street graph (always 0)"),
+}
+LAYERS = {
+    "bike_nodes": "the key nodes, on the streets",
+    "bike_links": "each link's route along the streets, with its length and detour factor",
+    "bike_network": "the whole network as one line",
+    "bike_links_mesh": "the links GNG2D's mesh would give, to compare",
+    "bike_links_mst": "the links of the shortest tree joining the key nodes, to compare",
+    "bike_links_greedy_triangulation": "the links of the greedy triangulation, to compare",
+}
+add_vocabulary(measures=MEASURES, layers=LAYERS)
 
 LINKS = ("mesh", "mst", "greedy_triangulation")
 

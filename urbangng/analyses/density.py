@@ -1,4 +1,4 @@
-"""Where a built-up area's density should concentrate: its entry, summary lines and findings."""
+"""Where a built-up area's density should concentrate: its entry, measures, layers, summary lines and findings."""
 
 from __future__ import annotations
 
@@ -18,7 +18,37 @@ from urbangng.analyses.wording import (
     place,
     share_against,
 )
-from urbangng.output.labels import format_measure, format_value
+from urbangng.output.labels import Measure, add_vocabulary, format_measure, format_value
+
+#: What this use's measures and layers are called and mean (:mod:`urbangng.output.labels`).
+MEASURES = {
+    "balanced": Measure("Balanced", "yes/no", "whether the nodes were moved until each serves about the same"),
+    "share_within_400m": Measure("Within 400 m", "share", "of the weight lies within 400 m, in a straight line, of "
+                                 "its node (a five-minute walk)"),
+    "share_within_400m_walk": Measure("Within a 400 m walk", "share",
+                                      "of the weight lies within a 400 m walk of its node along the streets"),
+    "mean_distance_m": Measure("Mean distance to the node", "m", "how far the weight lies from its node, on average"),
+    "baseline_load_cv": Measure("Load spread (CV), even spread", "ratio",
+                                "the same measure for as many points spread evenly over the study area"),
+    "baseline_load_gini": Measure("Load inequality (Gini), even spread", "ratio",
+                                  "the same measure for as many points spread evenly"),
+    "baseline_share_within_400m": Measure("Within 400 m, even spread", "share",
+                                          "the same measure for as many points spread evenly"),
+    "baseline_share_within_400m_walk": Measure("Within a 400 m walk, even spread", "share",
+                                               "the same measure for as many points spread evenly"),
+    "baseline_mean_distance_m": Measure("Mean distance, even spread", "m",
+                                        "the same measure for as many points spread evenly"),
+    "n_merged": Measure("Nodes merged", "count", "balanced nodes merged into a neighbour that lay closer than a "
+                        "quarter of the typical node spacing: one place"),
+    "merge_m": Measure("Merge distance", "m", "balanced nodes closer than this are merged into one"),
+    "gng_load_cv": Measure("Load spread (CV) before balancing", "ratio",
+                           "the spread of GNG2D's nodes as trained, before they were moved to balance the load"),
+}
+LAYERS = {
+    "density_nodes": "the nodes where density should concentrate, ranked by the weight they serve (1: the most)",
+    "density_catchments": "the ground each node serves: its buildings, floor area, floor area ratio, dwellings per ha",
+}
+add_vocabulary(measures=MEASURES, layers=LAYERS)
 
 #: A load spread (coefficient of variation) at most this is "about the same" for every node.
 EVEN_CV = 0.3

@@ -1,4 +1,4 @@
-"""Wi-Fi access points over the inhabited buildings: its entry, summary lines and findings."""
+"""Wi-Fi access points over the inhabited buildings: its entry, measures, layers, summary lines and findings."""
 
 from __future__ import annotations
 
@@ -19,7 +19,37 @@ from urbangng.analyses.wording import (
     place,
     times_of,
 )
-from urbangng.output.labels import format_measure, format_value
+from urbangng.output.labels import Measure, add_vocabulary, format_measure, format_value
+
+#: What this use's measures and layers are called and mean (:mod:`urbangng.output.labels`).
+MEASURES = {
+    "method": Measure("Method", "text", "how the access points were placed"),
+    "n_aps": Measure("Access points", "count", "the Wi-Fi access points placed"),
+    "radius_m": Measure("Radius", "m", "how far an access point reaches"),
+    "weight_covered": Measure("Weight covered", "share", "of the weight lies within reach of an access point"),
+    "buildings_covered": Measure("Buildings covered", "share", "of the inhabited buildings lie within reach of an "
+                                 "access point"),
+    "dwellings_covered": Measure("Dwellings covered", "share", "of the dwellings lie within reach of an access "
+                                 "point"),
+    "weight_within_capacity": Measure("Served within capacity", "share", "of the weight is served by an access "
+                                      "point that is not over its capacity"),
+    "mean_load": Measure("Mean load", "weight", "what an access point serves, on average"),
+    "max_load": Measure("Largest load", "weight", "what the busiest access point serves"),
+    "aps_per_km2": Measure("Access points per km²", "per_km2", "how densely the access points are placed"),
+    "uncovered_buildings": Measure("Buildings not covered", "count", "inhabited buildings out of every access "
+                                   "point's reach"),
+    "uncovered_mean_m": Measure("Their mean distance", "m", "how far those buildings lie from an access point, on "
+                                "average"),
+    "uncovered_max_m": Measure("Their largest distance", "m", "how far the farthest of them lies from an access "
+                               "point"),
+    "target_coverage": Measure("Coverage target", "share", "of the weight the access points were to cover"),
+    "target_met": Measure("Target met", "yes/no", "whether the access points cover the target"),
+}
+LAYERS = {
+    "wifi_aps": "the access points, with the buildings, dwellings and load each serves",
+    "wifi_coverage": "the ground within reach of an access point",
+}
+add_vocabulary(measures=MEASURES, layers=LAYERS)
 
 
 def _amount(x: float, weight: str | None, run: AnalysisRun) -> str:

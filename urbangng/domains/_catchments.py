@@ -26,7 +26,7 @@ from urbangng._support.constraints import Rule
 from urbangng._support.feedback import warn
 from urbangng._support.signals import query_on_every_core
 from urbangng._support.validation import check_layer
-from urbangng._support.weights import read_weights, weight_spec
+from urbangng._support.weights import read_weights, weight_spec, weight_values
 from urbangng.domains._balance import balance_loads, nearest_on_side
 from urbangng.domains._cells import voronoi_catchments
 from urbangng.loaders.projection import to_metric
@@ -124,8 +124,9 @@ def with_weight_column(layer: Any, weight: Any, role: str = "weight") -> tuple[A
     layer as a column named after the Series, or ``role`` (``weight``,
     ``value``), with a numeric suffix if that name is taken, so they follow
     the features through every selection and appear in the output layers.
-    They are checked here (numeric, finite, non-negative, not all zero);
-    missing ones count as 0, with a warning.
+    They are aligned here and read once, by :func:`numeric_column`, over
+    the features that are used (numeric, finite, non-negative, not all zero;
+    missing ones count as 0, with a warning).
     A ``layer`` that is not a GeoDataFrame is returned as it is, for
     :func:`feature_layer` to refuse.
     """
@@ -133,7 +134,7 @@ def with_weight_column(layer: Any, weight: Any, role: str = "weight") -> tuple[A
 
     if weight is None or isinstance(weight, str) or not isinstance(layer, gpd.GeoDataFrame):
         return layer, weight
-    values = read_weights(layer, weight, role=role, logger=log)
+    values, _ = weight_values(layer, weight, role=role)
     name = getattr(weight, "name", None)
     candidates = ([name] if isinstance(name, str) and name else []) + [role]
     column = next((c for c in candidates if c not in layer.columns), None)

@@ -283,15 +283,18 @@ def _best_swap(i, far, g, s, eps, work):
 
 
 @njit(cache=True, nogil=True)
-def _swaps(g, s, sites, n_sites, eps, max_passes, work, journal, n_journal, record=True):
+def _swaps(g, s, sites, n_sites, limits, scratch, n_journal, record=True):
     """Best-improvement swaps of the open sites among ``sites[:n_sites]`` (all when ``n_sites < 0``).
 
     For open ``i``: ``gain[j] + shared - loss[i]`` over the closed ``j``
     sharing a point only ``i`` covers (``shared``, gathered from those
     points), and ``gain[j] - loss[i]`` for the closed site of largest gain
-    anywhere. Passes until none improves by more than ``eps``; with
-    ``record``, moves are journaled (when the journal fills, the swaps stop).
+    anywhere. Passes until none improves by more than ``eps``, at most
+    ``max_passes`` (``limits``); with ``record``, moves are journaled (when
+    the journal fills, the swaps stop). ``scratch`` is :func:`_workspace`'s.
     """
+    eps, max_passes = limits
+    work, _, journal = scratch
     w = g[2]
     is_open = s[0]
     local = n_sites >= 0
@@ -319,7 +322,7 @@ def _swaps(g, s, sites, n_sites, eps, max_passes, work, journal, n_journal, reco
 
 
 @njit(cache=True, nogil=True)
-def _kick(c, g, s, eps, max_passes, work, near, journal):
+def _kick(c, g, s, limits, scratch):
     """One perturbation around demand point ``c``; kept when it covers no less weight, else undone.
 
     The open sites within two radii of ``c`` close (or, when none is open
@@ -329,6 +332,8 @@ def _kick(c, g, s, eps, max_passes, work, near, journal):
     there. It all happens around ``c``, so a kick costs as much in a region as
     in a town.
     """
+    eps = limits[0]
+    work, near, journal = scratch
     indptr, indices = g[0], g[1]
     is_open, state = s[0], s[4]
     ring, closed, cands = near
@@ -359,21 +364,22 @@ def _kick(c, g, s, eps, max_passes, work, near, journal):
         if j < 0:  # every site around is open
             break
         n_journal = _move(j, True, g, s, journal, n_journal)
-    n_journal = _swaps(g, s, cands, n_cands, eps, max_passes, work, journal, n_journal)
+    n_journal = _swaps(g, s, cands, n_cands, limits, scratch, n_journal)
     if state[0] < before - eps:
         _undo(g, s, journal, n_journal)
 
 
 @njit(cache=True, nogil=True)
 def _workspace(n):
+    """The scratch arrays of a search over ``n`` sites: marks and sums, the sites near a point, the journal."""
     work = (np.zeros(n, np.bool_), np.zeros(n), np.empty(n, np.int64))
     # closed (the middle one) holds every site and the one opened: n + 1.
     near = (np.empty(n, np.int64), np.empty(n + 1, np.int64), np.empty(n, np.int64))
-    return work, near, np.empty(4 * n + 64, np.int64)
+    return work, near, np.empty(4 * n + 64, np.int64)  # (work, near, journal)
 
 
 @njit(cache=True, nogil=True)
-def _kicks(g, s, n_kicks, target, eps, max_passes, work, near, journal, first=0):
+def _kicks(g, s, n_kicks, target, limits, scratch, first=0):
     """Up to ``n_kicks`` kicks until the covered weight reaches ``target``.
 
     Around random demand points; every other one an uncovered point, when 32 draws find one.
@@ -389,30 +395,31 @@ def _kicks(g, s, n_kicks, target, eps, max_passes, work, near, journal, first=0)
                 if count[c] == 0:
                     break
                 c = np.random.randint(n)
-        _kick(c, g, s, eps, max_passes, work, near, journal)
+        _kick(c, g, s, limits, scratch)
 
 
 @njit(cache=True, nogil=True)
 def _setup(g, start, seed):
-    """The state of ``start`` (sites open), the work arrays, numba's generator seeded."""
+    """The state of ``start`` (sites open), the scratch arrays, numba's generator seeded."""
     np.random.seed(seed)
     s = _new_state(g, start)
-    work, near, journal = _workspace(len(g[2]))
-    return s, s[4], work, near, journal
+    return s, s[4], _workspace(len(g[2]))
 
 
 @njit(cache=True, nogil=True)
-def _fewest(g, start, target, eps, max_passes, kicks_per_site, min_kicks, seed):
-    s, state, work, near, journal = _setup(g, start, seed)
+def _fewest(g, start, target, limits, kicks, seed):
+    """The fewest sites found covering ``target``; ``kicks`` is (per site of the first solution, at least)."""
+    s, state, scratch = _setup(g, start, seed)
+    work, near, _ = scratch
     while state[0] < target:
         j = _best_gain(s, near[0], -1)
         if j < 0:  # every site open (a target at the total, short by rounding)
             break
         _open(j, g, s)
-    _swaps(g, s, near[0], -1, eps, max_passes, work, journal, 0, False)
+    _swaps(g, s, near[0], -1, limits, scratch, 0, False)
     best, n_best = s[0].copy(), state[1]
     # One budget of kicks for the whole descent, so the work grows with the sites, not their square.
-    budget = max(kicks_per_site * int(state[1]), min_kicks)
+    budget = max(kicks[0] * int(state[1]), kicks[1])
     for kick in range(budget + 1):
         if state[0] >= target:
             while state[1] > 1:  # drops, free while the others still meet the target
@@ -428,24 +435,26 @@ def _fewest(g, start, target, eps, max_passes, kicks_per_site, min_kicks, seed):
             j = _least_loss(s)
             _close(j, g, s)
             n_cands = _near(np.array([j]), 1, g, work[0], near[2])
-            _swaps(g, s, near[2], n_cands, eps, max_passes, work, journal, 0, False)
+            _swaps(g, s, near[2], n_cands, limits, scratch, 0, False)
             continue
-        _kicks(g, s, 1, target, eps, max_passes, work, near, journal, kick)
+        _kicks(g, s, 1, target, limits, scratch, kick)
     if state[0] >= target and state[1] < n_best:
         best[:] = s[0]
     return best
 
 
 @njit(cache=True, nogil=True)
-def _best_k(g, start, k, eps, max_passes, kicks_per_site, min_kicks, seed):
-    s, state, work, near, journal = _setup(g, start, seed)
+def _best_k(g, start, k, limits, kicks, seed):
+    """``k`` sites covering the most weight found; ``kicks`` as in :func:`_fewest`."""
+    s, state, scratch = _setup(g, start, seed)
+    near = scratch[1]
     while state[1] > k:
         _close(_least_loss(s), g, s)
     while state[1] < k:
         _open(_best_gain(s, near[0], -1), g, s)
     if k < len(s[0]):  # with every site open there is nothing to swap
-        _swaps(g, s, near[0], -1, eps, max_passes, work, journal, 0, False)
-        _kicks(g, s, max(kicks_per_site * k, min_kicks), np.inf, eps, max_passes, work, near, journal)
+        _swaps(g, s, near[0], -1, limits, scratch, 0, False)
+        _kicks(g, s, max(kicks[0] * k, kicks[1]), np.inf, limits, scratch)
     return s[0]
 
 
@@ -464,7 +473,8 @@ def fewest_sites(graph: Graph, weights: NDArray[np.float64], target: float, *, s
     first = np.empty(0, np.int64) if start is None else np.asarray(start, np.int64)
     eps = _EPS * float(g[2].sum())
     # The target lowered by eps: a target equal to the total is met when every point is covered.
-    return np.flatnonzero(_fewest(g, first, float(target) - eps, eps, max_passes, kicks_per_site, min_kicks, seed))
+    return np.flatnonzero(_fewest(g, first, float(target) - eps, (eps, int(max_passes)),
+                                  (int(kicks_per_site), int(min_kicks)), seed))
 
 
 def best_k_sites(graph: Graph, weights: NDArray[np.float64], k: int, *, start: NDArray[np.int64] | None = None,
@@ -474,7 +484,8 @@ def best_k_sites(graph: Graph, weights: NDArray[np.float64], k: int, *, start: N
     g = (graph[0], graph[1], np.ascontiguousarray(weights, dtype=np.float64))
     first = np.empty(0, np.int64) if start is None else np.asarray(start, np.int64)
     eps = _EPS * float(g[2].sum())
-    return np.flatnonzero(_best_k(g, first, int(k), eps, max_passes, kicks_per_site, min_kicks, seed))
+    return np.flatnonzero(_best_k(g, first, int(k), (eps, int(max_passes)), (int(kicks_per_site), int(min_kicks)),
+                                  seed))
 
 
 def assign_loads(xy, values, aps, radius_m, capacity):

@@ -49,13 +49,18 @@ from urbangng.domains._gistar import (
     gi_star_grid,
     inside_study_area,
 )
+from urbangng.output.labels import add_vocabulary
+from urbangng.output.palette import NODES, SCORE_RAMP, Z_RAMP
+from urbangng.output.styles import Style, add_rules
 from urbangng.results import LayeredResult
 from urbangng.simplification import Simplification
 
 if TYPE_CHECKING:
     import geopandas as gpd
     from matplotlib.axes import Axes
-    from numpy.typing import ArrayLike
+    from numpy.typing import ArrayLike, NDArray
+
+    from urbangng.domains._catchments import Service
 
 __all__ = [
     "HotspotResult",
@@ -70,6 +75,15 @@ __all__ = [
     "GI_MAX_CELLS",
     "GI_MAX_PERMUTATIONS",
 ]
+
+#: How QGIS draws this use's layers (:mod:`urbangng.output.styles`) and what its fields are called.
+STYLES = {"hotspots": Style(color=NODES, field="score", ramp=SCORE_RAMP, size=3.5),
+          "hotspot_areas": Style(field="score", ramp=SCORE_RAMP, opacity=0.55),
+          "gi_star_cells": Style(field="gi_z", ramp=Z_RAMP, opacity=0.5)}
+FIELDS = {"point_id": "Hot point", "score": "Score (1 = an even share)", "intensity_per_ha": "Weight per ha",
+          "gi_z": "Gi* z-score", "gi_p": "Gi* p-value", "gi_hot": "Gi* hot spot", "cell_id": "Cell"}
+add_rules(STYLES)
+add_vocabulary(fields=FIELDS)
 
 log = logging.getLogger(__name__)
 
@@ -325,12 +339,7 @@ def hotspots(
     values = numeric_column(features, value, role="value")
     params = _hotspot_gng(n_points, gng_params)
     if use_gi and gi_cell_m is not None:  # before training: the study area's bounds are known already
-        if study_area is None:
-            pad = POINT_RADIUS_M if features.geom_type.iloc[0] in PUNCTUAL else 0.0
-            bounds = features.total_bounds + np.array([-pad, -pad, pad, pad])
-        else:
-            bounds = given_study_area(features, study_area).bounds
-        check_gi_cells(bounds, gi_cell_m)
+        check_gi_cells(_study_bounds(features, study_area), gi_cell_m)
     s = serve(features, values, n_points, study_area=study_area, random_state=random_state, progress=progress,
               gng_params=params, count_name="n_points")
     xy = inside_study_area(s)
@@ -352,16 +361,10 @@ def hotspots(
     }
     gi_cells = None
     if use_gi:
-        gi_cells, gi_at_points, gi_metrics = gi_star_grid(s, xy, gi_cell_m, gi_permutations, random_state)
+        gi_cells, gi_at_points, gi_metrics = _gi_check(s, xy, metrics["value"], gi_cell_m, gi_permutations,
+                                                       random_state)
         points.update(gi_at_points)
         metrics.update(gi_metrics)
-        top = s.rank <= TOP
-        metrics["gi_hot_share"] = float(np.mean(gi_at_points["gi_hot"]))
-        metrics["gi_hot_share_top3"] = float(np.mean(gi_at_points["gi_hot"][top]))
-        if metrics["gi_hot_cells"] == 0:
-            warn(f"Gi* finds no significant hot cluster of {metrics['value']}: the value is not markedly "
-                 "concentrated, so the ranking of the hot points is weak (check hotspot_stability)", logger=log)
-
     order = np.argsort(s.rank)
     points_gdf = gpd.GeoDataFrame(points, geometry=shapely.points(xy), crs=s.layer.crs).iloc[order]
     areas = gpd.GeoDataFrame({**common, "area_m2": area_m2, "features": s.count, "weight": s.load,
@@ -373,6 +376,29 @@ def hotspots(
 
 #: Every parameter of :func:`hotspots` checked without the layer, as a call would check them.
 check_hotspot_parameters = parameter_check(hotspots, "check_hotspot_parameters")
+
+
+def _study_bounds(features: gpd.GeoDataFrame, study_area: Any) -> NDArray[np.float64]:
+    """The bounds of the study area :func:`serve` will use, known before training: the Gi* grid's extent."""
+    if study_area is not None:
+        return np.asarray(given_study_area(features, study_area).bounds)
+    pad = POINT_RADIUS_M if features.geom_type.iloc[0] in PUNCTUAL else 0.0
+    return features.total_bounds + np.array([-pad, -pad, pad, pad])
+
+
+def _gi_check(s: Service, xy: NDArray[np.float64], value: str, gi_cell_m: float | None, permutations: int,
+              random_state: Any) -> tuple[gpd.GeoDataFrame, dict[str, Any], dict[str, Any]]:
+    """The Gi* grid, its fields at each hot point and its measures, with the share of hot points in a hot cluster.
+
+    Warns when Gi* finds no significant hot cluster: the ranking is then weak.
+    """
+    cells, at_points, metrics = gi_star_grid(s, xy, gi_cell_m, permutations, random_state)
+    metrics["gi_hot_share"] = float(np.mean(at_points["gi_hot"]))
+    metrics["gi_hot_share_top3"] = float(np.mean(at_points["gi_hot"][s.rank <= TOP]))
+    if metrics["gi_hot_cells"] == 0:
+        warn(f"Gi* finds no significant hot cluster of {value}: the value is not markedly concentrated, so the "
+             "ranking of the hot points is weak (check hotspot_stability)", logger=log)
+    return cells, at_points, metrics
 
 
 def _hotspot_gng(n_points: Any, gng_params: dict[str, Any]) -> dict[str, Any]:

@@ -32,6 +32,9 @@ from urbangng._support.weights import weight_spec
 from urbangng.domains._catchments import gng_run
 from urbangng.domains._links import greedy_triangulation_links, mesh_links, mst_links
 from urbangng.domains._streets import BIKE_COST, Streets, check_roads, street_arrays
+from urbangng.output.labels import add_vocabulary
+from urbangng.output.palette import NODES, ORIGINAL, SIMPLIFIED
+from urbangng.output.styles import Style, add_rules
 from urbangng.results import LayeredResult
 
 if TYPE_CHECKING:
@@ -50,6 +53,18 @@ __all__ = [
     "COVER_M",
     "BIKE_COST",
 ]
+
+#: How QGIS draws this use's layers (:mod:`urbangng.output.styles`) and what its fields are called.
+STYLES = {"bike_nodes": Style(color=NODES, field="weight", size=2.5),
+          "bike_links": Style(color=SIMPLIFIED, size=0.9),
+          "bike_network": Style(color=SIMPLIFIED, size=1.4),
+          **{f"bike_links_{link}": Style(color=ORIGINAL, size=0.5, dashed=True)
+             for link in ("mst", "greedy_triangulation", "mesh")}}
+FIELDS = {"osmid": "OSM node", "degree": "Links", "snap_m": "Distance to the street (m)",
+          "main_component": "In the main network", "from": "From node", "to": "To node",
+          "straight_m": "Straight line (m)", "detour": "Detour factor", "bike_cost": "Route cost", "link": "Link"}
+add_rules(STYLES)
+add_vocabulary(fields=FIELDS)
 
 log = logging.getLogger(__name__)
 

@@ -34,6 +34,9 @@ from urbangng.domains._catchments import (
 )
 from urbangng.domains._cells import cut_by_cells, even_points, ground_in
 from urbangng.gng.tiling import check_tiles
+from urbangng.output.labels import add_vocabulary
+from urbangng.output.palette import NODES
+from urbangng.output.styles import Style, add_rules
 from urbangng.results import LayeredResult
 from urbangng.simplification import Simplification
 
@@ -46,6 +49,13 @@ if TYPE_CHECKING:
 
 __all__ = ["DensityResult", "concentration_nodes", "check_concentration_parameters", "balance_sentence",
            "walking_distances", "WALK_M"]
+
+#: How QGIS draws this use's layers (:mod:`urbangng.output.styles`) and what its fields are called.
+STYLES = {"density_nodes": Style(color=NODES, field="weight", size=3.0),
+          "density_catchments": Style(field="weight", opacity=0.55)}
+FIELDS = {"far": "Floor area ratio", "coverage": "Site coverage (0-1)", "dwellings_per_ha": "Dwellings per ha"}
+add_rules(STYLES)
+add_vocabulary(fields=FIELDS)
 
 #: "Within walking distance of a node": 400 m, about five minutes on foot.
 WALK_M = 400.0

@@ -43,6 +43,9 @@ from urbangng.domains._catchments import (
     with_weight_column,
 )
 from urbangng.domains._covering import assign_loads, coverage_of
+from urbangng.output.labels import add_vocabulary
+from urbangng.output.palette import COVERAGE, NODES
+from urbangng.output.styles import Style, add_rules
 from urbangng.results import LayeredResult
 
 if TYPE_CHECKING:
@@ -57,6 +60,13 @@ __all__ = [
     "site_access_points",
     "check_access_point_parameters",
 ]
+
+#: How QGIS draws this use's layers (:mod:`urbangng.output.styles`) and what its fields are called.
+STYLES = {"wifi_aps": Style(color=NODES, field="load", size=3.0),
+          "wifi_coverage": Style(color=COVERAGE, opacity=0.3)}
+FIELDS = {"ap_id": "Access point", "load": "Load served", "over_capacity": "Over capacity", "radius_m": "Radius (m)"}
+add_rules(STYLES)
+add_vocabulary(fields=FIELDS)
 
 log = logging.getLogger(__name__)
 
@@ -286,15 +296,7 @@ def site_access_points(
     layer = feature_layer(buildings, "buildings")
     values = numeric_column(layer, weight)
     if capacity is not None and n_aps is None and study_area is None:  # (a study area would leave some out)
-        from urbangng._support.points import count_distinct
-
-        centroids = shapely.get_coordinates(shapely.centroid(np.asarray(layer.geometry.values)))
-        most = count_distinct(centroids[values > 0]) - (method == "gng")
-        if most * capacity < target_coverage * values.sum():
-            raise DataError(f"a capacity of {capacity:g} cannot serve {100 * target_coverage:.1f}% of the "
-                            f"{weight or 'buildings'} ({target_coverage * values.sum():g}): even {most} access "
-                            f"points, the most, serve at most {most * capacity:g}; raise the capacity or lower "
-                            "the target")
+        _check_capacity_can_serve(layer, values, capacity, target_coverage, weight, method)
     if isinstance(random_state, np.random.Generator):
         # Every number of access points tried runs from the same seed, as with an integer.
         random_state = int(random_state.integers(2**63))
@@ -302,20 +304,37 @@ def site_access_points(
                   {"study_area": study_area, "random_state": random_state, "progress": progress,
                    "gng_params": gng_params, "count_name": "n_aps"})
     placed, search = (_by_coverage if method == "coverage" else _by_gng)(job)
-    if n_aps is not None:
-        cover = placed.cover
-        if cover["weight_covered"] < target_coverage:
-            # Floored, so that a shortfall never prints as the target itself (94.96% is not "95.0%").
-            reached = math.floor(1000 * cover["weight_covered"]) / 10
-            warn(f"{len(placed.xy)} access points of {radius_m:g} m cover {reached:.1f}% of "
-                 f"the {weight or 'buildings'}, short of the {100 * target_coverage:.1f}% asked: give more "
-                 "access points or a larger radius", logger=log)
-        if capacity is not None and cover["max_load"] > capacity * (1 + 1e-9):
-            warn(f"{len(placed.xy)} access points leave a load of {cover['max_load']:g}, more than "
-                 f"capacity={capacity:g} (the overloaded ones are flagged over_capacity): give more access "
-                 "points, or n_aps=None to search for enough", logger=log)
+    if n_aps is not None:  # a count given may fall short of what was asked: say so
+        _warn_shortfall(placed, job, weight)
     return _result(placed, radius_m, weight, target_coverage, capacity, method, search,
                    clip=study_area is not None)
+
+
+def _check_capacity_can_serve(layer: gpd.GeoDataFrame, values: NDArray[np.float64], capacity: float,
+                              target: float, weight: str | None, method: str) -> None:
+    """Refuse, before any training, a capacity that even an access point at every building could not serve."""
+    from urbangng._support.points import count_distinct
+
+    centroids = shapely.get_coordinates(shapely.centroid(np.asarray(layer.geometry.values)))
+    most = count_distinct(centroids[values > 0]) - (method == "gng")  # GNG2D needs fewer nodes than points
+    if most * capacity < target * values.sum():
+        raise DataError(f"a capacity of {capacity:g} cannot serve {100 * target:.1f}% of the "
+                        f"{weight or 'buildings'} ({target * values.sum():g}): even {most} access points, the "
+                        f"most, serve at most {most * capacity:g}; raise the capacity or lower the target")
+
+
+def _warn_shortfall(placed: _Placement, job: _Siting, weight: str | None) -> None:
+    """Warn when ``n_aps`` access points cover less than the target, or leave one over its capacity."""
+    cover, n = placed.cover, len(placed.xy)
+    if cover["weight_covered"] < job.target:
+        # Floored, so that a shortfall never prints as the target itself (94.96% is not "95.0%").
+        reached = math.floor(1000 * cover["weight_covered"]) / 10
+        warn(f"{n} access points of {job.radius_m:g} m cover {reached:.1f}% of the {weight or 'buildings'}, "
+             f"short of the {100 * job.target:.1f}% asked: give more access points or a larger radius", logger=log)
+    if job.capacity is not None and cover["max_load"] > job.capacity * (1 + 1e-9):
+        warn(f"{n} access points leave a load of {cover['max_load']:g}, more than capacity={job.capacity:g} "
+             "(the overloaded ones are flagged over_capacity): give more access points, or n_aps=None to search "
+             "for enough", logger=log)
 
 
 @dataclass(frozen=True, eq=False)

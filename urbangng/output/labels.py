@@ -7,10 +7,17 @@ the case-study report shows each measure of a run (``load_cv``,
 ``share_within_400m``) by its label, rounded for its unit, with what it means
 (:data:`MEASURES`, :func:`format_measure`).
 
+The tables here hold the pipeline's own words (nodes, meshes, weights, a
+simplification's quality). A planning use brings the words of its own fields,
+measures and layers, beside the code that makes them, and adds them with
+:func:`add_vocabulary` when its module is imported (its fields from its domain
+module, its measures and layers from its analysis module): adding a use
+touches no table here.
+
 Examples
 --------
->>> from urbangng.output.labels import format_measure, weight_unit
->>> format_measure("share_within_400m", 0.8691946)
+>>> from urbangng.output.labels import format_measure, format_value, weight_unit
+>>> format_value(0.8691946, "share")
 '86.9%'
 >>> format_measure("study_area_m2", 1356571.07)
 '1.36 km²'
@@ -23,15 +30,16 @@ Examples
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["FIELDS", "LAYERS", "MEASURES", "WEIGHT_UNITS", "Measure", "field_label", "format_measure", "format_number",
-           "format_value", "layer_description", "measure", "weight_noun", "weight_unit"]
+__all__ = ["FIELDS", "LAYERS", "MEASURES", "WEIGHT_UNITS", "Measure", "add_vocabulary", "field_label",
+           "format_measure", "format_number", "format_value", "layer_description", "measure", "weight_noun",
+           "weight_unit"]
 
 
-#: Field name -> its label (with its unit), for every field of every layer urbangng writes.
+#: Field name -> its label (with its unit): the pipeline's own, and each planning use's (:func:`add_vocabulary`).
 FIELDS: dict[str, str] = {
     # Nodes, meshes
     "node_id": "Node",
@@ -53,36 +61,8 @@ FIELDS: dict[str, str] = {
     "buildings": "Buildings",
     "dwellings": "Dwellings",
     "features": "Features",
-    # Density catchments
     "footprint_m2": "Built footprint (m²)",
     "floor_area_m2": "Floor area (m²)",
-    "far": "Floor area ratio",
-    "coverage": "Site coverage (0-1)",
-    "dwellings_per_ha": "Dwellings per ha",
-    # Hot points
-    "point_id": "Hot point",
-    "score": "Score (1 = an even share)",
-    "intensity_per_ha": "Weight per ha",
-    "gi_z": "Gi* z-score",
-    "gi_p": "Gi* p-value",
-    "gi_hot": "Gi* hot spot",
-    "cell_id": "Cell",
-    # Bike networks
-    "osmid": "OSM node",
-    "degree": "Links",
-    "snap_m": "Distance to the street (m)",
-    "main_component": "In the main network",
-    "from": "From node",
-    "to": "To node",
-    "straight_m": "Straight line (m)",
-    "detour": "Detour factor",
-    "bike_cost": "Route cost",
-    "link": "Link",
-    # Wi-Fi
-    "ap_id": "Access point",
-    "load": "Load served",
-    "over_capacity": "Over capacity",
-    "radius_m": "Radius (m)",
 }
 
 
@@ -110,22 +90,17 @@ class Measure:
 _LOAD_CV = "the spread of the weight the nodes serve, relative to its mean (0: every node serves the same)"
 _GINI = "inequality of the weight served, from 0 (all alike) to 1 (one serves everything)"
 
-#: Measure name -> how the report shows it, for every measure of every planning use.
+#: Measure name -> how the report shows it: the pipeline's own, and each planning use's (:func:`add_vocabulary`).
 MEASURES: dict[str, Measure] = {
     # What ran on what
     "n_nodes": Measure("Nodes", "count", "the points GNG2D placed"),
     "n_buildings": Measure("Buildings", "count", "the buildings of the input that were used"),
     "n_features": Measure("Features", "count", "the features of the input that were used"),
-    "n_points": Measure("Hot points", "count", "the points where projects should act"),
     "n_vertices": Measure("Mesh vertices", "count", "the points of the input's triangle mesh"),
     "n_triangles": Measure("Triangles", "count", "the triangles of the simplified mesh"),
     "total_weight": Measure("Total weight", "weight", "everything the nodes share between them"),
     "study_area_m2": Measure("Study area", "m2", "the area the analysis covers"),
-    "value": Measure("Value", "text", "the column whose amount makes a place hot"),
     "weight": Measure("Weight", "text", "the column the nodes follow"),
-    "method": Measure("Method", "text", "how the access points were placed"),
-    "link": Measure("Link rule", "text", "how the key nodes were joined into a network"),
-    "balanced": Measure("Balanced", "yes/no", "whether the nodes were moved until each serves about the same"),
     "dwellings_counted": Measure("Dwellings counted in the data", "count",
                                  "buildings whose dwellings the data counts (its own figure, 0 included)"),
     "dwellings_estimated": Measure("Dwellings estimated", "count",
@@ -134,82 +109,9 @@ MEASURES: dict[str, Measure] = {
     "storeys_known": Measure("Storeys known", "count",
                              "buildings whose storeys come from the data (a column, a height, their parts) or were "
                              "given for all"),
-    # Density
+    # How evenly the weight is shared (urbangng.domains._balance)
     "load_cv": Measure("Load spread (CV)", "ratio", _LOAD_CV),
     "load_gini": Measure("Load inequality (Gini)", "ratio", _GINI),
-    "share_within_400m": Measure("Within 400 m", "share", "of the weight lies within 400 m, in a straight line, of "
-                                 "its node (a five-minute walk)"),
-    "share_within_400m_walk": Measure("Within a 400 m walk", "share",
-                                      "of the weight lies within a 400 m walk of its node along the streets"),
-    "mean_distance_m": Measure("Mean distance to the node", "m", "how far the weight lies from its node, on average"),
-    "baseline_load_cv": Measure("Load spread (CV), even spread", "ratio",
-                                "the same measure for as many points spread evenly over the study area"),
-    "baseline_load_gini": Measure("Load inequality (Gini), even spread", "ratio",
-                                  "the same measure for as many points spread evenly"),
-    "baseline_share_within_400m": Measure("Within 400 m, even spread", "share",
-                                          "the same measure for as many points spread evenly"),
-    "baseline_share_within_400m_walk": Measure("Within a 400 m walk, even spread", "share",
-                                               "the same measure for as many points spread evenly"),
-    "baseline_mean_distance_m": Measure("Mean distance, even spread", "m",
-                                        "the same measure for as many points spread evenly"),
-    "n_merged": Measure("Nodes merged", "count", "balanced nodes merged into a neighbour that lay closer than a "
-                        "quarter of the typical node spacing: one place"),
-    "merge_m": Measure("Merge distance", "m", "balanced nodes closer than this are merged into one"),
-    "gng_load_cv": Measure("Load spread (CV) before balancing", "ratio",
-                           "the spread of GNG2D's nodes as trained, before they were moved to balance the load"),
-    # Hot points
-    "top3_share": Measure("Top 3 hot points' share", "share", "of the weight is drawn by the three hottest points"),
-    "gi_cell_m": Measure("Gi* cell size", "m", "the side of the grid cells the Gi* check counts in"),
-    "gi_cells": Measure("Gi* cells", "count", "the grid cells of the Gi* check"),
-    "gi_permutations": Measure("Gi* permutations", "count",
-                               "random relabellings for the p-values (0: the analytical p-values)"),
-    "gi_hot_cells": Measure("Significant hot cells", "count",
-                            "cells whose surroundings hold markedly more than the average (Gi*, FDR 5%)"),
-    "gi_fdr_p": Measure("Gi* p-value threshold", "p",
-                        "the p-value below which a cell is significant, after the false-discovery-rate correction"),
-    "gi_hot_share": Measure("Hot points in a hot cluster", "share",
-                            "of the hot points lie in a statistically significant hot cluster (Gi*)"),
-    "gi_hot_share_top3": Measure("Top 3 in a hot cluster", "share",
-                                 "of the three hottest points lie in a statistically significant hot cluster"),
-    # Bike networks
-    "n_street_parts": Measure("Street network parts", "count",
-                              "parts of the street graph that no bikeable street joins"),
-    "n_links": Measure("Links", "count", "the routes between key nodes"),
-    "n_unrouted": Measure("Links with no route", "count", "links that found no street path open to bikes"),
-    "length_km": Measure("Network length", "km", "the length of street the network uses"),
-    "n_components": Measure("Separate pieces", "count", "pieces of the network not joined to each other (1: one "
-                            "connected network)"),
-    "coverage_km2": Measure("Area served", "km2", "the area within reach of the network"),
-    "coverage_share": Measure("Street area served", "share", "of the area near any street lies within reach of the "
-                              "network"),
-    "buildings_within_300m": Measure("Buildings within 300 m", "share", "of the buildings lie within 300 m of the "
-                                     "network"),
-    "directness": Measure("Directness", "ratio", "straight-line distance over network distance between the key "
-                          "nodes (1: as the crow flies)"),
-    "efficiency": Measure("Efficiency", "ratio", "how well the network joins every pair of key nodes, against "
-                          "straight lines between all of them (1: as good as straight lines)"),
-    "n_across_parts": Measure("Links across parts", "count", "links between parts of the street graph (always 0)"),
-    # Wi-Fi
-    "n_aps": Measure("Access points", "count", "the Wi-Fi access points placed"),
-    "radius_m": Measure("Radius", "m", "how far an access point reaches"),
-    "weight_covered": Measure("Weight covered", "share", "of the weight lies within reach of an access point"),
-    "buildings_covered": Measure("Buildings covered", "share", "of the inhabited buildings lie within reach of an "
-                                 "access point"),
-    "dwellings_covered": Measure("Dwellings covered", "share", "of the dwellings lie within reach of an access "
-                                 "point"),
-    "weight_within_capacity": Measure("Served within capacity", "share", "of the weight is served by an access "
-                                      "point that is not over its capacity"),
-    "mean_load": Measure("Mean load", "weight", "what an access point serves, on average"),
-    "max_load": Measure("Largest load", "weight", "what the busiest access point serves"),
-    "aps_per_km2": Measure("Access points per km²", "per_km2", "how densely the access points are placed"),
-    "uncovered_buildings": Measure("Buildings not covered", "count", "inhabited buildings out of every access "
-                                   "point's reach"),
-    "uncovered_mean_m": Measure("Their mean distance", "m", "how far those buildings lie from an access point, on "
-                                "average"),
-    "uncovered_max_m": Measure("Their largest distance", "m", "how far the farthest of them lies from an access "
-                               "point"),
-    "target_coverage": Measure("Coverage target", "share", "of the weight the access points were to cover"),
-    "target_met": Measure("Target met", "yes/no", "whether the access points cover the target"),
     # A simplification's quality (urbangng.metrics.evaluate)
     "quantization_mse_m2": Measure("Mean squared error", "m2", "the squared distance from each mesh vertex to its "
                                    "node, averaged"),
@@ -359,7 +261,8 @@ def format_measure(name: str, value: Any, *, weight: str | None = None, footprin
     return format_value(value, measure(name).unit, weight=weight, footprint=footprint)
 
 
-#: Layer name -> what it shows, for every layer the planning uses write (a case study adds ``_2``, ... to repeats).
+#: Layer name -> what it shows (a case study adds ``_2``, ... to repeats): the pipeline's own, and each
+#: planning use's (:func:`add_vocabulary`).
 LAYERS: dict[str, str] = {
     "vertices": "the vertices of the triangle mesh",
     "edges": "the edges of the mesh, with their lengths",
@@ -368,19 +271,6 @@ LAYERS: dict[str, str] = {
     "outline_vertices": "the vertices of the simplified outline that the triangles follow",
     "mesh_vertices": "the input mesh's vertices, to evaluate the simplification again",
     "mesh_triangles": "the input mesh's triangles, to evaluate the simplification again",
-    "density_nodes": "the nodes where density should concentrate, ranked by the weight they serve (1: the most)",
-    "density_catchments": "the ground each node serves: its buildings, floor area, floor area ratio, dwellings per ha",
-    "hotspots": "the hot points, ranked by score (with the Gi* check at each, when it ran)",
-    "hotspot_areas": "the ground each hot point draws from",
-    "gi_star_cells": "the Gi* grid: each cell's z-score, p-value and whether it is a significant hot cluster",
-    "bike_nodes": "the key nodes, on the streets",
-    "bike_links": "each link's route along the streets, with its length and detour factor",
-    "bike_network": "the whole network as one line",
-    "bike_links_mesh": "the links GNG2D's mesh would give, to compare",
-    "bike_links_mst": "the links of the shortest tree joining the key nodes, to compare",
-    "bike_links_greedy_triangulation": "the links of the greedy triangulation, to compare",
-    "wifi_aps": "the access points, with the buildings, dwellings and load each serves",
-    "wifi_coverage": "the ground within reach of an access point",
 }
 
 
@@ -389,3 +279,25 @@ def layer_description(name: str) -> str:
     import re
 
     return LAYERS.get(name) or LAYERS.get(re.sub(r"_\d+$", "", name), "")
+
+
+def add_vocabulary(*, fields: Mapping[str, str] | None = None, measures: Mapping[str, Measure] | None = None,
+                   layers: Mapping[str, str] | None = None) -> None:
+    """Add a planning use's words: its fields' labels, its measures, its layers' descriptions.
+
+    A name already known with other words is refused (two uses would show one
+    field, measure or layer two ways); the same words again are accepted, so
+    that importing a use's module twice (``importlib.reload``) changes nothing.
+
+    Raises
+    ------
+    ValueError
+        If a name is already known with other words.
+    """
+    for table, added in ((FIELDS, fields), (MEASURES, measures), (LAYERS, layers)):
+        clash = sorted(k for k, v in (added or {}).items() if k in table and table[k] != v)
+        if clash:
+            raise ValueError(f"{', '.join(map(repr, clash))} already have other words: give the new ones other "
+                             "names, or use the words that are there")
+    for table, added in ((FIELDS, fields), (MEASURES, measures), (LAYERS, layers)):
+        table.update(added or {})

@@ -3,7 +3,9 @@
 Every layer gets a style chosen by its name (:data:`RULES`): graduated colours
 for ranks, scores and loads (five quantile classes, colour-blind-safe ramps),
 line widths for networks, translucent fills for catchments and coverage; any
-other layer a plain style for its geometry type. Each field is shown by its
+other layer a plain style for its geometry type. A planning use's domain
+module adds the rules of its own layers (:func:`add_rules`) beside the code
+that makes them. Each field is shown by its
 label with its unit (:mod:`urbangng.output.labels`: "Dwellings per ha" for
 ``dwellings_per_ha``), as a QGIS alias. The colours are the maps'
 (:mod:`urbangng.output.palette`): a thing looks the same in QGIS and in the
@@ -15,18 +17,19 @@ and beside GeoJSON files as ``.qml`` sidecars.
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from urbangng.output.palette import COVERAGE, NODES, ORIGINAL, SCORE_RAMP, SIMPLIFIED, WEIGHT_RAMP, Z_RAMP
+from urbangng.output.palette import NODES, ORIGINAL, SIMPLIFIED, WEIGHT_RAMP, Z_RAMP
 
 if TYPE_CHECKING:
     import geopandas as gpd
 
-__all__ = ["RULES", "Style", "qml"]
+__all__ = ["RULES", "Style", "add_rules", "qml"]
 
 
 @dataclass(frozen=True)
@@ -45,7 +48,8 @@ class Style:
     dashed: bool = False
 
 
-#: Layer name -> style. A name not listed gets a plain style for its geometry.
+#: Layer name -> style: the pipeline's own, and each planning use's (:func:`add_rules`). A name not listed gets a
+#: plain style for its geometry.
 RULES: dict[str, Style] = {
     "nodes": Style(color=NODES, field="weight", size=2.0),
     "edges": Style(color=SIMPLIFIED, size=0.4),
@@ -54,20 +58,23 @@ RULES: dict[str, Style] = {
     "vertices": Style(color=ORIGINAL, size=1.0),
     "mesh_vertices": Style(color=ORIGINAL, size=0.8),
     "mesh_triangles": Style(color=ORIGINAL, outline_only=True, size=0.15),
-    "density_nodes": Style(color=NODES, field="weight", size=3.0),
-    "density_catchments": Style(field="weight", opacity=0.55),
-    "hotspots": Style(color=NODES, field="score", ramp=SCORE_RAMP, size=3.5),
-    "hotspot_areas": Style(field="score", ramp=SCORE_RAMP, opacity=0.55),
-    "gi_star_cells": Style(field="gi_z", ramp=Z_RAMP, opacity=0.5),
-    "bike_nodes": Style(color=NODES, field="weight", size=2.5),
-    "bike_links": Style(color=SIMPLIFIED, size=0.9),
-    "bike_network": Style(color=SIMPLIFIED, size=1.4),
-    "bike_links_mst": Style(color=ORIGINAL, size=0.5, dashed=True),
-    "bike_links_greedy_triangulation": Style(color=ORIGINAL, size=0.5, dashed=True),
-    "bike_links_mesh": Style(color=ORIGINAL, size=0.5, dashed=True),
-    "wifi_aps": Style(color=NODES, field="load", size=3.0),
-    "wifi_coverage": Style(color=COVERAGE, opacity=0.3),
 }
+
+
+def add_rules(rules: Mapping[str, Style]) -> None:
+    """Add a planning use's layer styles to :data:`RULES`.
+
+    Raises
+    ------
+    ValueError
+        If a layer already has another style (two uses would write one name two ways).
+    """
+    clash = sorted(name for name, style in rules.items() if RULES.get(name, style) != style)
+    if clash:
+        raise ValueError(f"layers {', '.join(map(repr, clash))} already have another style: give the new layers "
+                         "other names")
+    RULES.update(rules)
+
 
 _KIND = {"Point": "marker", "MultiPoint": "marker", "LineString": "line", "MultiLineString": "line",
          "Polygon": "fill", "MultiPolygon": "fill"}
