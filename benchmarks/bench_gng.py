@@ -37,6 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _timing import machine  # noqa: E402
+
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
@@ -131,7 +134,10 @@ def compile_cost(repeat: int) -> dict:
 
 
 #: The end-to-end modes: the paper's, and the boundary-aware one (polished nodes, constrained mesh).
-MODES = {"paper": {}, "constrained": {"reconstruction": "constrained", "lloyd_iter": 5}}
+#: simplify()'s defaults (the paper's mode), the command line's (constrained, polished, the budget by
+#: convergence), and the command line's with the fixed budget it had before (n_iter=None: 3000 x M).
+MODES = {"paper": {}, "constrained": {"reconstruction": "constrained", "lloyd_iter": 5},
+         "constrained-fixed": {"reconstruction": "constrained", "lloyd_iter": 5, "n_iter": None}}
 
 
 def end_to_end_once(n: int, m: int, mode: str = "paper") -> dict:
@@ -147,16 +153,26 @@ def end_to_end_once(n: int, m: int, mode: str = "paper") -> dict:
         t2 = time.perf_counter()
         result.to_file(Path(tmp) / "out.gpkg")
         t3 = time.perf_counter()
+    from scipy.spatial import Delaunay, cKDTree
+
+    # ru_maxrss is in KiB on Linux: the whole process, numba and GDAL included (read before the yardstick's run).
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    t4 = time.perf_counter()
+    Delaunay(points)  # the issue's yardstick: one qhull Delaunay of the same points, in the same run
+    qhull = time.perf_counter() - t4
+    d, _ = cKDTree(result.nodes).query(points, workers=-1)
     return {
         "mesh_s": t1 - t0,
         "gng_and_reconstruction_s": t2 - t1,
         "write_s": t3 - t2,
         "total_s": t3 - t0,
+        "qhull_delaunay_s": qhull,
+        "total_over_qhull": (t3 - t0) / qhull,
+        "quantization_error_m2": float((d * d).mean()),
         "signals": result.model.n_iter_,
         "triangles_in": mesh.n_triangles,
         "triangles_out": result.simplified.n_triangles,
-        # ru_maxrss is in KiB on Linux: the whole process, numba and GDAL included.
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "peak_rss_mb": peak,
     }
 
 
@@ -187,7 +203,7 @@ def main() -> None:
     report = {
         "machine": {
             "cpu": _cpu_name(), "cores": os.cpu_count(), "python": platform.python_version(),
-            "numpy": np.__version__,
+            "numpy": np.__version__, "lscpu": machine(),
         },
         "n_points": n, "signals_per_run": signals, "repeat": args.repeat,
         "throughput": {}, "parallel": {}, "start": {}, "compile": {}, "end_to_end": {},
@@ -230,7 +246,9 @@ def main() -> None:
         report["end_to_end" if mode == "paper" else f"end_to_end_{mode}"] = {"median": summary, "runs": runs}
         print(f"end to end N={n:,} -> M=10,000 ({mode}): {summary['total_s']:.1f} s wall "
               f"(mesh {summary['mesh_s']:.1f}, GNG2D + reconstruction {summary['gng_and_reconstruction_s']:.1f}, "
-              f"write {summary['write_s']:.1f}), peak RSS {summary['peak_rss_mb']:.0f} MB", flush=True)
+              f"write {summary['write_s']:.1f}; one qhull Delaunay {summary['qhull_delaunay_s']:.1f}, ratio "
+              f"{summary['total_over_qhull']:.2f}), QE {summary['quantization_error_m2']:.1f} m², "
+              f"{summary['signals']:,} signals, peak RSS {summary['peak_rss_mb']:.0f} MB", flush=True)
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / name).write_text(json.dumps(report, indent=2) + "\n")
 

@@ -111,7 +111,9 @@ def run_gng_short(mesh, m, method):
 
 
 def run_gng_lloyd(mesh, m, method):
-    result = ug.simplify(mesh, m, random_state=SEED, reconstruction=method, lloyd_iter=5)
+    # The fixed default budget, as the recorded rows were measured (simplify() now stops by convergence
+    # before a polish: benchmarks/bench_budget.py compares the two).
+    result = ug.simplify(mesh, m, random_state=SEED, reconstruction=method, lloyd_iter=5, n_iter=None)
     return result.simplified, result.inverted, len(result.nodes)
 
 

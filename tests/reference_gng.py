@@ -12,7 +12,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from urbangng.gng import _sampling
-from urbangng.gng.estimator import _xoshiro_state
+from urbangng.gng.training import xoshiro_state
 
 _MASK = (1 << 64) - 1
 
@@ -80,8 +80,8 @@ def reference_fit(points, weights, *, n_nodes, eps_winner, eps_neighbor, epoch_l
     else:
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         nodes = lo + rng.random((m, 2)) * (hi - lo)
-    signals = Xoshiro256(_xoshiro_state(rng))
-    relocations = Xoshiro256(_xoshiro_state(rng))
+    signals = Xoshiro256(xoshiro_state(rng))
+    relocations = Xoshiro256(xoshiro_state(rng))
 
     counter = np.zeros(m, np.int64)
     n_epochs = -(-n_iter // epoch_length)

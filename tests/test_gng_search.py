@@ -14,7 +14,7 @@ from reference_gng import reference_fit
 
 from urbangng import GNG2D, ParameterError
 from urbangng._support.points import has_more_distinct
-from urbangng.gng import _grid, _kernels, estimator
+from urbangng.gng import _grid, _kernels, training
 
 
 def clustered(n: int, seed: int) -> np.ndarray:
@@ -159,7 +159,7 @@ def test_batched_mode_is_the_same_for_any_thread_count(monkeypatch):
     points = clustered(20_000, seed=5)
     params = dict(n_iter=30_000, epoch_length=10_000, random_state=2, init="sample")
     two = GNG2D(200, n_jobs=2, **params).fit(points)
-    monkeypatch.setattr(estimator, "_threads", lambda n_jobs: 1)  # the batched mode on one thread
+    monkeypatch.setattr(training, "threads_for", lambda n_jobs: 1)  # the batched mode on one thread
     one = GNG2D(200, n_jobs=2, **params).fit(points)
     np.testing.assert_array_equal(one.nodes_, two.nodes_)
     np.testing.assert_array_equal(one.history_, two.history_)
@@ -194,7 +194,7 @@ def test_the_progress_bar_starts_after_the_kernel_is_compiled(monkeypatch):
 
     monkeypatch.setattr(_kernels, "train_segment", counting)
     seen_at_bar = []
-    monkeypatch.setattr(estimator, "_progress_bar", lambda total, enabled: seen_at_bar.append(list(calls)))
+    monkeypatch.setattr(training, "progress_bar", lambda total, enabled: seen_at_bar.append(list(calls)))
     GNG2D(10, n_iter=5000, random_state=0, progress=True).fit(np.random.default_rng(0).random((500, 2)))
     assert seen_at_bar == [[0]]  # one empty segment (the compilation) before the bar, no signal
     assert sum(calls) == 5000

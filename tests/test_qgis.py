@@ -177,6 +177,9 @@ def qgis_env(tmp_path_factory):
            "QGIS_CUSTOM_CONFIG_PATH": str(home / "profile"), "UG_PLUGINS": str(plugins),
            "URBANGNG_COMMAND": str(Path(sys.executable).with_name("urbangng"))}
     subprocess.run([QGIS_PROCESS, "plugins", "enable", "urbangng_qgis"], env=env, capture_output=True, timeout=300)
+    # Compiled once here, as the plugin's first run would, so that no run below spends its time (or its cancel
+    # timer) compiling.
+    subprocess.run([env["URBANGNG_COMMAND"], "warm", "--if-needed"], capture_output=True, timeout=900, check=True)
     return env
 
 
@@ -321,6 +324,53 @@ def test_processing_run_in_pyqgis(qgis_env, tmp_path):
     assert len(pyogrio.read_dataframe(out, layer="density_nodes")) == 6
     # The layers this run wrote are loaded into the project, and no other layer of the file.
     assert answer["loads"] == ["density_catchments", "density_nodes"]
+
+
+PROGRESS = WITH_PROVIDER + textwrap.dedent('''
+    from qgis.core import QgsProcessingFeedback
+
+    class Watched(QgsProcessingFeedback):
+        def __init__(self):
+            super().__init__()
+            self.values, self.texts, self.infos = [], [], []
+
+        def setProgress(self, value):  # the plugin sets it from the thread that reads urbangng's stderr
+            self.values.append(value)
+            super().setProgress(value)
+
+        def setProgressText(self, text):
+            self.texts.append(text)
+            super().setProgressText(text)
+
+        def pushInfo(self, info):
+            self.infos.append(info)
+            super().pushInfo(info)
+
+    feedback = Watched()
+    processing.run("urbangng:simplify", {"INPUT": sys.argv[2], "n_nodes": 60, "OUTPUT": sys.argv[3]},
+                   feedback=feedback)
+    print(json.dumps({"values": feedback.values, "texts": feedback.texts, "infos": feedback.infos}), flush=True)
+    os._exit(0)
+''')
+
+
+def test_the_progress_bar_follows_urbangngs_stages(qgis_env, tmp_path):
+    proc = subprocess.run([QGIS_PYTHON, "-c", PROGRESS, qgis_env["UG_PLUGINS"], str(SAMPLES / "bubenec.gpkg") +
+                           "|layername=plots", str(tmp_path / "s.gpkg")], env=qgis_env, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    seen = json.loads(proc.stdout.strip().splitlines()[-1])
+    # Each stage named as it starts, in the pipeline's order; the bar moves with them, never back, to the end.
+    stages = [t.removeprefix("urbangng: ") for t in seen["texts"] if t.startswith("urbangng: ")]
+    assert [s for s in ("read", "mesh", "training", "polish", "reconstruction", "write") if s in stages] == \
+        ["read", "mesh", "training", "polish", "reconstruction", "write"]
+    assert stages.index("read") < stages.index("mesh") < stages.index("training") < stages.index("write")
+    values = seen["values"]
+    assert values == sorted(values) and values[-1] == 100
+    assert len({v for v in values if 24 <= v <= 78}) >= 3  # the training's share moves with its signals
+    assert not any(line.startswith('{"stage"') for line in seen["infos"])  # the stream stays out of the log
+    # Before its first run in a session the plugin makes sure the kernels are compiled (here: they are).
+    assert "warm:        already warm for this urbangng and numba" in seen["infos"]
 
 
 CANCEL = WITH_PROVIDER + textwrap.dedent('''

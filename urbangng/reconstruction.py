@@ -67,6 +67,7 @@ from scipy.spatial import QhullError, cKDTree
 from urbangng._errors import DataError, ParameterError
 from urbangng._support.feedback import warn
 from urbangng._support.points import as_points
+from urbangng._support.progress import staged
 from urbangng.mesh.delaunay import delaunay_simplices
 from urbangng.mesh.triangles import (
     DEGENERATE_RELATIVE_AREA,
@@ -138,6 +139,7 @@ METHODS = ("paper", "planar", "constrained")
 OUTLINE_TOLERANCE = 0.1
 
 
+@staged("reconstruction")
 def reconstruct(mesh: TriangleMesh, nodes: ArrayLike, *, method: str = "paper") -> Reconstruction:
     """Triangulation phase of GNG2D: the simplified mesh over ``nodes``.
 

@@ -231,6 +231,9 @@ def simplify(
         for bit, whatever the workers.
     **gng_params
         Any other :class:`GNG2D` parameter (``eps_winner``, ``n_iter``, ...).
+        ``n_iter`` defaults here to ``"auto"``: with ``lloyd_iter > 0``
+        training stops once its nodes have settled (2500 to 3000 signals per
+        node); without, it is GNG2D's fixed default, ``3000 * n_nodes``.
 
     Every parameter is checked first, before the mesh is looked at
     (:func:`check_simplify_parameters`).
@@ -249,6 +252,7 @@ def simplify(
             f"simplify needs a TriangleMesh, got {type(mesh).__name__}; build one with "
             "TriangleMesh.from_points(...) or TriangleMesh.from_geometries(layer)"
         )
+    gng_params = {"n_iter": "auto", **gng_params}
     if tiles is not None and n_tiles(tiles, mesh.n_vertices) > 1:
         training = train_tiled(mesh.points, mesh.weights, n_nodes, tiles=tiles, random_state=random_state,
                                scheduler=scheduler, workers=workers, progress=progress, **gng_params)

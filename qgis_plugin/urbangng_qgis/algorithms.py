@@ -8,6 +8,7 @@ algorithm's log, Cancel stops it (urbangng removes its temporary files on SIGTER
 half-written), and the layers it wrote are loaded into the project with the styles the GeoPackage carries.
 """
 
+import json
 import re
 import subprocess
 import threading
@@ -38,6 +39,47 @@ _OSM = re.compile(r"\.osm(\.pbf|\.bz2)?$|\.pbf$", re.IGNORECASE)
 _WROTE = re.compile(r"urbangng: wrote layers (.+) to ")
 #: A switch whose default is "decide from the data" (gi_star: when esda is installed): its choices.
 _AUTO_BOOL = ["auto", "yes", "no"]
+#: Where each of urbangng's stages lies on the progress bar, in per cent (its --progress json lines name them).
+#: A case study's bar is shared out among its analyses, one share each.
+_STAGES = {"read": (0, 8), "mesh": (8, 20), "initial nodes": (20, 24), "training": (24, 78), "polish": (78, 86),
+           "reconstruction": (86, 90), "report": (90, 95), "write": (95, 99), "summary": (95, 99)}
+
+
+class _Progress:
+    """urbangng's progress lines (``--progress json``) onto a Processing feedback: its bar and its stage text.
+
+    The bar never moves back: a planning use that trains again (Wi-Fi tries one count after another) stays
+    where the first training brought it until a later stage passes it.
+    """
+
+    def __init__(self, feedback):
+        self.feedback = feedback
+        self.case = None  # (analyses done, analyses) of a case study
+
+    def take(self, line):
+        """Show ``line`` if it is a progress line; True if it was one (it then stays out of the log)."""
+        if not line.startswith('{"stage"'):
+            return False
+        try:
+            event = json.loads(line)
+        except ValueError:
+            return False
+        stage, done, total = event["stage"], event["done"], max(event["total"], 1)
+        if event["event"] == "start":
+            self.feedback.setProgressText(f"urbangng: {stage}")
+        if stage == "case study":
+            self.case = (done, total)
+            self._show(100.0 * done / total)
+        elif stage in _STAGES:
+            low, high = _STAGES[stage]
+            value = low + (high - low) * done / total
+            if self.case is not None and stage not in ("report", "write"):
+                value = 100.0 * (self.case[0] + value / 100.0) / self.case[1]
+            self._show(value)
+        return True
+
+    def _show(self, value):
+        self.feedback.setProgress(max(self.feedback.progress(), min(99.0, value)))
 
 
 def _label(name):
@@ -87,7 +129,20 @@ def _definition(p, spec):
     return d
 
 
-def _run(args, feedback, what):
+#: Whether this QGIS session has made sure urbangng's kernels are compiled (``urbangng warm --if-needed``).
+_WARM = []
+
+
+def _warm(feedback):
+    """Once per session: compile urbangng's kernels if an install or upgrade left them uncompiled."""
+    if _WARM:
+        return
+    _run(["warm", "--if-needed"], feedback, "urbangng warm", warm=False)
+    feedback.setProgress(0)
+    _WARM.append(True)
+
+
+def _run(args, feedback, what, warm=True):
     """Run the urbangng command ``args``, its log into ``feedback``; stop it on Cancel.
 
     Returns its standard output's lines and the layers it wrote (from its log line "wrote layers ... to ...").
@@ -95,15 +150,22 @@ def _run(args, feedback, what):
     found = command()
     if found is None:
         raise QgsProcessingException(f"no urbangng command found. {install_hint()}")
+    if warm:
+        _warm(feedback)
     feedback.pushCommandInfo(" ".join([found, *args]))
-    proc = subprocess.Popen([found, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([found, *args, "--progress", "json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
     errors, out = [], []
+    progress = _Progress(feedback)
 
     def relay(stream, into, show):
         for line in stream:
-            into.append(line.rstrip("\n"))
+            line = line.rstrip("\n")
+            if stream is proc.stderr and progress.take(line):
+                continue
+            into.append(line)
             if show:
-                feedback.pushInfo(line.rstrip("\n"))
+                feedback.pushInfo(line)
 
     readers = [threading.Thread(target=relay, args=(proc.stderr, errors, True), daemon=True),
                threading.Thread(target=relay, args=(proc.stdout, out, True), daemon=True)]
@@ -114,7 +176,6 @@ def _run(args, feedback, what):
             proc.terminate()  # SIGTERM: urbangng removes its temporary files and leaves every output whole
             proc.wait(timeout=60)
             raise QgsProcessingException(f"{what} canceled; no output was left half-written")
-        feedback.setProgress(min(95.0, feedback.progress() + 0.5))
         time.sleep(0.2)
     for reader in readers:
         reader.join(timeout=10)
@@ -240,8 +301,7 @@ class AnalysisAlgorithm(QgsProcessingAlgorithm):
                 text = self.parameterAsString(parameters, name, context).strip()
                 args += [flag, text] if text else []
         output = self.parameterAsFileOutput(parameters, self.OUTPUT, context)
-        args += ["-o", output, "--seed", str(self.parameterAsInt(parameters, self.SEED, context)), "--overwrite",
-                 "--no-progress"]
+        args += ["-o", output, "--seed", str(self.parameterAsInt(parameters, self.SEED, context)), "--overwrite"]
         return args, output
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802 - QGIS's name
@@ -282,7 +342,7 @@ class CaseStudyAlgorithm(QgsProcessingAlgorithm):
                                                         defaultValue=False))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802 - QGIS's name
-        args = ["run", self.parameterAsFile(parameters, self.CASE, context), "--no-progress"]
+        args = ["run", self.parameterAsFile(parameters, self.CASE, context)]
         if self.parameterAsBool(parameters, self.OVERWRITE, context):
             args.append("--overwrite")
         out, wrote = _run(args, feedback, "urbangng run")

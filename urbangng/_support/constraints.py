@@ -51,7 +51,10 @@ _CHECKED: contextvars.ContextVar[bool] = contextvars.ContextVar("urbangng_checke
 
 @dataclass(frozen=True)
 class Number:
-    """A whole number (``int``) or a finite number (``float``) in a range, or None when ``none``."""
+    """A whole number (``int``) or a finite number (``float``) in a range, or None when ``none``.
+
+    ``words`` are the words it also takes in place of a number (``n_iter="auto"``).
+    """
 
     type: type
     low: float | None = None
@@ -61,9 +64,12 @@ class Number:
     none: bool = False
     what: str | None = None
     hint: str | None = None
+    words: tuple[str, ...] = ()
 
     def check(self, name: str, value: Any) -> None:
-        """Raise ParameterError, naming ``name``, if ``value`` is not such a number."""
+        """Raise ParameterError, naming ``name``, if ``value`` is not such a number (nor one of its words)."""
+        if isinstance(value, str) and value in self.words:
+            return
         if self.type is int:
             check_integer(name, value, low=self.low, high=self.high, none=self.none, what=self.what, hint=self.hint)
         else:

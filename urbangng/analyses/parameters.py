@@ -146,6 +146,7 @@ def _from_constraint(constraint: Any) -> dict[str, Any]:
         # A bound no form could offer (2**62 signals) is no bound to a form.
         bounds = (("low", constraint.low), ("high", constraint.high))
         return {"type": constraint.type, "nullable": constraint.none,
+                **({"choices": constraint.words} if constraint.words else {}),
                 **{k: v for k, v in bounds if v is not None and abs(v) < FORM_LIMIT}}
     if isinstance(constraint, Choice):
         return {"type": constraint.type, "choices": tuple(constraint.values), "nullable": constraint.none}
@@ -205,9 +206,19 @@ def gng_parameters(overrides: Mapping[str, Mapping[str, Any]] | None = None) -> 
     # Unset (None) means the use's own default: GNG2D's, or the one a use sets for itself (hot points train
     # with the exponential schedule). So a face passes only what its user gave. The ranges are GNG2D's own
     # declarations (urbangng.gng.parameters.GNG_CONSTRAINTS).
+    given = {name: {**GNG_FACE_OVERRIDES.get(name, {}), **(overrides or {}).get(name, {})}
+             for name in {*GNG_FACE_OVERRIDES, *(overrides or {})}}
     return [replace(p, default=None, nullable=True,
                     help=p.help if p.default is None or "default" in p.help else f"{p.help} (default {p.default})")
-            for p in parameters_of(GNG2D, skip=1, group="gng", overrides=overrides)]
+            for p in parameters_of(GNG2D, skip=1, group="gng", overrides=given)]
+
+
+#: How a face offers GNG2D's budget: a number of signals or auto, the faces' default (simplify()'s).
+GNG_FACE_OVERRIDES = {
+    "n_iter": {"metavar": "auto|N",
+               "help": "It, total signals: N, or auto (the default: with a Lloyd polish, stop once the nodes have "
+                       "settled, 2500-3000 per node; without, 3000 per node)"},
+}
 
 
 MESH_KINDS = ("geometries", "features", "buildings", "parcels", "roads")

@@ -75,6 +75,7 @@ def run_analysis(
     AnalysisRun
     """
     from urbangng._support.feedback import each_warning_once, info_as_debug
+    from urbangng._support.progress import stage
 
     analysis = ANALYSES[name]
     named = {analysis.parameter(k).name: v for k, v in params.items()}
@@ -87,7 +88,7 @@ def run_analysis(
     # A planning use repeats the pipeline (Wi-Fi tries one count after another): its stages' INFO lines would
     # bury the log, so they count as DEBUG, and one line says what ran. For mesh and simplify the stages are
     # the news.
-    with contextlib.nullcontext() if analysis.stages_at_info else info_as_debug(), each_warning_once():
+    with contextlib.nullcontext() if analysis.stages_at_info else info_as_debug(), each_warning_once(), stage(name):
         if analysis.runner is not None:
             run.result = analysis.runner(run, data, call, random_state=random_state, progress=progress)
         else:

@@ -24,6 +24,7 @@ from scipy.spatial import cKDTree
 from urbangng._errors import DataError, ParameterError
 from urbangng._support.constraints import Rule
 from urbangng._support.feedback import warn
+from urbangng._support.progress import staged
 from urbangng._support.signals import query_on_every_core
 from urbangng._support.validation import check_layer
 from urbangng._support.weights import read_weights, weight_spec, weight_values
@@ -453,6 +454,7 @@ def serve(
     )
 
 
+@staged("balance")
 def balanced_apart(centroids: NDArray[np.float64], values: NDArray[np.float64], nodes: NDArray[np.float64],
                    node_ids: NDArray[np.int64], merge_m: float, *, area: shapely.Geometry,
                    sides: NDArray[np.object_] | None = None) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -535,6 +537,7 @@ def _check_enough(layer: Any, centroids: NDArray[np.float64], values: NDArray[np
                          f"place{'s' if d != 1 else ''}): ask for fewer, or give a layer with more {what}.{outline}")
 
 
+@staged("catchments")
 def served_within_parts(
     centroids: NDArray[np.float64], nodes: NDArray[np.float64], area: shapely.Geometry, sides: NDArray[np.object_]
 ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.object_]]:

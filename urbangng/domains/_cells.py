@@ -10,6 +10,7 @@ import shapely
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from urbangng._support.progress import staged
 from urbangng._support.signals import query_on_every_core
 
 if TYPE_CHECKING:
@@ -33,6 +34,7 @@ class Cut:
         return np.bincount(self.cell, weights=values[self.geom] * part, minlength=self.n_cells)
 
 
+@staged("cells cut")
 def cut_by_cells(cells: NDArray[np.object_], geoms: NDArray[np.object_]) -> Cut:
     """Cut each polygon by the cells it meets (a spatial index finds them)."""
     cell, geom = shapely.STRtree(geoms).query(cells, predicate="intersects")
@@ -60,6 +62,7 @@ def ground_in(cut: Cut, geoms: NDArray[np.object_]) -> NDArray[np.float64]:
     return ground
 
 
+@staged("catchments")
 def voronoi_catchments(nodes: NDArray[np.float64], area: shapely.Geometry) -> NDArray[np.object_]:
     """Each node's Voronoi cell clipped to ``area``, in node order: they tile ``area``.
 

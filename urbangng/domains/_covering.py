@@ -49,6 +49,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from urbangng._support.progress import staged
+
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
@@ -61,6 +63,7 @@ _EPS = 1e-12
 Graph = tuple[NDArray[np.int64], NDArray[np.int32]]
 
 
+@staged("coverage graph")
 def coverage_graph(xy: NDArray[np.float64], radius: float) -> Graph:
     """For each point, the points within ``radius`` of it (itself included), as CSR ``(indptr, indices)``.
 
@@ -458,6 +461,7 @@ def _best_k(g, start, k, limits, kicks, seed):
     return s[0]
 
 
+@staged("covering search")
 def fewest_sites(graph: Graph, weights: NDArray[np.float64], target: float, *, start: NDArray[np.int64] | None = None,
                  kicks_per_site: int = 10, min_kicks: int = 5000, max_passes: int = 50,
                  seed: int = 0) -> NDArray[np.int64]:
@@ -477,6 +481,7 @@ def fewest_sites(graph: Graph, weights: NDArray[np.float64], target: float, *, s
                                   (int(kicks_per_site), int(min_kicks)), seed))
 
 
+@staged("covering search")
 def best_k_sites(graph: Graph, weights: NDArray[np.float64], k: int, *, start: NDArray[np.int64] | None = None,
                  kicks_per_site: int = 10, min_kicks: int = 5000, max_passes: int = 50,
                  seed: int = 0) -> NDArray[np.int64]:
@@ -488,6 +493,7 @@ def best_k_sites(graph: Graph, weights: NDArray[np.float64], k: int, *, start: N
                                   seed))
 
 
+@staged("loads")
 def assign_loads(xy, values, aps, radius_m, capacity):
     """Each point's share served within capacity (min-cost assignment) and the load on each access point.
 

@@ -25,6 +25,7 @@ import shapely
 from urbangng._support import resources
 from urbangng._support.constraints import Flag, Number, Rule, Seed, constrained, parameter_check
 from urbangng._support.feedback import info_as_debug, warn
+from urbangng._support.progress import staged
 from urbangng._support.validation import check_integer
 from urbangng._support.weights import weight_spec
 from urbangng.domains._balance import gini
@@ -386,6 +387,7 @@ def _study_bounds(features: gpd.GeoDataFrame, study_area: Any) -> NDArray[np.flo
     return features.total_bounds + np.array([-pad, -pad, pad, pad])
 
 
+@staged("Gi*")
 def _gi_check(s: Service, xy: NDArray[np.float64], value: str, gi_cell_m: float | None, permutations: int,
               random_state: Any) -> tuple[gpd.GeoDataFrame, dict[str, Any], dict[str, Any]]:
     """The Gi* grid, its fields at each hot point and its measures, with the share of hot points in a hot cluster.
@@ -467,6 +469,7 @@ def _stability_after(values: dict[str, Any]) -> None:
                 "compared"),
     drop=Number(float, low=0.0, high=0.5, high_open=True, what="a share of the features from 0 to below 0.5"),
     value=Rule(weight_spec, str), study_area=STUDY_AREA, random_state=Seed(none=False), after=_stability_after)
+@staged("stability")
 def hotspot_stability(
     layer: gpd.GeoDataFrame,
     n_points: int,

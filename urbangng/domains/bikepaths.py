@@ -27,6 +27,7 @@ from urbangng._errors import DataError
 from urbangng._support import resources
 from urbangng._support.constraints import Choice, Number, Rule, constrained, parameter_check
 from urbangng._support.feedback import warn
+from urbangng._support.progress import staged
 from urbangng._support.validation import check_layer
 from urbangng._support.weights import weight_spec
 from urbangng.domains._catchments import gng_run
@@ -407,6 +408,7 @@ def _check_network_memory(k: int, n_streets: int, grid: _Raster) -> None:
     )
 
 
+@staged("routing")
 def _route(streets: Streets, key_street: NDArray[np.int64], pairs: NDArray[np.int64],
            batch: int = 32) -> dict[tuple[int, int], NDArray[np.int64] | None]:
     """Key pair -> the street nodes of its cheapest path (bike cost), None when there is none.
@@ -497,6 +499,7 @@ def _cover_grid(streets: Streets) -> _Raster:
     return _Raster(lo, (int(n_rows), int(n_cols)))
 
 
+@staged("network measures")
 def _metrics(streets: Streets, key_street, key_xy, links, used_edges, grid, near_streets: float, centroids):
     k = len(key_street)
     on = np.zeros(len(streets.u), bool)

@@ -19,6 +19,7 @@ import numpy as np
 import shapely
 
 from urbangng._support.constraints import Flag, Rule, constrained, parameter_check
+from urbangng._support.progress import staged
 from urbangng.domains._balance import cv, gini
 from urbangng.domains._catchments import (
     BARRIERS,
@@ -368,6 +369,7 @@ def balance_sentence(metrics: dict[str, Any]) -> str:
             "out the loads further, as a few buildings carry much of the weight and a building is served whole.")
 
 
+@staged("walking distances")
 def walking_distances(
     streets: RoadNetwork, crs: Any, xy: NDArray[np.float64], nodes: NDArray[np.float64], node_of: NDArray[np.int64]
 ) -> NDArray[np.float64]:

@@ -36,6 +36,20 @@ class _Parser(argparse.ArgumentParser):
         sys.stderr.write(f"urbangng: error: {message} (see: {self.prog} --help)\n")
         raise SystemExit(EXIT_USAGE)
 
+    def parse_known_args(self, args: Any = None, namespace: Any = None) -> Any:
+        # "--progress json" names the form; a bare "--progress" before INPUT must not take INPUT for one.
+        given = list(sys.argv[1:] if args is None else args)
+        for i, arg in enumerate(given[:-1]):
+            if arg == "--progress" and given[i + 1] in PROGRESS_FORMS:
+                given[i: i + 2] = [f"--progress={given[i + 1]}"]
+                break
+        return super().parse_known_args([f"--progress={PROGRESS_FORMS[0]}" if a == "--progress" else a
+                                         for a in given], namespace)
+
+
+#: What ``--progress`` may show: bars for a person, one JSON line per stage's step for a program.
+PROGRESS_FORMS = ("bar", "json")
+
 
 def _value_type(p: Parameter):
     """Argparse ``type`` of a parameter: numbers parsed, ``none`` and value aliases resolved, choices checked."""
@@ -156,8 +170,13 @@ def build_parser(commands: set[str] | None = None) -> argparse.ArgumentParser:
     common.add_argument("-q", "--quiet", action="store_true", help="print only the summary and errors")
     common.add_argument("-v", "--verbose", action="store_true", help="print the debugging log too, and the "
                         "traceback of an error that is urbangng's or a library's fault")
-    common.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                        help="progress bars (default: when stderr is a terminal)")
+    common.add_argument("--progress", choices=PROGRESS_FORMS, default=None, metavar="{bar,json}",
+                        help="progress bars (bar, the form of a bare --progress; default: when stderr is a "
+                             "terminal), or json: one JSON line per stage's step on stderr, for a program to follow")
+    common.add_argument("--no-progress", dest="progress", action="store_const", const="none",
+                        help="no progress bars")
+    common.add_argument("--profile", action="store_true", help="after the summary, the time and peak memory of "
+                        "every stage of the run")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, analysis in ANALYSES.items():
         p = sub.add_parser(name, parents=[common], help=analysis.title, description=analysis.title)
@@ -187,6 +206,10 @@ def build_parser(commands: set[str] | None = None) -> argparse.ArgumentParser:
                    "their last run")
     b.add_argument("--force", action="store_true", help="run the unchanged cases too")
     sub.add_parser("datasets", parents=[common], help="list the bundled city samples and where they are")
+    w = sub.add_parser("warm", parents=[common], help="compile every kernel once, so that the first real run is as "
+                       "quick as the next (the QGIS plugin and batch do this on first use)")
+    w.add_argument("--if-needed", action="store_true", help="do nothing when this urbangng and numba are warm "
+                   "already")
     sub.add_parser("registry", parents=[common], help="every analysis and its parameters, as JSON (for other "
                    "programs: the QGIS plugin builds its forms from it)")
     d = sub.add_parser("demo", parents=[common], help="run the Helsinki case study: density, hot points, bike "

@@ -25,7 +25,7 @@ import logging
 import time
 import uuid
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from html import escape
 from os import PathLike
@@ -338,7 +338,7 @@ def run_batch(
     BatchRun
         The outcomes in the order of ``cases``, and the summary's files.
     """
-    from urbangng._support.cluster import cluster, require_dask
+    from urbangng._support.cluster import require_dask
     from urbangng.output.export import check_writable, write_layers
 
     require_dask("urbangng batch")
@@ -378,7 +378,7 @@ def run_batch(
     if todo:
         from distributed import as_completed
 
-        with cluster(scheduler, workers=workers, retries=retries, what="urbangng batch") as client:
+        with _warm_cluster(scheduler, workers, retries) as client:
             dashboard = client.dashboard_link or ""
             log.info("%d cases on %d workers; dashboard: %s", len(todo), len(client.scheduler_info()["workers"]),
                      dashboard or "none (install bokeh for it)")
@@ -403,6 +403,24 @@ def run_batch(
     write_layers({"cases": run.to_gdf()}, summary, driver="GPKG", overwrite=True, study=BATCH_STUDY,
                  sidecars={page: summary_html(run)})
     return run
+
+
+@contextlib.contextmanager
+def _warm_cluster(scheduler: str | None, workers: int | None, retries: int) -> Iterator[Any]:
+    """The Dask client the cases run on, with urbangng's kernels compiled before any case starts.
+
+    A LocalCluster's workers read this install's numba cache: it is warmed here, once. Each machine of a
+    remote cluster has its own install: every worker warms it if needed (:func:`urbangng.faces.warm.warm`).
+    """
+    from urbangng._support.cluster import cluster
+    from urbangng.faces.warm import warm
+
+    if scheduler is None:
+        warm(if_needed=True)
+    with cluster(scheduler, workers=workers, retries=retries, what="urbangng batch") as client:
+        if scheduler is not None:
+            client.run(warm, if_needed=True)
+        yield client
 
 
 def _bar(total: int, progress: bool) -> Any:

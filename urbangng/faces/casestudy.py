@@ -44,6 +44,7 @@ __all__ = [
 
 def _run_one(case: CaseStudy, spec: dict[str, Any], loaded: dict[tuple[str, str], Any], progress: bool) -> AnalysisRun:
     """One analysis of the case, each input loaded once per kind and kept in ``loaded``."""
+    from urbangng._support.progress import stage
     from urbangng.analyses.inputs import load_input
     from urbangng.analyses.registry import run_analysis
 
@@ -54,7 +55,8 @@ def _run_one(case: CaseStudy, spec: dict[str, Any], loaded: dict[tuple[str, str]
         if (name, kind) not in loaded:
             keywords = {k: v for k, v in source.items() if k not in ("path", "dataset", "kind", *ABOUT_KEYS)}
             try:
-                loaded[name, kind] = load_input(kind, source["path"], **keywords)
+                with stage("read"):
+                    loaded[name, kind] = load_input(kind, source["path"], **keywords)
             except UrbanGNGError as exc:  # which input, and its case-file keys in what to do
                 text = re.sub(r"\(?--assume-crs( \S+)? on the command line\)?", f"assume_crs in [inputs.{name}]",
                               re.sub(r"\(?--layer( on the command line)?\)?", f"layer in [inputs.{name}]", str(exc)))
@@ -87,6 +89,7 @@ def run_case(case: CaseStudy | str | PathLike[str], *, overwrite: bool = False, 
     :class:`~urbangng.AnalysisFailedError` saying so in one line, with the exception as its cause.
     """
     from urbangng._support.feedback import each_warning_once
+    from urbangng._support.progress import stage
     from urbangng.faces.report import report_html, resolved_toml
     from urbangng.output.export import write_layers
 
@@ -97,16 +100,20 @@ def run_case(case: CaseStudy | str | PathLike[str], *, overwrite: bool = False, 
     loaded: dict[tuple[str, str], Any] = {}
     results: list[tuple[str, AnalysisRun]] = []
     layers: dict[str, Any] = {}
-    with each_warning_once():  # the analyses of a study share its inputs, and their faults: each said once
+    # the analyses of a study share its inputs, and their faults: each said once
+    with each_warning_once(), stage("case study", len(case.analyses)) as advance:
         for i, (spec, prefix) in enumerate(zip(case.analyses, prefixes(case), strict=True), start=1):
             results.append((prefix, _run_numbered(case, spec, i, loaded, progress)))
             layers.update({layer + prefix[len(spec["type"]):]: gdf for layer, gdf in results[-1][1].to_gdfs().items()})
+            advance(1)
     done = CaseRun(case, results, [str(t) for t in targets], content_hash)
-    report = report_html(done)
+    with stage("report"):
+        report = report_html(done)
     done.seconds = time.perf_counter() - start
-    write_layers(layers, case.output, overwrite=overwrite, study=str(case.source),
-                 sidecars={targets[1]: report, targets[2]: resolved_toml(done)},
-                 sidecar_check=lambda: _check_reports(case, targets[1:], overwrite))
+    with stage("write"):
+        write_layers(layers, case.output, overwrite=overwrite, study=str(case.source),
+                     sidecars={targets[1]: report, targets[2]: resolved_toml(done)},
+                     sidecar_check=lambda: _check_reports(case, targets[1:], overwrite))
     return done
 
 

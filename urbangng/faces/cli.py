@@ -68,7 +68,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             # library's own warning (shapely's, pandas') is no line for a planner: it goes to the debugging log.
             warnings.simplefilter("ignore", UrbanGNGWarning)
             warnings.showwarning = _library_warning
-            status = getattr(commands, f"{args.command}_command", commands.analysis_command)(args)
+            status = commands.listened(getattr(commands, f"{args.command}_command", commands.analysis_command), args)
         if arrived:  # a signal that a library's callback swallowed: the work is done, the process still ends
             sys.stderr.write(f"urbangng: {_signal_text(arrived[-1])} after the outputs were written in full\n")
             return 128 + arrived[-1]

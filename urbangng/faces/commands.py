@@ -3,22 +3,42 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from urbangng._errors import AnalysisFailedError, UrbanGNGError, failure_text
+from urbangng._support.progress import stage
 from urbangng.analyses.inputs import INPUT_KINDS, input_parameters, input_parameters_for
 from urbangng.analyses.registry import ANALYSES
 from urbangng.faces.arguments import with_flags
 
 
 def _progress(args: argparse.Namespace) -> bool:
-    """Progress bars when asked for, or by default on a terminal (never into a redirected file)."""
+    """Progress bars when asked for, or by default on a terminal (never into a redirected file, nor with json)."""
     if args.progress is not None:
-        return args.progress
+        return args.progress == "bar"
     return not args.quiet and sys.stderr.isatty()
+
+
+def listened(command: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
+    """Run ``command`` with the listeners its flags ask for: ``--progress json`` and ``--profile``."""
+    from urbangng._support.progress import Profile, json_lines, listening
+
+    profile = Profile() if getattr(args, "profile", False) else None
+    with contextlib.ExitStack() as stack:
+        if getattr(args, "progress", None) == "json":
+            stack.enter_context(listening(json_lines()))
+        if profile is not None:
+            stack.enter_context(listening(profile))
+        status = command(args)
+    if profile is not None:
+        print("profile:")
+        print("\n".join("  " + line for line in profile.lines()))
+    return status
 
 
 def _check_before_reading(args: argparse.Namespace, analysis: Any, params: dict[str, Any], progress: bool) -> None:
@@ -94,16 +114,19 @@ def analysis_command(args: argparse.Namespace) -> int:
     params = {p.name: getattr(args, p.name) for p in analysis.parameters if hasattr(args, p.name)}
     progress, start = _progress(args), time.perf_counter()
     _check_before_reading(args, analysis, params, progress)
-    kind, data = _read_inputs(args, analysis, params)
+    with stage("read"):
+        kind, data = _read_inputs(args, analysis, params)
     try:
         run = run_analysis(analysis.name, data, kind=kind, random_state=args.seed, progress=progress, **params)
     except UrbanGNGError:
         raise
     except Exception as exc:  # urbangng's own fault or a library's: one line, the cause with -v
         raise AnalysisFailedError(f"{analysis.name} failed: {failure_text(exc)}") from exc
-    paths = write_layers(run.to_gdfs(), args.output, driver=args.format, overwrite=args.overwrite)
-    for line in run.summary():
-        print(line)
+    with stage("write"):
+        paths = write_layers(run.to_gdfs(), args.output, driver=args.format, overwrite=args.overwrite)
+    with stage("summary"):  # with the quality measures, which read the whole mesh
+        lines = run.summary()
+    print("\n".join(lines))
     print(f"time:        {time.perf_counter() - start:.2f} s")
     print("written:     " + ", ".join(paths))
     return 0
@@ -156,18 +179,21 @@ def batch_command(args: argparse.Namespace) -> int:
     require_dask("urbangng batch")
     cases = load_batch(args.cases, args.summary)  # every case checked before any runs
 
-    def report(outcome: Any, finished: int, total: int) -> None:
-        width = len(str(total))
-        what = f" ({outcome.seconds:.1f} s)" if outcome.status == "done" else ""
-        name = outcome.label if outcome.status == "failed" else outcome.name
-        line = f"  [{finished:{width}d}/{total}] {outcome.status:9s} {name}{what}"
-        if outcome.error:
-            line += f": {outcome.error}"
-        print(line + "".join(f"\n      warning: {w}" for w in outcome.warnings), flush=True)
-
     print(f"batch:       {len(cases)} cases", flush=True)
-    run = run_batch(cases, scheduler=args.scheduler, workers=args.workers, summary=args.summary,
-                    overwrite=args.overwrite, force=args.force, progress=_progress(args), on_case=report)
+    with stage("batch", len(cases)) as advance:  # the cases run on the workers: their end is the news here
+
+        def report(outcome: Any, finished: int, total: int) -> None:
+            width = len(str(total))
+            what = f" ({outcome.seconds:.1f} s)" if outcome.status == "done" else ""
+            name = outcome.label if outcome.status == "failed" else outcome.name
+            line = f"  [{finished:{width}d}/{total}] {outcome.status:9s} {name}{what}"
+            if outcome.error:
+                line += f": {outcome.error}"
+            print(line + "".join(f"\n      warning: {w}" for w in outcome.warnings), flush=True)
+            advance(1)
+
+        run = run_batch(cases, scheduler=args.scheduler, workers=args.workers, summary=args.summary,
+                        overwrite=args.overwrite, force=args.force, progress=_progress(args), on_case=report)
     counts = {s: sum(o.status == s for o in run.outcomes) for s in ("done", "unchanged", "failed")}
     print("cases:       " + ", ".join(f"{n} {s}" for s, n in counts.items()))
     if run.dashboard:
@@ -201,6 +227,17 @@ def demo_command(args: argparse.Namespace) -> int:
     print("demo: the Helsinki case study (case_studies/helsinki.toml) on the bundled OpenStreetMap extract")
     _print_case_run(run, time.perf_counter() - start)
     print("open the .gpkg in QGIS (styled layers), or the .html report in a browser")
+    return 0
+
+
+def warm_command(args: argparse.Namespace) -> int:
+    """``urbangng warm``: every compiled kernel compiled once, into numba's cache."""
+    from urbangng.faces.warm import cache_folder, warm
+
+    seconds = warm(if_needed=args.if_needed)
+    print(f"warm:        every kernel compiled or found in the cache in {seconds:.1f} s" if seconds else
+          "warm:        already warm for this urbangng and numba")
+    print(f"cache:       {cache_folder()} (and beside each module; NUMBA_CACHE_DIR moves it)")
     return 0
 
 

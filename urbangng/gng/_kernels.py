@@ -209,6 +209,20 @@ def _end_epoch(points, table, local_counter, grid, relocation_rng, qe_sum, n_rel
 
 
 @njit(cache=True)
+def relocate_at_epoch_end(points, table, local_counter, grid, relocation_rng, nodes, n_relocated, n_refills, epoch):
+    """The dead-node relocation ending epoch ``epoch``, for a budget decided epoch by epoch (``n_iter="auto"``).
+
+    The training ran that epoch as its last (no relocation); once the budget
+    goes on, this does what :func:`_end_epoch` would have done, with the same
+    generator, and copies the grid's positions into ``nodes``.
+    """
+    dead, moves = _relocate_dead(points, table, local_counter, grid, relocation_rng)
+    n_relocated[epoch] = dead
+    n_refills[0] += moves
+    nodes_from_grid(nodes, grid[7], grid[9])
+
+
+@njit(cache=True)
 def _end_segment(nodes, grid, qe_sum, epoch, qe, n_refills, refills, signal_rng, a0, a1, a2, a3):
     """Store what a segment leaves: the open epoch's error, the nodes, the counts, the generator."""
     if epoch < qe_sum.shape[0]:
@@ -421,3 +435,8 @@ def train_segment_batched(
                 until_epoch_end = epoch_length
             t += 1
     _end_segment(nodes, grid, qe_sum, epoch, qe, n_refills, refills, signal_rng, a0, a1, a2, a3)
+
+
+def cache_folder() -> str:
+    """The folder numba's cache of this module's kernels is in (beside the module, or under NUMBA_CACHE_DIR)."""
+    return train_segment._cache._cache_path

@@ -6,6 +6,7 @@ learns node positions from points.
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import logging
 import math
@@ -18,8 +19,10 @@ from scipy.spatial import cKDTree
 
 from urbangng._errors import NotFittedError, ParameterError
 from urbangng._support.points import as_points, as_weights, count_distinct, has_more_distinct
+from urbangng._support.progress import stage
 from urbangng._support.signals import query_on_every_core
-from urbangng.gng import _kernels, _sampling
+from urbangng.gng import _kernels, _sampling, training
+from urbangng.gng._budget import CEILING_PER_NODE, ConvergenceWatch, floor_signals
 from urbangng.gng._grid import SearchGrid
 from urbangng.gng._start import spread_start
 from urbangng.gng.lloyd import lloyd_polish
@@ -32,16 +35,10 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: Signals per training segment handed to the kernel between progress updates.
-_SEGMENT = 1 << 20
-#: Largest batch of the batch-synchronous mode (``n_jobs > 1``); a batch is
-#: ``min(n_nodes, this)`` signals, so a batch never holds more signals than
-#: there are nodes to share them.
-_BATCH_SIGNALS = 1024
 #: What fit learns: reading one of these before fit raises NotFittedError.
 _FITTED_ATTRIBUTES = frozenset({
     "nodes_", "local_counter_", "n_relocated_", "n_dead_", "history_",
-    "n_iter_", "epoch_length_", "n_epochs_", "n_grid_refills_", "n_lloyd_iter_",
+    "n_iter_", "epoch_length_", "n_epochs_", "n_grid_refills_", "n_lloyd_iter_", "sample_error_", "converged_",
 })
 
 
@@ -88,13 +85,22 @@ class GNG2D:
     epoch_length : int or None, default None
         Signals per epoch λ, an integer from 1 to 2**62 (at most 1,000,000
         epochs), default None for ``100 * n_nodes``.
-    n_iter : int or None, default None
-        Total signals It, an integer from 1 to 2**62, default None for
-        ``3000 * n_nodes``. That is thirty epochs of the default length and
-        about three thousand wins per node. Measured:
+    n_iter : int, "auto" or None, default None
+        Total signals It, an integer from 1 to 2**62, ``"auto"``, or None for
+        ``3000 * n_nodes`` (the default). That is thirty epochs of the default
+        length and about three thousand wins per node. Measured:
         within 1% of the converged error on the bundled samples and 1.3-1.4%
         on synthetic cities; ``1000 * n_nodes`` is within 1-3.5% in a third of
         the time, ``10_000 * n_nodes`` within 0.2% (docs/parameters.md).
+        ``"auto"`` (the default of :func:`urbangng.simplify` and of every
+        face) is a budget by convergence before a polish (``lloyd_iter > 0``,
+        the constant schedule): training stops at the first epoch end past
+        ``2500 * n_nodes`` signals where the error on a fixed sample of the
+        points improved by less than 0.2% over four epochs, and at
+        ``3000 * n_nodes`` at the latest (:mod:`urbangng.gng._budget`). Without
+        a polish, or under the exponential schedule, it is ``3000 * n_nodes``:
+        no earlier stop measured kept the error. An auto run that stopped after
+        ``K`` signals gives the same nodes, bit for bit, as ``n_iter=K``.
     init : {"spread", "sample", "uniform"}, default "spread"
         Initial node positions, ``"spread"``, ``"sample"`` or ``"uniform"``,
         default ``"spread"``. ``"spread"`` draws ``n_nodes`` distinct input
@@ -170,7 +176,14 @@ class GNG2D:
         the online estimate of the quantization error under the signal
         distribution and costs nothing extra to compute.
     n_iter_, epoch_length_, n_epochs_ : int
-        The budget actually used (defaults resolved).
+        The budget actually used (defaults resolved; for ``n_iter="auto"``,
+        the signals trained before the stop).
+    sample_error_ : ndarray
+        With a budget by convergence: the mean squared distance from the
+        fixed sample's points to their nearest node after each epoch the
+        stop read (from four epochs before its floor on; empty otherwise).
+    converged_ : bool
+        Whether a budget by convergence stopped before its ceiling.
     n_grid_refills_ : int
         Times the search grid refiled nodes: one node carried to another
         cell's slots, or the whole grid sorted after many relocations (a
@@ -416,39 +429,41 @@ class GNG2D:
         pts, w = self._fit_input(X, y, sample_weight, weights)
         m = int(self.n_nodes)
         rng = np.random.default_rng(self.random_state)
-        n_iter = int(self.n_iter) if self.n_iter is not None else 3000 * m
+        # "auto" stops early only before a polish, and only under the constant schedule (a decay needs the length
+        # in advance); elsewhere it is the fixed default, as measured best (urbangng.gng._budget).
+        auto = self.n_iter == "auto" and self.schedule == "constant" and int(self.lloyd_iter) > 0
+        n_iter = int(self.n_iter) if self.n_iter not in (None, "auto") else CEILING_PER_NODE * m
         epoch_length = int(self.epoch_length) if self.epoch_length is not None else 100 * m
         n_epochs = math.ceil(n_iter / epoch_length)  # within MAX_EPOCHS and the memory: checked above
 
-        if w is None:
-            prob = np.empty(0, np.float64)
-            alias = np.empty(0, np.int64)
-        else:
+        if w is not None:
             w = w / w.max()  # the sums below cannot overflow, whatever the weights' scale
-            prob, alias = _sampling.build_alias_table(w)
+        prob, alias = _sampling.build_alias_table(w) if w is not None else (np.empty(0), np.empty(0, np.int64))
         table = _sampling.draw_table(prob, alias)
 
-        nodes = self._start_nodes(pts, w, m, rng)
-        signal_rng = _xoshiro_state(rng)
-        relocation_rng = _xoshiro_state(rng)
+        with stage("initial nodes"):
+            nodes = self._start_nodes(pts, w, m, rng)
+        signal_rng = training.xoshiro_state(rng)
+        relocation_rng = training.xoshiro_state(rng)
+        watch = ConvergenceWatch(pts, w, floor_signals(m, int(self.lloyd_iter)), rng, epoch_length) if auto else None
 
         local_counter = np.zeros(m, np.int64)
         qe_sum = np.zeros(n_epochs, np.float64)
-        n_relocated = np.zeros(max(n_epochs - 1, 0), np.int64)
-        # The kernel writes n_relocated[epoch] for every epoch but the last.
-        relocated_buf = np.zeros(n_epochs, np.int64)
+        # The kernel writes relocated[epoch] for every epoch but the last.
+        relocated = np.zeros(n_epochs, np.int64)
         ratio = 1.0 if self.schedule == "constant" else float(self.final_step_ratio)
 
         grid = SearchGrid(pts, prob, alias)
         grid.rebuild(nodes)
         n_refills = np.zeros(1, np.int64)
-        threads = _threads(self.n_jobs)
-        batch = min(m, _BATCH_SIGNALS)
+        threads = training.threads_for(self.n_jobs)
+        batch = min(m, training.BATCH_SIGNALS)
 
-        def train(t_start: int, t_stop: int) -> None:
+        def train(t_start: int, t_stop: int, horizon: int) -> None:
+            # horizon: the signal that ends training as far as the kernel knows (no relocation after it).
             args = (pts, table, nodes, local_counter, grid.tuple, signal_rng, relocation_rng,
-                    t_start, t_stop, n_iter, epoch_length, float(self.eps_winner), float(self.eps_neighbor),
-                    ratio, qe_sum, relocated_buf, n_refills)
+                    t_start, t_stop, horizon, epoch_length, float(self.eps_winner), float(self.eps_neighbor),
+                    ratio, qe_sum, relocated, n_refills)
             if threads is None:
                 _kernels.train_segment(*args)
                 return
@@ -459,30 +474,42 @@ class GNG2D:
             finally:
                 numba.set_num_threads(before)
 
+        def settled(t: int) -> bool:
+            # An auto budget's epoch end: stop here, or relocate the dead as the kernel would have.
+            if watch.settled(nodes, t) or t >= n_iter:
+                return True
+            _kernels.relocate_at_epoch_end(pts, table, local_counter, grid.tuple, relocation_rng, nodes,
+                                           relocated, n_refills, t // epoch_length - 1)
+            return False
+
         # An empty segment compiles the kernel (or loads it from the cache)
         # before the progress bar starts, so the bar never counts compile time
         # as training.
-        train(0, 0)
-        _in_segments(train, n_iter, 4 * m, lambda: grid.rebuild(nodes), self.progress)
-        n_relocated[:] = relocated_buf[: n_epochs - 1]
-        n_lloyd = lloyd_polish(pts, w, nodes, int(self.lloyd_iter))
+        train(0, 0, n_iter)
+        n_iter = training.in_segments(train, n_iter, 4 * m, lambda: grid.rebuild(nodes), self.progress,
+                              epoch_end=(epoch_length, settled) if auto else None)
+        n_epochs = math.ceil(n_iter / epoch_length)
+        with stage("polish") if self.lloyd_iter else contextlib.nullcontext():
+            n_lloyd = lloyd_polish(pts, w, nodes, int(self.lloyd_iter))
 
         counts = np.full(n_epochs, epoch_length, np.float64)
         counts[-1] = n_iter - (n_epochs - 1) * epoch_length
         self.nodes_ = nodes
         self.local_counter_ = local_counter
-        self.n_relocated_ = n_relocated
+        self.n_relocated_ = relocated[: n_epochs - 1].copy()
         self.n_dead_ = int(np.count_nonzero(local_counter == 0))
-        self.history_ = qe_sum / counts
+        self.history_ = qe_sum[:n_epochs] / counts
+        self.sample_error_ = np.asarray(watch.errors if watch is not None else [], np.float64)
+        self.converged_ = bool(watch is not None and n_iter < CEILING_PER_NODE * m)
         self.n_iter_ = n_iter
         self.epoch_length_ = epoch_length
         self.n_epochs_ = n_epochs
         self.n_grid_refills_ = int(n_refills[0])
         self.n_lloyd_iter_ = n_lloyd
         log.info(
-            "GNG2D: %d nodes from %d points, %d signals in %d epochs; %d relocations; "
-            "last-epoch QE %.4g",
-            m, len(pts), n_iter, n_epochs, int(n_relocated.sum()), self.history_[-1],
+            "GNG2D: %d nodes from %d points, %d signals in %d epochs%s; %d relocations; last-epoch QE %.4g",
+            m, len(pts), n_iter, n_epochs, " (auto: converged)" if self.converged_ else "",
+            int(self.n_relocated_.sum()), self.history_[-1],
         )
         return self
 
@@ -511,58 +538,6 @@ class GNG2D:
         pts = as_points(points, min_points=1)
         d, _ = query_on_every_core(cKDTree(self.nodes_), pts)
         return float(np.mean(d * d))
-
-
-def _threads(n_jobs: int | None) -> int | None:
-    """Threads of the batch-synchronous mode for ``n_jobs``, or None for serial training.
-
-    The mode follows ``n_jobs`` alone; the thread count (at most numba's, the
-    machine's cores by default) only sets the speed, never the result.
-    """
-    if n_jobs is None or n_jobs == 1:
-        return None
-    most = numba.config.NUMBA_NUM_THREADS
-    return most if n_jobs == -1 else min(int(n_jobs), most)
-
-
-def _in_segments(train: Any, n_iter: int, first_rebuild: int, rebuild: Any, progress: bool) -> None:
-    """``train(t_start, t_stop)`` over ``n_iter`` signals in segments, with a progress bar when asked for.
-
-    The grid is rebuilt (``rebuild()``) at geometrically spaced signal counts
-    from ``first_rebuild`` on: the node distribution changes fastest at the start.
-    """
-    bar = _progress_bar(n_iter, progress)
-    t = 0
-    next_rebuild = first_rebuild
-    try:
-        while t < n_iter:
-            if t >= next_rebuild:
-                rebuild()
-                next_rebuild = 2 * next_rebuild
-            stop = min(n_iter, t + _SEGMENT, next_rebuild)
-            train(t, stop)
-            if bar is not None:
-                bar.update(stop - t)
-            t = stop
-    finally:
-        if bar is not None:
-            bar.close()
-
-
-def _xoshiro_state(rng: np.random.Generator) -> NDArray[np.uint64]:
-    """A fresh xoshiro256** state drawn from ``rng`` (never the all-zero state)."""
-    state = rng.integers(0, np.iinfo(np.uint64).max, size=4, dtype=np.uint64, endpoint=True)
-    if not state.any():
-        state[0] = 1
-    return state
-
-
-def _progress_bar(total: int, enabled: bool):
-    if not enabled:
-        return None
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc="GNG2D training", unit="signal", unit_scale=True)
 
 
 def check_gng_parameters(n_nodes: int, *, count_name: str = "n_nodes", **params: Any) -> None:

@@ -8,6 +8,7 @@ from urbangng._errors import ParameterError
 from urbangng._support import resources
 from urbangng._support.constraints import Choice, Flag, Number, Rule, Seed
 from urbangng._support.validation import check_integer
+from urbangng.gng._budget import CEILING_PER_NODE
 
 __all__ = ["GNG_CONSTRAINTS", "MAX_EPOCHS", "MAX_LLOYD_ITER", "MAX_NODES", "MAX_SIGNALS", "check_gng_values"]
 
@@ -41,7 +42,8 @@ GNG_CONSTRAINTS: dict[str, Any] = {
     "eps_neighbor": Number(float, low=0.0, high=1.0, low_open=True),
     "epoch_length": Number(int, low=1, high=MAX_SIGNALS, none=True,
                            what="a positive integer (signals) up to 2**62, or None"),
-    "n_iter": Number(int, low=1, high=MAX_SIGNALS, none=True, what="a positive integer (signals) up to 2**62, or None"),
+    "n_iter": Number(int, low=1, high=MAX_SIGNALS, none=True, words=("auto",),
+                     what="a positive integer (signals) up to 2**62, 'auto' (until converged) or None"),
     "init": Choice(("spread", "sample", "uniform"), what="'sample', 'spread' or 'uniform'"),
     "schedule": Choice(("constant", "exponential")),
     "final_step_ratio": Number(float, low=0.0, high=1.0, low_open=True),
@@ -76,7 +78,7 @@ def check_gng_values(values: dict[str, Any], count_name: str = "n_nodes") -> Non
     for name, constraint in GNG_CONSTRAINTS.items():
         if name not in ("eps_winner", "eps_neighbor"):
             constraint.check(name, values[name])
-    total = int(n_iter) if n_iter is not None else 3000 * m
+    total = int(n_iter) if n_iter not in (None, "auto") else CEILING_PER_NODE * m
     length = int(epoch_length) if epoch_length is not None else 100 * m
     n_epochs = -(-total // length)
     if n_epochs > MAX_EPOCHS:

@@ -449,7 +449,7 @@ def train_tiled(
             raise DataError(f"tile {t} of {k} has {drawn:,} points of positive weight (its own and its halo's) for "
                             f"{n_train:,} nodes: use fewer tiles, or fewer nodes")
         params = dict(gng_params)
-        if params.get("n_iter") is not None:
+        if params.get("n_iter") not in (None, "auto"):  # "auto": each tile stops when its own nodes settle
             params["n_iter"] = max(n_train, round(params["n_iter"] * n_train / n_nodes))
         per_tile.append({"points": len(own), "halo_points": len(halo), "nodes": int(plan.n_nodes[t]),
                          "trained": n_train})
@@ -537,6 +537,8 @@ def fitted_model(training: TiledTraining, n_nodes: int, *, random_state: Any = N
     model.n_epochs_ = 1
     model.n_grid_refills_ = 0
     model.n_lloyd_iter_ = 0
+    model.sample_error_ = np.empty(0)
+    model.converged_ = False
     model.tiles_ = training
     return model
 

@@ -15,6 +15,7 @@ from scipy.spatial import cKDTree
 
 from urbangng._errors import DataError, ParameterError
 from urbangng._support import resources
+from urbangng._support.progress import staged
 from urbangng._support.signals import query_on_every_core
 from urbangng._support.validation import check_choice, check_layer, check_number
 from urbangng._support.weights import read_weights, weight_spec
@@ -47,6 +48,7 @@ AUTO_CLIP_FACTOR = 2.0
 AUTO_CLIP_NEIGHBOUR = 8
 
 
+@staged("mesh")
 def mesh_from(
     layer: gpd.GeoDataFrame | RoadNetwork,
     *,
