@@ -416,11 +416,19 @@ def _warm_cluster(scheduler: str | None, workers: int | None, retries: int) -> I
     from urbangng.faces.warm import warm
 
     if scheduler is None:
-        warm(if_needed=True)
+        _warm_quietly(lambda: warm(if_needed=True))
     with cluster(scheduler, workers=workers, retries=retries, what="urbangng batch") as client:
         if scheduler is not None:
-            client.run(warm, if_needed=True)
+            _warm_quietly(lambda: client.run(warm, if_needed=True))
         yield client
+
+
+def _warm_quietly(warm_up: Callable[[], Any]) -> None:
+    """Warm the kernels ahead of the cases; a warm-up that fails only costs the cases their compile time."""
+    try:
+        warm_up()
+    except Exception as exc:  # noqa: BLE001 - a case that meets the same fault reports it as its own
+        log.debug("warming the kernels before the batch failed (%s); each case compiles what it needs", exc)
 
 
 def _bar(total: int, progress: bool) -> Any:
