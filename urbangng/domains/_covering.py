@@ -60,6 +60,12 @@ __all__ = ["coverage_graph", "fewest_sites", "best_k_sites"]
 #: Improvements smaller than this share of the total weight are not moves (rounding, not progress).
 _EPS = 1e-12
 
+# The kernels' flags and the "every site" count, typed as NumPy scalars: a plain literal (-1, True) would
+# compile a specialisation of its own for each value it takes (measured: 3 of _swaps, 4 of _move).
+_ALL = np.int64(-1)
+_OPEN, _CLOSE = np.bool_(True), np.bool_(False)
+_RECORD, _NO_RECORD = np.bool_(True), np.bool_(False)
+
 Graph = tuple[NDArray[np.int64], NDArray[np.int32]]
 
 
@@ -303,7 +309,7 @@ def _swaps(g, s, sites, n_sites, limits, scratch, n_journal, record=True):
     local = n_sites >= 0
     for _ in range(max_passes):
         improved = False
-        far = -1 if local else _best_gain(s, sites, -1)
+        far = -1 if local else _best_gain(s, sites, _ALL)
         for a in range(n_sites if local else len(w)):
             i = a if n_sites < 0 else sites[a]
             if not is_open[i] or (record and n_journal > len(journal) - 2):
@@ -311,14 +317,14 @@ def _swaps(g, s, sites, n_sites, limits, scratch, n_journal, record=True):
             arg = _best_swap(i, far, g, s, eps, work)
             if arg >= 0:
                 if record:
-                    n_journal = _move(i, False, g, s, journal, n_journal)
-                    n_journal = _move(arg, True, g, s, journal, n_journal)
+                    n_journal = _move(i, _CLOSE, g, s, journal, n_journal)
+                    n_journal = _move(arg, _OPEN, g, s, journal, n_journal)
                 else:
                     _close(i, g, s)
                     _open(arg, g, s)
                 improved = True
                 if not local:
-                    far = _best_gain(s, sites, -1)
+                    far = _best_gain(s, sites, _ALL)
         if not improved:
             break
     return n_journal
@@ -341,13 +347,13 @@ def _kick(c, g, s, limits, scratch):
     is_open, state = s[0], s[4]
     ring, closed, cands = near
     before = state[0]
-    n_ring = _near(np.array([c]), 1, g, work[0], ring)
-    n_closed, n_journal = 0, 0
+    n_ring = _near(np.array([c]), np.int64(1), g, work[0], ring)
+    n_closed, n_journal = 0, np.int64(0)
     for a in range(n_ring):
         if is_open[ring[a]]:
             closed[n_closed] = ring[a]
             n_closed += 1
-            n_journal = _move(ring[a], False, g, s, journal, n_journal)
+            n_journal = _move(ring[a], _CLOSE, g, s, journal, n_journal)
     if n_closed == 0:  # nothing open near c: the site of least loss of 64 drawn at random moves here
         opened, n_open = s[5], int(state[1])
         j = opened[np.random.randint(n_open)]
@@ -355,19 +361,19 @@ def _kick(c, g, s, limits, scratch):
             q = opened[np.random.randint(n_open)]
             if s[3][q] < s[3][j]:
                 j = q
-        n_journal = _move(j, False, g, s, journal, n_journal)
+        n_journal = _move(j, _CLOSE, g, s, journal, n_journal)
         closed[0] = j
         n_closed = 1
-    first = indices[indptr[c] + np.random.randint(indptr[c + 1] - indptr[c])]
-    n_journal = _move(first, True, g, s, journal, n_journal)
+    first = np.int64(indices[indptr[c] + np.random.randint(indptr[c + 1] - indptr[c])])
+    n_journal = _move(first, _OPEN, g, s, journal, n_journal)
     closed[n_closed] = first
     n_cands = _near(closed, n_closed + 1, g, work[0], cands)
     for _ in range(n_closed - 1):
         j = _best_gain(s, cands, n_cands)
         if j < 0:  # every site around is open
             break
-        n_journal = _move(j, True, g, s, journal, n_journal)
-    n_journal = _swaps(g, s, cands, n_cands, limits, scratch, n_journal)
+        n_journal = _move(j, _OPEN, g, s, journal, n_journal)
+    n_journal = _swaps(g, s, cands, n_cands, limits, scratch, n_journal, _RECORD)
     if state[0] < before - eps:
         _undo(g, s, journal, n_journal)
 
@@ -415,11 +421,11 @@ def _fewest(g, start, target, limits, kicks, seed):
     s, state, scratch = _setup(g, start, seed)
     work, near, _ = scratch
     while state[0] < target:
-        j = _best_gain(s, near[0], -1)
+        j = _best_gain(s, near[0], _ALL)
         if j < 0:  # every site open (a target at the total, short by rounding)
             break
         _open(j, g, s)
-    _swaps(g, s, near[0], -1, limits, scratch, 0, False)
+    _swaps(g, s, near[0], _ALL, limits, scratch, np.int64(0), _NO_RECORD)
     best, n_best = s[0].copy(), state[1]
     # One budget of kicks for the whole descent, so the work grows with the sites, not their square.
     budget = max(kicks[0] * int(state[1]), kicks[1])
@@ -437,10 +443,10 @@ def _fewest(g, start, target, limits, kicks, seed):
             # One fewer than feasible: swaps around the closed site; kicks then win the weight back.
             j = _least_loss(s)
             _close(j, g, s)
-            n_cands = _near(np.array([j]), 1, g, work[0], near[2])
-            _swaps(g, s, near[2], n_cands, limits, scratch, 0, False)
+            n_cands = _near(np.array([j]), np.int64(1), g, work[0], near[2])
+            _swaps(g, s, near[2], n_cands, limits, scratch, np.int64(0), _NO_RECORD)
             continue
-        _kicks(g, s, 1, target, limits, scratch, kick)
+        _kicks(g, s, np.int64(1), target, limits, scratch, kick)
     if state[0] >= target and state[1] < n_best:
         best[:] = s[0]
     return best
@@ -454,10 +460,10 @@ def _best_k(g, start, k, limits, kicks, seed):
     while state[1] > k:
         _close(_least_loss(s), g, s)
     while state[1] < k:
-        _open(_best_gain(s, near[0], -1), g, s)
+        _open(_best_gain(s, near[0], _ALL), g, s)
     if k < len(s[0]):  # with every site open there is nothing to swap
-        _swaps(g, s, near[0], -1, limits, scratch, 0, False)
-        _kicks(g, s, max(kicks[0] * k, kicks[1]), np.inf, limits, scratch)
+        _swaps(g, s, near[0], _ALL, limits, scratch, np.int64(0), _NO_RECORD)
+        _kicks(g, s, np.int64(max(kicks[0] * k, kicks[1])), np.inf, limits, scratch)
     return s[0]
 
 
