@@ -126,6 +126,7 @@ def test_the_command_line_takes_auto_or_a_number_and_refuses_a_word(tmp_path):
     # The command line's default polishes the nodes, so auto stops between its floor and its ceiling.
     signals = int(re.search(r"training:\s+([\d,]+) signals", ok.stdout).group(1).replace(",", ""))
     assert FLOOR_PER_NODE * 40 <= signals <= CEILING_PER_NODE * 40 and "Lloyd iterations after it" in ok.stdout
+    assert ("stopped once the nodes had settled" in ok.stdout) == (signals < CEILING_PER_NODE * 40)
     bad = _cli("simplify", str(src), "-n", "40", "--n-iter", "lots", "-o", str(tmp_path / "b.gpkg"))
     assert bad.returncode != 0
     assert bad.stderr.count("\n") == 1 and "lots" in bad.stderr and "auto" in bad.stderr

@@ -179,6 +179,7 @@ def training_line(model: Any) -> str:
     if tiled is not None:
         return (f"training:    {model.n_iter_:,} signals on {tiled.plan.n_tiles} tiles (halo {tiled.plan.halo_m:,.0f} "
                 f"m; {int(tiled.seam.sum()):,} seam nodes polished), QE {tiled.qe:.4g} m² (urbangng.gng.tiling)")
-    return (f"training:    {model.n_iter_:,} signals in {model.n_epochs_} epochs, last-epoch QE "
+    settled = " (stopped once the nodes had settled: n_iter auto)" if getattr(model, "converged_", False) else ""
+    return (f"training:    {model.n_iter_:,} signals in {model.n_epochs_} epochs{settled}, last-epoch QE "
             f"{model.history_[-1]:.4g} m²"
             + (f"; {model.n_lloyd_iter_} Lloyd iterations after it" if model.n_lloyd_iter_ else ""))
