@@ -70,6 +70,13 @@ def test_the_profile_times_each_stage_nested_under_the_one_it_ran_in():
     assert [(d, n) for d, n, _, _ in profile.rows] == [(0, "study"), (1, "a"), (1, "b")]
     assert all(sec >= 0 and peak > 0 for _, _, sec, peak in profile.rows)
     assert profile.lines()[2].startswith("  a ")
+    # A stage that raised inside one that caught it has no time; the one around it still gets its own.
+    caught = Profile()
+    with listening(caught), stage("outer"):
+        with pytest.raises(ValueError), stage("failed"):
+            raise ValueError("no")
+    assert caught.rows[0][1] == "outer" and caught.rows[0][2] >= 0
+    assert caught.rows[1][1] == "failed" and np.isnan(caught.rows[1][2])
 
 
 @pytest.fixture(scope="module")

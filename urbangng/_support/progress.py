@@ -150,9 +150,14 @@ class Profile:
         if event.event == "start":
             self._open.append((len(self.rows), time.perf_counter()))
             self.rows.append([event.depth, event.stage, float("nan"), float("nan")])
-        elif event.event == "end" and self._open:
-            row, started = self._open.pop()
-            self.rows[row][2:] = [time.perf_counter() - started, peak_memory_mb()]
+        elif event.event == "end":
+            # The innermost open stage of this name and depth: a stage inside it that raised (and was caught)
+            # never ended, and stays without a time.
+            while self._open:
+                row, started = self._open.pop()
+                if self.rows[row][:2] == [event.depth, event.stage]:
+                    self.rows[row][2:] = [time.perf_counter() - started, peak_memory_mb()]
+                    break
 
     def lines(self) -> list[str]:
         """The profile as lines: each stage's wall time and the process's peak memory when it ended."""
