@@ -463,7 +463,7 @@ def _best_k(g, start, k, limits, kicks, seed):
         _open(_best_gain(s, near[0], _ALL), g, s)
     if k < len(s[0]):  # with every site open there is nothing to swap
         _swaps(g, s, near[0], _ALL, limits, scratch, np.int64(0), _NO_RECORD)
-        _kicks(g, s, np.int64(max(kicks[0] * k, kicks[1])), np.inf, limits, scratch)
+        _kicks(g, s, np.int64(max(kicks[0] * k, kicks[1])), np.inf, limits, scratch, np.int64(0))
     return s[0]
 
 

@@ -427,6 +427,10 @@ class GNG2D:
             For unusable points or weights.
         """
         pts, w = self._fit_input(X, y, sample_weight, weights)
+        # The kernels only read the points: always a read-only view, so that they compile once for a mesh's
+        # (read-only) vertices and a caller's own array alike.
+        pts = pts.view()
+        pts.setflags(write=False)
         m = int(self.n_nodes)
         rng = np.random.default_rng(self.random_state)
         # "auto" stops early only before a polish, and only under the constant schedule (a decay needs the length
