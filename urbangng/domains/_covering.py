@@ -292,7 +292,7 @@ def _best_swap(i, far, g, s, eps, work):
 
 
 @njit(cache=True, nogil=True)
-def _swaps(g, s, sites, n_sites, limits, scratch, n_journal, record=True):
+def _swaps(g, s, sites, n_sites, limits, scratch, n_journal, record):
     """Best-improvement swaps of the open sites among ``sites[:n_sites]`` (all when ``n_sites < 0``).
 
     For open ``i``: ``gain[j] + shared - loss[i]`` over the closed ``j``
@@ -388,7 +388,7 @@ def _workspace(n):
 
 
 @njit(cache=True, nogil=True)
-def _kicks(g, s, n_kicks, target, limits, scratch, first=0):
+def _kicks(g, s, n_kicks, target, limits, scratch, first):
     """Up to ``n_kicks`` kicks until the covered weight reaches ``target``.
 
     Around random demand points; every other one an uncovered point, when 32 draws find one.

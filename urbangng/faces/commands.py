@@ -232,12 +232,13 @@ def demo_command(args: argparse.Namespace) -> int:
 
 def warm_command(args: argparse.Namespace) -> int:
     """``urbangng warm``: every compiled kernel compiled once, into numba's cache."""
-    from urbangng.faces.warm import cache_folder, warm
+    from urbangng.faces.warm import warm
+    from urbangng.gng.training import kernel_cache_folder
 
     seconds = warm(if_needed=args.if_needed)
     print(f"warm:        every kernel compiled or found in the cache in {seconds:.1f} s" if seconds else
           "warm:        already warm for this urbangng and numba")
-    print(f"cache:       {cache_folder()} (and beside each module; NUMBA_CACHE_DIR moves it)")
+    print(f"cache:       {kernel_cache_folder()} (and beside each module; NUMBA_CACHE_DIR moves it)")
     return 0
 
 

@@ -20,17 +20,10 @@ import time
 import warnings
 from pathlib import Path
 
-__all__ = ["cache_folder", "warm"]
+__all__ = ["is_warm", "warm"]
 
 #: The stamp's name, in the cache folder of the training kernels.
 STAMP = "urbangng-warm.txt"
-
-
-def cache_folder() -> Path:
-    """Where numba keeps the compiled training kernels (the other kernels' caches sit beside their modules)."""
-    from urbangng.gng.training import kernel_cache_folder
-
-    return kernel_cache_folder()
 
 
 def _stamp_text() -> str:
@@ -50,7 +43,9 @@ def _stamp_text() -> str:
 
 def is_warm() -> bool:
     """Whether :func:`warm` ran for this urbangng and numba, into the cache this process reads."""
-    stamp = cache_folder() / STAMP
+    from urbangng.gng.training import kernel_cache_folder
+
+    stamp = kernel_cache_folder() / STAMP
     return stamp.is_file() and stamp.read_text() == _stamp_text()
 
 
@@ -71,7 +66,9 @@ def warm(*, if_needed: bool = False) -> float:
             _run_everything()
     finally:
         logger.setLevel(level)
-    folder = cache_folder()
+    from urbangng.gng.training import kernel_cache_folder
+
+    folder = kernel_cache_folder()
     try:
         folder.mkdir(parents=True, exist_ok=True)
         (folder / STAMP).write_text(_stamp_text())
