@@ -183,14 +183,17 @@ def check_output_path(path: str | PathLike[str], *, what: str = "output", reserv
         raise OutputExistsError(f"the {what} {str(path)!r} is not a regular file (a pipe, socket or device); "
                                 "choose another path")
     probe = temporary_sibling(path, ".probe")
-    try:
-        fd = os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600)
-        os.close(fd)
-    except OSError as exc:
-        raise ParameterError(f"cannot write in the {what} folder {str(path.parent)!r}: "
-                             f"{describe_os_error(exc)}") from None
-    finally:
-        remove_quietly(probe)
+    # Created and removed with the ending signals held back: a SIGTERM raised between the two (in the finally)
+    # would leave the probe behind in the planner's folder.
+    with deferred_signals():
+        try:
+            fd = os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600)
+            os.close(fd)
+        except OSError as exc:
+            raise ParameterError(f"cannot write in the {what} folder {str(path.parent)!r}: "
+                                 f"{describe_os_error(exc)}") from None
+        finally:
+            remove_quietly(probe)
     if mode is not None and not os.access(path, os.W_OK):
         raise ParameterError(f"the {what} {str(path)!r} is read-only; choose another path or make it writable")
     return path
