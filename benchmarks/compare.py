@@ -10,6 +10,9 @@ measures the result against the original:
 - gng-paper-lloyd: GNG2D with the final Lloyd polish (lloyd_iter=5), the
   paper's reconstruction; gng-constrained: the same nodes, triangulated
   inside the simplified outline (reconstruction="constrained");
+- gng-paper-lloyd-auto, gng-constrained-auto: the same two with the budget
+  by convergence (n_iter="auto", the command line's default) instead of the
+  fixed 3000 * M;
 - kmeans-paper/-planar/-constrained: full k-means (scikit-learn KMeans, k-means++, one
   start) centres through the same reconstructions; skipped when N * M > 2e9
   (one Lloyd pass then costs more than the whole GNG2D run);
@@ -117,6 +120,12 @@ def run_gng_lloyd(mesh, m, method):
     return result.simplified, result.inverted, len(result.nodes)
 
 
+def run_gng_lloyd_auto(mesh, m, method):
+    # The command line's defaults: the budget by convergence, then the polish.
+    result = ug.simplify(mesh, m, random_state=SEED, reconstruction=method, lloyd_iter=5, n_iter="auto")
+    return result.simplified, result.inverted, len(result.nodes)
+
+
 def run_kmeans(mesh, m, method):
     from sklearn.cluster import KMeans
 
@@ -187,6 +196,8 @@ METHODS = {
     "gng-paper-1000": (run_gng_short, "paper", None),
     "gng-paper-lloyd": (run_gng_lloyd, "paper", None),
     "gng-constrained": (run_gng_lloyd, "constrained", None),
+    "gng-paper-lloyd-auto": (run_gng_lloyd_auto, "paper", None),
+    "gng-constrained-auto": (run_gng_lloyd_auto, "constrained", None),
     "kmeans-paper": (run_kmeans, "paper", "sklearn"),
     "kmeans-planar": (run_kmeans, "planar", "sklearn"),
     "kmeans-constrained": (run_kmeans, "constrained", "sklearn"),
@@ -359,7 +370,8 @@ def report() -> None:
     key = list(zip(df.input, df.divisor, strict=True))
     df["qe_vs_kmeans"] = [df.qe.iloc[i] / ref.get(k, np.nan) for i, k in enumerate(key)]
     df["qe_vs_grid"] = [df.qe.iloc[i] / grid_ref.get(k, np.nan) for i, k in enumerate(key)]
-    shown = ["gng-paper", "gng-paper-lloyd", "gng-constrained", "gng-planar", "kmeans-paper", "kmeans-planar",
+    shown = ["gng-paper", "gng-paper-lloyd", "gng-paper-lloyd-auto", "gng-constrained", "gng-constrained-auto",
+             "gng-planar", "kmeans-paper", "kmeans-planar",
              "kmeans-constrained", "minibatch-paper", "grid-paper", "grid-planar", "grid-constrained",
              "random-planar", "quadric"]
     shown = [m for m in shown if m in set(df.method)]

@@ -143,10 +143,11 @@ class GNG2D:
         ``n_jobs`` > 1, whatever the number of threads or cores, but it is not
         the serial result: within a batch a signal does not see the moves of
         the ones before it. Measured: the quantization error stays within
-        0.5% of serial training, but on a two-core virtual machine shared
-        with other work the mode ran slower than serial (every batch waits
-        for both threads); it pays only where cores are idle
-        (benchmarks/README.md).
+        0.5% of serial training, but on the two-core virtual machine of the
+        benchmarks the mode ran slower than serial, idle or not (a batch is
+        searched, then moved: a second pass per signal that a second thread
+        does not win back; benchmarks/README.md). Keep 1 unless a benchmark
+        on your machine shows a gain.
     lloyd_iter : int, default 0
         Exact Lloyd (k-means) iterations after training, an integer from 0
         to 10,000, default 0 (none: the paper's nodes). Each iteration moves
