@@ -98,6 +98,27 @@ def test_refiling_one_node_keeps_every_cell_sorted():
 
 
 @pytest.mark.parametrize("weighted", [False, True])
+def test_a_grid_chosen_by_time_gives_the_nodes_of_a_grid_chosen_by_count(monkeypatch, weighted):
+    # Large node counts have their search grid timed on the running CPU; the grid sets only the speed.
+    rng = np.random.default_rng(9)
+    points = clustered(20_000, seed=9)
+    weights = rng.gamma(2.0, size=len(points)) if weighted else None
+    params = dict(n_iter=60_000, epoch_length=15_000, random_state=5)
+    by_count = GNG2D(300, **params).fit(points, sample_weight=weights)
+    monkeypatch.setattr(_grid, "_CACHE_CELLS", 0)  # every rebuild times its candidates
+    by_time = GNG2D(300, **params).fit(points, sample_weight=weights)
+    # And with whatever the clock says: here a different candidate wins each time.
+    timed = []
+    monkeypatch.setattr(_grid.SearchGrid, "_seconds", lambda self, grid: timed.append(grid) or len(timed) % 3)
+    by_any = GNG2D(300, **params).fit(points, sample_weight=weights)
+    assert len(timed) >= 5 * 3  # five candidates at each of at least three builds
+    for other in (by_time, by_any):
+        np.testing.assert_array_equal(other.nodes_, by_count.nodes_)
+        np.testing.assert_array_equal(other.history_, by_count.history_)
+        np.testing.assert_array_equal(other.n_relocated_, by_count.n_relocated_)
+
+
+@pytest.mark.parametrize("weighted", [False, True])
 def test_spread_start_on_a_subsample_matches_the_reference(weighted):
     # More than 32 points per node: the spread start measures the density on a
     # uniform subsample of them.

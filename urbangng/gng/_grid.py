@@ -2,14 +2,15 @@
 
 The nodes' slots are sorted by cell with a skin, a node refiled only when it
 drifts out of it; :class:`SearchGrid` chooses the grid's resolution by a
-measured probe among a few sizes, preferring those whose cell arrays fit a
-core's L2 cache.
+measured probe among a few sizes: by the search's work while the cell arrays
+are small, by its time on the running CPU once they outgrow a core's cache.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import time
 
 import numpy as np
 from numba import njit
@@ -275,11 +276,14 @@ def nearest_three_many(queries, grid):
 _CELLS_PER_NODE = (0.5, 1.0, 2.0, 4.0, 8.0)
 
 
-#: Grids with more cells than this are tried only when no smaller one is: the
-#: cell starts and hints (8 bytes a cell) are read at random, and once they
-#: outgrow a core's L2 cache (2 MiB here) every row swept is a cache miss.
-#: The probe counts rows and slots, not misses: at 100,000 nodes it preferred 8
-#: cells per node, which trained at half the speed of 1 cell per node.
+#: While every candidate grid has at most this many cells (8 bytes a cell of
+#: starts and hints, read at random: 1 MiB), the probe's count of rows swept
+#: and slots examined chooses. Beyond it, what a cell costs depends on the CPU's
+#: caches more than on the count: at 100,000 nodes the count chose 8 cells per
+#: node, which trained at half the speed of 1 cell per node on a Xeon with 2 MiB
+#: of L2 per core, while on an AMD EPYC with 512 KiB of L2 and 32 MiB of L3, 4
+#: cells per node was 17% faster than 1 (benchmarks/README.md). So the
+#: candidates are then timed on the running CPU, and the fastest is taken.
 _CACHE_CELLS = 1 << 17
 
 
@@ -301,11 +305,13 @@ class SearchGrid:
     """The cell list of the three-nearest search, resized to the nodes it holds.
 
     The resolution is chosen by measurement: for each candidate size the search is
-    run on a fixed sample of signals and the cheapest grid (fewest rows swept and
-    slots examined) wins, among the sizes whose cell arrays fit a core's cache
-    (``_CACHE_CELLS``) when there are any. Clustered cities get the resolution
-    their dense centre needs without a hand-tuned constant. The grid never
-    changes which nodes are found, only how fast.
+    run on a fixed sample of signals and the cheapest grid wins: the fewest rows
+    swept and slots examined while every candidate's cell arrays are small
+    (``_CACHE_CELLS``), the least time on this CPU beyond. Clustered cities get
+    the resolution their dense centre needs without a hand-tuned constant. The
+    grid never changes which nodes are found, only how fast (and how often a node
+    is refiled: ``n_grid_refills_``, a diagnostic, can differ from run to run
+    when the grids are timed).
     """
 
     def __init__(self, points: NDArray[np.float64], prob: NDArray, alias: NDArray) -> None:
@@ -337,14 +343,26 @@ class SearchGrid:
     def rebuild(self, nodes: NDArray[np.float64]) -> None:
         """Choose the cheapest grid for the current nodes and file them in it."""
         m = nodes.shape[0]
+        timed = _CELLS_PER_NODE[-1] * m > _CACHE_CELLS
         best = None
-        sizes = [c for c in _CELLS_PER_NODE if c * m <= _CACHE_CELLS] or [_CELLS_PER_NODE[0]]
-        for per_node in sizes:
+        for per_node in _CELLS_PER_NODE:
             cell, gx, gy = self._geometry(min(per_node * m, _MAX_CELLS))
             grid = new_grid(m, self._lo[0], self._lo[1], cell, gx, gy, _SKIN)
             cost = probe_cost(self._probe, nodes, grid)
+            if timed:
+                cost = self._seconds(grid)
             if best is None or cost < best[0]:
                 best = (cost, grid)
         self.tuple = best[1]
         probe_cost(self._probe[:0], nodes, self.tuple)  # refile in the chosen grid
-        log.debug("search grid %d x %d cells, probe cost %.1f", self.tuple[3], self.tuple[4], best[0])
+        log.debug("search grid %d x %d cells, probe cost %.3g%s", self.tuple[3], self.tuple[4], best[0],
+                  " s" if timed else "")
+
+    def _seconds(self, grid: tuple) -> float:
+        """Time of the training's search at the probe's signals in ``grid`` (filed), the better of two runs."""
+        runs = []
+        for _ in range(2):
+            began = time.perf_counter()
+            nearest_three_many(self._probe, grid)
+            runs.append(time.perf_counter() - began)
+        return min(runs)
