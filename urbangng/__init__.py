@@ -43,6 +43,7 @@ if TYPE_CHECKING:
     from urbangng.gng import GNG2D
     from urbangng.loaders import RoadNetwork, load_barriers, load_buildings, load_parcels, load_roads, read_layer
     from urbangng.loaders.projection import to_metric
+    from urbangng.loaders.region import RegionInfo, convert_region, read_region, region_info
     from urbangng.mesh.layers import check_mesh_parameters, mesh_from
     from urbangng.mesh.triangles import TriangleMesh
     from urbangng.metrics import evaluate, evaluate_meshes
@@ -74,6 +75,10 @@ __all__ = [
     "load_barriers",
     "RoadNetwork",
     "to_metric",
+    "convert_region",
+    "read_region",
+    "region_info",
+    "RegionInfo",
     "write_layers",
     "datasets",
     "UrbanGNGError",
@@ -113,6 +118,10 @@ _LAZY = {
     "load_barriers": "urbangng.loaders",
     "RoadNetwork": "urbangng.loaders",
     "to_metric": "urbangng.loaders.projection",
+    "convert_region": "urbangng.loaders.region",
+    "read_region": "urbangng.loaders.region",
+    "region_info": "urbangng.loaders.region",
+    "RegionInfo": "urbangng.loaders.region",
     "write_layers": "urbangng.output.export",
     "UrbanGNGError": "urbangng._errors",
     "UrbanGNGWarning": "urbangng._errors",

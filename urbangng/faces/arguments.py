@@ -205,6 +205,16 @@ def build_parser(commands: set[str] | None = None) -> argparse.ArgumentParser:
     b.add_argument("--overwrite", action="store_true", help="replace the outputs of cases that changed since "
                    "their last run")
     b.add_argument("--force", action="store_true", help="run the unchanged cases too")
+    c = sub.add_parser("convert", parents=[common], help="stream a large layer (an .osm.pbf extract, a GeoPackage, "
+                       "a FlatGeobuf) into one spatially ordered GeoParquet file, read by the piece")
+    c.add_argument("source", metavar="SOURCE", help="any vector file GDAL reads")
+    c.add_argument("target", metavar="REGION.parquet", help="the GeoParquet file to write")
+    c.add_argument("--layer", help="the source's layer (default: the only one; multipolygons for an .osm.pbf)")
+    c.add_argument("--crs", default="auto", help="the metric CRS to write in (default auto: kept when metric, "
+                   "else the local UTM zone)")
+    c.add_argument("--rows-per-group", type=_positive, default=200_000, metavar="N", help="about how many "
+                   "features a row group (a piece read at once) holds (default 200000)")
+    c.add_argument("--overwrite", action="store_true", help="replace an existing REGION.parquet")
     sub.add_parser("datasets", parents=[common], help="list the bundled city samples and where they are")
     w = sub.add_parser("warm", parents=[common], help="compile every kernel once, so that the first real run is as "
                        "quick as the next (the QGIS plugin and batch do this on first use)")

@@ -242,6 +242,22 @@ def warm_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def convert_command(args: argparse.Namespace) -> int:
+    """``urbangng convert``: a large layer streamed into one spatially ordered GeoParquet file."""
+    from urbangng.loaders.region import convert_region
+
+    start = time.perf_counter()
+    with stage("convert"):
+        info = convert_region(args.source, args.target, layer=args.layer, crs=args.crs,
+                              rows_per_group=args.rows_per_group, overwrite=args.overwrite)
+    x0, y0, x1, y1 = info.bounds
+    groups = len(info.groups)
+    print(f"convert:     {info.n_features:,} features into {info.path} ({groups} row group{'s' * (groups != 1)}, "
+          f"{info.crs.to_string()}, {(x1 - x0) / 1000:.1f} x {(y1 - y0) / 1000:.1f} km) in "
+          f"{time.perf_counter() - start:.1f} s")
+    return 0
+
+
 def datasets_command(args: argparse.Namespace) -> int:
     """``urbangng datasets``: the bundled city samples and where they are."""
     from urbangng import datasets

@@ -44,7 +44,7 @@ import shapely
 
 from urbangng._errors import DataError, ParameterError
 from urbangng.loaders import schemas
-from urbangng.loaders.osm import OSM_LAYERS, osm_tag
+from urbangng.loaders.osm import OSM_LAYERS, osm_layer_of, osm_tag
 from urbangng.loaders.polygons import column_hint, is_osm, polygons, read_source
 from urbangng.loaders.sources import ASSUMED, GIVEN, PARTS, UNKNOWN, BuildingSources, building_sources
 
@@ -180,6 +180,8 @@ def load_buildings(
     raw = read_source(source, layer, osm_layer="multipolygons", encoding=encoding)
     if is_osm(source):
         raw = _osm_buildings(raw, source, layer)
+    elif osm_layer_of(source) is not None:  # an extract's layer read from a converted region
+        raw = _osm_buildings(raw, "the OpenStreetMap region", osm_layer_of(source))
     gdf = polygons(raw, crs=crs, assume_crs=assume_crs, check_crs=check_crs, what="buildings")
     gdf = _without_other_constructions(gdf)
     earlier = {c: gdf[c].copy() for c in ("dwellings_source", "levels_source") if c in gdf.columns}

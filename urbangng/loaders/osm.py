@@ -18,7 +18,7 @@ import tempfile
 import warnings
 from os import PathLike
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -30,7 +30,7 @@ from urbangng._errors import InputFileError
 if TYPE_CHECKING:
     import geopandas as gpd
 
-__all__ = ["OSM_LAYERS", "is_osm_file", "read_osm_layer", "osm_tag"]
+__all__ = ["OSM_LAYERS", "OSM_LAYER_ATTR", "is_osm_file", "osm_layer_of", "read_osm_layer", "osm_tag"]
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +38,16 @@ _OSM_SUFFIXES = (".osm.pbf", ".pbf", ".osm", ".osm.bz2", ".osm.gz")
 
 #: The layers GDAL's OSM driver makes of an extract.
 OSM_LAYERS = ("points", "lines", "multilinestrings", "multipolygons", "other_relations")
+
+
+#: ``GeoDataFrame.attrs`` key naming the OSM layer a frame was read from, when it was (a converted region's).
+OSM_LAYER_ATTR = "urbangng_osm_layer"
+
+
+def osm_layer_of(frame: Any) -> str | None:
+    """The OpenStreetMap layer a GeoDataFrame was read from (a converted region's), or None."""
+    layer = getattr(frame, "attrs", {}).get(OSM_LAYER_ATTR)
+    return layer if isinstance(layer, str) else None
 
 
 def is_osm_file(path: str | PathLike[str]) -> bool:

@@ -1,0 +1,179 @@
+"""A region converted once into spatially ordered GeoParquet, and read back by the piece."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import geopandas as gpd
+import numpy as np
+import pytest
+import shapely
+
+from urbangng import (
+    CRSError,
+    DataError,
+    InputFileError,
+    MissingExtraError,
+    OutputExistsError,
+    ParameterError,
+    convert_region,
+    load_buildings,
+    read_region,
+    region_info,
+)
+from urbangng.datasets import get_path
+from urbangng.loaders.osm import read_osm_layer
+from urbangng.loaders.region import hilbert_index
+
+
+@pytest.fixture(scope="module")
+def footprints(tmp_path_factory):
+    """5,000 building footprints of a national schema's fields, in ETRS89 / UTM 33N, in a random order."""
+    rng = np.random.default_rng(3)
+    n = 5000
+    x = rng.uniform(400_000, 412_000, n)
+    y = rng.uniform(5_550_000, 5_556_000, n)
+    side = rng.uniform(6, 25, n)
+    gdf = gpd.GeoDataFrame({"gml_id": [f"DEBY{k:07d}" for k in range(n)], "storeys": rng.integers(1, 8, n),
+                            "function": rng.choice(["31001_1000", "31001_2000", "31001_1010"], n)},
+                           geometry=shapely.box(x, y, x + side, y + side), crs="EPSG:25833")
+    path = tmp_path_factory.mktemp("region") / "buildings.gpkg"
+    gdf.to_file(path, layer="buildings")
+    return path, gdf
+
+
+def test_every_feature_arrives_once_with_its_fields_and_geometry(footprints, tmp_path):
+    path, gdf = footprints
+    out = tmp_path / "region.parquet"
+    info = convert_region(path, out, rows_per_group=400, batch_rows=700)
+    back = gpd.read_parquet(out)
+    assert info.n_features == len(back) == len(gdf) and back.crs == gdf.crs  # a metric CRS is kept
+    joined = back.set_index("gml_id").loc[gdf.gml_id]
+    assert (joined.storeys.to_numpy() == gdf.storeys.to_numpy()).all()
+    assert (joined.function.to_numpy() == gdf.function.to_numpy()).all()
+    assert shapely.equals_exact(joined.geometry.values, gdf.geometry.values, 0.0).all()
+    assert info.bounds == pytest.approx(tuple(gdf.total_bounds))
+    assert info.geometry_types == ("Polygon",)
+
+
+def test_row_groups_are_compact_pieces_of_the_region(footprints, tmp_path):
+    path, gdf = footprints
+    info = convert_region(path, tmp_path / "region.parquet", rows_per_group=400, batch_rows=700)
+    counts, boxes = info.groups[:, 0], info.groups[:, 1:]
+    assert 10 <= len(counts) <= 16 and counts.sum() == len(gdf)
+    assert counts.max() <= 2 * 400  # runs of the curve of about rows_per_group each (a cell is never split)
+    x0, y0, x1, y1 = info.bounds
+    areas = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
+    # Random order in the source; in the file, each group covers a piece: together about the region once.
+    assert areas.sum() < 2.0 * (x1 - x0) * (y1 - y0)
+
+
+def test_the_footer_alone_says_what_the_region_holds(footprints, tmp_path):
+    path, gdf = footprints
+    out = tmp_path / "region.parquet"
+    convert_region(path, out, rows_per_group=400)
+    info = region_info(out)
+    back = gpd.read_parquet(out)
+    b = back.bounds
+    assert info.n_features == len(back) and info.crs.to_epsg() == 25833
+    assert info.groups[:, 1].min() == b.minx.min() and info.groups[:, 4].max() == b.maxy.max()
+
+
+@pytest.mark.parametrize("window", [(401_000, 5_551_000, 404_000, 5_553_500), (300_000, 0, 300_100, 10),
+                                    (405_000.5, 5_552_000.5, 405_000.5, 5_552_000.5)])
+def test_a_window_reads_exactly_the_features_whose_boxes_meet_it(footprints, tmp_path, window):
+    path, gdf = footprints
+    out = tmp_path / "region.parquet"
+    convert_region(path, out, rows_per_group=400)
+    got = read_region(out, window)
+    b = gdf.bounds
+    want = gdf.gml_id[(b.minx <= window[2]) & (b.maxx >= window[0]) & (b.miny <= window[3]) & (b.maxy >= window[1])]
+    assert sorted(got.gml_id) == sorted(want) and got.crs == gdf.crs
+    assert list(read_region(out, window, columns=["storeys"]).columns) == ["storeys", "geometry"]
+    # The same file through geopandas' own reader, which reads the bbox covering column.
+    assert sorted(gpd.read_parquet(out, bbox=window).gml_id) == sorted(want)
+
+
+def test_an_openstreetmap_extract_is_projected_to_its_utm_zone(tmp_path):
+    source = get_path("helsinki")
+    out = tmp_path / "helsinki.parquet"
+    info = convert_region(source, out, rows_per_group=200, batch_rows=300)
+    raw = read_osm_layer(source, "multipolygons")  # the loaders' reading: open rings repaired, the rest dropped
+    back = gpd.read_parquet(out)
+    assert info.crs.to_epsg() == 32635 and len(back) == len(raw)
+    assert back.area.sum() == pytest.approx(raw.to_crs(32635).area.sum(), rel=1e-9)
+    # Read back by the piece, it is still the extract to the loaders: the same buildings as from the .pbf.
+    assert info.osm_layer == "multipolygons" and region_info(tmp_path / "helsinki.parquet").osm_layer == "multipolygons"
+    whole, from_region = load_buildings(source), load_buildings(read_region(out))
+    assert len(from_region) == len(whole) and from_region.dwellings.sum() == pytest.approx(whole.dwellings.sum())
+
+
+def test_hilbert_index_visits_every_cell_once_and_each_step_is_to_a_neighbour():
+    level = 4
+    i, j = np.meshgrid(np.arange(16), np.arange(16), indexing="ij")
+    d = hilbert_index(i.ravel(), j.ravel(), level)
+    assert sorted(d) == list(range(256))
+    order = np.argsort(d)
+    steps = np.abs(np.diff(i.ravel()[order])) + np.abs(np.diff(j.ravel()[order]))
+    assert (steps == 1).all()
+
+
+def test_an_existing_region_is_kept_unless_overwrite(footprints, tmp_path):
+    path, _ = footprints
+    out = tmp_path / "region.parquet"
+    out.write_bytes(b"a planner's file")
+    with pytest.raises(OutputExistsError, match="overwrite"):
+        convert_region(path, out)
+    assert out.read_bytes() == b"a planner's file"
+    convert_region(path, out, overwrite=True)
+    assert region_info(out).n_features == 5000
+    assert sorted(os.listdir(tmp_path)) == ["region.parquet"]  # no spool, bucket or temporary file left
+
+
+def test_bad_sources_and_arguments_are_named(footprints, tmp_path):
+    path, gdf = footprints
+    out = tmp_path / "region.parquet"
+    corrupt = tmp_path / "corrupt.gpkg"
+    corrupt.write_bytes(b"SQLite format 3\x00" + b"\x00" * 200)
+    with pytest.raises(InputFileError, match="corrupt.gpkg"):
+        convert_region(corrupt, out)
+    with pytest.raises(InputFileError, match="does not exist"):
+        convert_region(tmp_path / "missing.gpkg", out)
+    with pytest.raises(ParameterError, match="no layer 'roads'"):
+        convert_region(path, out, layer="roads")
+    with pytest.raises(ParameterError, match="rows_per_group must be a positive integer"):
+        convert_region(path, out, rows_per_group=0)
+    with pytest.raises(CRSError, match="not a metric"):
+        convert_region(path, out, crs="EPSG:4326")
+    empty = tmp_path / "empty.gpkg"
+    gdf.iloc[:0].to_file(empty, layer="buildings")
+    with pytest.raises(DataError, match="no feature with a geometry"):
+        convert_region(empty, out)
+    with pytest.raises(InputFileError, match="not a GeoParquet file"):
+        region_info(corrupt)
+    convert_region(path, out)
+    with pytest.raises(ParameterError, match="bbox must be"):
+        read_region(out, (1, 1, 0, 0))
+    assert sorted(os.listdir(tmp_path)) == ["corrupt.gpkg", "empty.gpkg", "region.parquet"]
+
+
+def test_the_command_converts_in_one_line_and_refuses_in_one(footprints, tmp_path):
+    path, _ = footprints
+    out = tmp_path / "region.parquet"
+    cmd = [sys.executable, "-m", "urbangng.faces.cli", "convert", str(path), str(out), "--rows-per-group", "1000"]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("convert:     5,000 features into") and "EPSG:25833" in done.stdout
+    again = subprocess.run(cmd, capture_output=True, text=True)
+    assert again.returncode == 2 and "Traceback" not in again.stderr
+    assert again.stderr.strip().splitlines()[-1].startswith("urbangng: error:") and "--overwrite" in again.stderr
+
+
+def test_without_pyarrow_the_extra_is_named(footprints, tmp_path, monkeypatch):
+    path, _ = footprints
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    with pytest.raises(MissingExtraError, match=r"urbangng\[parquet\]"):
+        convert_region(path, tmp_path / "region.parquet")
+    assert not any(tmp_path.iterdir())
