@@ -110,6 +110,15 @@ def test_an_openstreetmap_extract_is_projected_to_its_utm_zone(tmp_path):
     assert len(from_region) == len(whole) and from_region.dwellings.sum() == pytest.approx(whole.dwellings.sum())
 
 
+def test_a_compressed_openstreetmap_extract_is_decompressed_beside_and_removed(tmp_path):
+    source = get_path("west-oakland")
+    assert source.name.endswith(".osm.bz2")
+    info = convert_region(source, tmp_path / "oakland.parquet")
+    assert info.osm_layer == "multipolygons" and info.crs.to_epsg() == 32610  # UTM 10N
+    assert len(load_buildings(read_region(tmp_path / "oakland.parquet"))) == len(load_buildings(source))
+    assert sorted(os.listdir(tmp_path)) == ["oakland.parquet"]
+
+
 def test_hilbert_index_visits_every_cell_once_and_each_step_is_to_a_neighbour():
     level = 4
     i, j = np.meshgrid(np.arange(16), np.arange(16), indexing="ij")

@@ -10,12 +10,14 @@ an hstore string (``"building:levels"=>"5","roof:shape"=>"flat"``).
 from __future__ import annotations
 
 import bz2
+import contextlib
 import gzip
 import logging
 import re
 import shutil
 import tempfile
 import warnings
+from collections.abc import Iterator
 from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -30,7 +32,8 @@ from urbangng._errors import InputFileError
 if TYPE_CHECKING:
     import geopandas as gpd
 
-__all__ = ["OSM_LAYERS", "OSM_LAYER_ATTR", "is_osm_file", "osm_layer_of", "read_osm_layer", "osm_tag"]
+__all__ = ["OSM_LAYERS", "OSM_LAYER_ATTR", "is_osm_file", "osm_layer_of", "osm_tag", "read_osm_layer",
+           "readable_extract"]
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +59,28 @@ def is_osm_file(path: str | PathLike[str]) -> bool:
     return name.endswith(_OSM_SUFFIXES)
 
 
+@contextlib.contextmanager
+def readable_extract(path: Path, folder: Path | None = None) -> Iterator[Path]:
+    """The extract as GDAL reads it: ``path``, or compressed XML (.bz2, .gz) decompressed into a temporary folder.
+
+    The folder (inside ``folder`` when given, else the system's) is removed
+    afterwards, whatever happens.
+    """
+    name = path.name.lower()
+    if not name.endswith((".bz2", ".gz")):
+        yield path
+        return
+    opener = bz2.open if name.endswith(".bz2") else gzip.open
+    with tempfile.TemporaryDirectory(dir=folder, prefix=".urbangng-") as tmp:
+        source = Path(tmp) / "extract.osm"
+        try:
+            with opener(path, "rb") as packed, source.open("wb") as plain:
+                shutil.copyfileobj(packed, plain)
+        except (OSError, EOFError, ValueError) as exc:
+            raise InputFileError(f"cannot decompress {str(path)!r}: {exc}") from None
+        yield source
+
+
 def read_osm_layer(path: str | PathLike[str], layer: str) -> gpd.GeoDataFrame:
     """One GDAL OSM layer of an extract, in EPSG:4326.
 
@@ -66,17 +91,7 @@ def read_osm_layer(path: str | PathLike[str], layer: str) -> gpd.GeoDataFrame:
     path = Path(path)
     if not path.exists():
         raise InputFileError(f"input file {str(path)!r} does not exist")
-    name = path.name.lower()
-    with tempfile.TemporaryDirectory() as tmp:
-        source = path
-        if name.endswith((".bz2", ".gz")):
-            opener = bz2.open if name.endswith(".bz2") else gzip.open
-            source = Path(tmp) / "extract.osm"
-            try:
-                with opener(path, "rb") as packed, source.open("wb") as plain:
-                    shutil.copyfileobj(packed, plain)
-            except (OSError, EOFError, ValueError) as exc:
-                raise InputFileError(f"cannot decompress {str(path)!r}: {exc}") from None
+    with readable_extract(path) as source:
         try:
             with warnings.catch_warnings():
                 # GDAL warns about every unclosed ring of a clipped extract.

@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from urbangng._errors import CRSError, DataError, InputFileError, OutputExistsError, ParameterError, missing_extra
+from urbangng.loaders.osm import is_osm_file, readable_extract
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -162,11 +163,13 @@ def convert_region(source: str | Path, target: str | Path, *, layer: str | None 
     target = check_output_path(target, what="converted region")
     if target.exists() and not overwrite:
         raise OutputExistsError(f"{str(target)!r} exists; pass overwrite=True (--overwrite) to replace it")
-    layer = _source_layer(source, layer)
     spool, final = temporary_sibling(target, ".spool.parquet"), temporary_sibling(target)
     folder = temporary_sibling(target, ".buckets")
     try:
-        found = _spool(source, layer, spool, int(batch_rows))
+        with readable_extract(source, target.parent) as readable:  # compressed OSM XML: decompressed beside
+            layer = _source_layer(readable, source.name, layer)
+            found = _spool(readable, source.name, layer, spool, int(batch_rows))
+        found["osm_layer"] = layer if is_osm_file(source) else None
         target_crs = _target_crs(found["crs"], crs, found["bounds"])
         starts = _groups(spool, found["bounds"], int(rows_per_group))
         folder.mkdir()
@@ -183,23 +186,25 @@ def convert_region(source: str | Path, target: str | Path, *, layer: str | None 
     return info
 
 
-def _source_layer(source: Path, layer: str | None) -> str:
+def _source_layer(source: Path, name: str, layer: str | None) -> str:
     """The layer to read: the one named, an OpenStreetMap extract's multipolygons, or the only one."""
     import pyogrio
 
     try:
-        layers = [str(name) for name, _ in pyogrio.list_layers(source)]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # GDAL's notes on a damaged file: the error says it
+            layers = [str(name) for name, _ in pyogrio.list_layers(source)]
     except Exception as exc:  # GDAL's own errors: a corrupt or unknown file
-        raise InputFileError(f"GDAL cannot read the source {str(source)!r}: {exc}") from None
+        raise InputFileError(f"GDAL cannot read the source {name!r}: {exc}") from None
     if layer is not None:
         if layer not in layers:
-            raise ParameterError(f"the source {source.name!r} has no layer {layer!r}; its layers: "
+            raise ParameterError(f"the source {name!r} has no layer {layer!r}; its layers: "
                                  f"{', '.join(layers)}")
         return layer
     if "multipolygons" in layers and "points" in layers:  # GDAL's OpenStreetMap driver
         return "multipolygons"
     if len(layers) != 1:
-        raise ParameterError(f"the source {source.name!r} has {len(layers)} layers ({', '.join(layers[:8])}); "
+        raise ParameterError(f"the source {name!r} has {len(layers)} layers ({', '.join(layers[:8])}); "
                              "say which to convert with layer= (--layer)")
     return layers[0]
 
@@ -211,7 +216,7 @@ def _geometry_field(schema: pa.Schema) -> str:
     raise DataError("the source layer has no geometry column: only layers with geometries can be converted")
 
 
-def _spool(source: Path, layer: str, spool: Path, batch_rows: int) -> dict[str, Any]:
+def _spool(source: Path, name: str, layer: str, spool: Path, batch_rows: int) -> dict[str, Any]:
     """Pass 1: every feature with a geometry into ``spool``, with its box's centre; the extent, count and CRS."""
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -249,21 +254,18 @@ def _spool(source: Path, layer: str, spool: Path, batch_rows: int) -> dict[str, 
     except (DataError, ParameterError):
         raise
     except Exception as exc:  # GDAL's reading errors
-        raise InputFileError(f"cannot read the layer {layer!r} of {str(source)!r}: {exc}") from None
+        raise InputFileError(f"cannot read the layer {layer!r} of {name!r}: {exc}") from None
     finally:
         if writer is not None:
             writer.close()
     if skipped:
         log.info("skipped %d features whose geometry is missing, unreadable or has a NaN coordinate", skipped)
     if n == 0:
-        raise DataError(f"the layer {layer!r} of {source.name!r} has no feature with a geometry: nothing to convert")
+        raise DataError(f"the layer {layer!r} of {name!r} has no feature with a geometry: nothing to convert")
     if not meta.get("crs"):
-        raise CRSError(f"the layer {layer!r} of {source.name!r} declares no CRS; declare it first "
+        raise CRSError(f"the layer {layer!r} of {name!r} declares no CRS; declare it first "
                        "(ogr2ogr -a_srs EPSG:xxxx fixed.gpkg <source>)")
-    from urbangng.loaders.osm import is_osm_file
-
-    return {"n": n, "crs": meta["crs"], "bounds": (*lo, *hi), "types": types,
-            "osm_layer": layer if is_osm_file(source) else None}
+    return {"n": n, "crs": meta["crs"], "bounds": (*lo, *hi), "types": types}
 
 
 def _target_crs(source_crs: Any, crs: Any, bounds: tuple[float, ...]) -> CRS:
