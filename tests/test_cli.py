@@ -287,6 +287,17 @@ def test_evaluate_geojson_outputs_and_skip_the_measures(bubenec_path, tmp_path, 
     assert "area IoU" in capsys.readouterr().out
 
 
+def test_simplify_to_geoparquet_and_evaluate_it(bubenec_path, tmp_path, capsys):
+    base = tmp_path / "p.parquet"
+    assert main(["simplify", str(bubenec_path), "--layer", "plots", "-n", "40", "-o", str(base), "--with-mesh",
+                 "--seed", "0", "--no-evaluate", "-q"]) == 0
+    assert {"p_nodes.parquet", "p_nodes.qml", "p_mesh_vertices.parquet", "p_triangles.parquet"} <= {
+        p.name for p in tmp_path.iterdir()}
+    capsys.readouterr()
+    assert main(["evaluate", str(base)]) == 0  # read back from the GeoParquet files, the format from the suffix
+    assert "area IoU" in capsys.readouterr().out
+
+
 @pytest.mark.slow
 def test_evaluate_bad_input_is_one_line(bubenec_path, tmp_path):
     result = tmp_path / "r.gpkg"

@@ -1,4 +1,4 @@
-"""Writing layers: GeoPackage and GeoJSON, atomic, never destroying what is there."""
+"""Writing layers: GeoPackage, GeoJSON and GeoParquet, atomic, never destroying what is there."""
 
 from __future__ import annotations
 
@@ -68,6 +68,36 @@ def test_geojson_writes_one_file_per_layer(result, tmp_path):
     with pytest.raises(OutputExistsError, match="out_nodes.geojson"):
         result.to_file(tmp_path / "out.geojson")
     result.to_file(tmp_path / "out.geojson", overwrite=True)
+
+
+def test_geoparquet_writes_one_file_per_layer_with_its_bbox_and_style(result, tmp_path):
+    gpkg = result.to_file(tmp_path / "out.gpkg")[0]
+    paths = result.to_file(tmp_path / "out.parquet")
+    assert sorted(p.rsplit("/", 1)[1] for p in paths) == [
+        "out_edges.parquet", "out_nodes.parquet", "out_triangles.parquet"]
+    for layer in ("nodes", "edges", "triangles"):
+        got, want = gpd.read_parquet(tmp_path / f"out_{layer}.parquet"), gpd.read_file(gpkg, layer=layer)
+        assert got.crs.to_epsg() == UTM33N and list(got.columns) == list(want.columns)
+        assert shapely.equals_exact(got.geometry.values, want.geometry.values, 1e-9).all()
+        assert (tmp_path / f"out_{layer}.qml").exists()  # QGIS's default style beside the file
+    # GeoParquet 1.1 with the bbox covering column: a window is read without decoding the rest.
+    x, y = result.nodes[0]
+    assert len(gpd.read_parquet(tmp_path / "out_nodes.parquet", bbox=(x, y, x, y))) >= 1
+    with pytest.raises(OutputExistsError, match="out_nodes.parquet"):
+        result.to_file(tmp_path / "out.parquet")
+    result.to_file(tmp_path / "out.parquet", overwrite=True)
+    assert not list(tmp_path.glob(".*tmp*")), "no temporary file may remain"
+
+
+def test_geoparquet_without_pyarrow_names_the_extra_and_writes_nothing(result, tmp_path, monkeypatch):
+    import sys
+
+    from urbangng import MissingExtraError
+
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    with pytest.raises(MissingExtraError, match=r"urbangng\[parquet\]"):
+        result.to_file(tmp_path / "out.parquet")
+    assert not list(tmp_path.iterdir())
 
 
 def test_a_file_that_is_not_a_geopackage_is_left_alone(result, tmp_path):

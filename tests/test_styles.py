@@ -11,6 +11,12 @@ import pytest
 import shapely
 from conftest import UTM33N
 
+# Each planning use registers its layers' styles when its domain module is imported (as a run imports it):
+# this file reads those styles, so it imports them itself rather than rely on another test having done so.
+import urbangng.domains.acupuncture
+import urbangng.domains.bikepaths
+import urbangng.domains.density
+import urbangng.domains.wifi  # noqa: F401
 from urbangng import write_layers
 from urbangng.output.styles import RULES, qml
 

@@ -156,7 +156,8 @@ def _add_analysis(parser: argparse.ArgumentParser, analysis: Analysis) -> None:
         _add_parameter(groups[_GROUPS[p.group]], p, analysis)
     out = parser.add_argument_group("output")
     out.add_argument("-o", "--output", required=True, metavar="OUTPUT", help=".gpkg file, or GeoJSON base name")
-    out.add_argument("--format", choices=["gpkg", "geojson"], help="output format (default: from OUTPUT's suffix)")
+    out.add_argument("--format", choices=["gpkg", "geojson", "parquet"], help="output format (default: from "
+                     "OUTPUT's suffix; geojson and parquet: one file per layer, OUTPUT_<layer>.<suffix>)")
     out.add_argument("--overwrite", action="store_true", help="replace existing output layers or files")
     out.add_argument("--seed", type=_seed, help="random seed (same seed, same output)")
 
@@ -185,7 +186,8 @@ def build_parser(commands: set[str] | None = None) -> argparse.ArgumentParser:
     e = sub.add_parser("evaluate", parents=[common], help="quality measures of a written simplification against "
                        "its input mesh")
     e.add_argument("result", metavar="RESULT", help="output of `urbangng simplify` (.gpkg or GeoJSON base name)")
-    e.add_argument("--format", choices=["gpkg", "geojson"], help="format of RESULT (default: from its suffix)")
+    e.add_argument("--format", choices=["gpkg", "geojson", "parquet"], help="format of RESULT (default: from its "
+                   "suffix)")
     e.add_argument("--original", metavar="MESH", help="the input mesh as `urbangng mesh` wrote it (default: the "
                    "mesh_* layers of RESULT, written by `simplify --with-mesh`)")
     r = sub.add_parser("run", parents=[common], help="run a case study (TOML): every analysis into one GeoPackage, "

@@ -35,14 +35,16 @@ def layer_source(path: str | PathLike[str], layer: str, *, driver: str | None = 
 
     A GeoPackage holds every layer; a GeoJSON output ``out.geojson`` (or base
     name ``out`` with ``driver="geojson"``) is one file per layer,
-    ``out_<layer>.geojson``, beside it.
+    ``out_<layer>.geojson``, beside it, and so is a GeoParquet one
+    (``out_<layer>.parquet``).
     """
-    from urbangng.output.export import driver_for, geojson_files
+    from urbangng.output.export import driver_for, layer_files
 
     path = Path(path)
-    if driver_for(path, driver) == "GPKG":
+    fmt = driver_for(path, driver)
+    if fmt == "GPKG":
         return path, layer
-    return geojson_files([layer], path)[layer], None
+    return layer_files([layer], path, fmt)[layer], None
 
 
 def read_mesh(
@@ -66,7 +68,7 @@ def read_mesh(
         simplify --with-mesh`` keeps beside its result.
     triangles : str
         Polygon layer with vertex ids ``a``, ``b``, ``c``.
-    driver : {"gpkg", "geojson"}, optional
+    driver : {"gpkg", "geojson", "parquet"}, optional
         The format, when the suffix of ``path`` does not tell.
     outline_vertices : str, optional
         Point layer with ``vertex_id`` holding the mesh's vertices after the

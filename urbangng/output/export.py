@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 
 import pyogrio
 
-from urbangng._errors import OutputExistsError, ParameterError, UrbanGNGError
+from urbangng._errors import OutputExistsError, ParameterError, UrbanGNGError, missing_extra
 from urbangng._support.safefiles import (
     NO_HARD_LINKS,
     as_write_error,
@@ -53,11 +53,13 @@ from urbangng.output import geopackage
 if TYPE_CHECKING:
     import geopandas as gpd
 
-__all__ = ["write_layers", "check_writable", "driver_for", "geojson_files"]
+__all__ = ["write_layers", "check_writable", "driver_for", "geojson_files", "layer_files"]
 
 log = logging.getLogger(__name__)
 
-_DRIVERS = {".gpkg": "GPKG", ".geojson": "GeoJSON", ".json": "GeoJSON"}
+_DRIVERS = {".gpkg": "GPKG", ".geojson": "GeoJSON", ".json": "GeoJSON", ".parquet": "Parquet"}
+#: The suffix of each file of a format written one file per layer.
+_LAYER_SUFFIX = {"GeoJSON": ".geojson", "Parquet": ".parquet"}
 
 
 #: The GeoPackage version urbangng creates files in. GDAL 3.6 (QGIS 3.22 to 3.28 as packaged, e.g. Debian 12)
@@ -65,11 +67,11 @@ _DRIVERS = {".gpkg": "GPKG", ".geojson": "GeoJSON", ".json": "GeoJSON"}
 GPKG_VERSION = "1.3"
 
 def driver_for(path: str | PathLike[str], driver: str | None = None) -> str:
-    """The OGR driver for ``path``: ``"GPKG"`` or ``"GeoJSON"``, from ``driver`` or the suffix."""
+    """The format of ``path``, ``"GPKG"``, ``"GeoJSON"`` or ``"Parquet"`` (GeoParquet): ``driver``, or the suffix."""
     if driver is not None:
-        names = {"gpkg": "GPKG", "geojson": "GeoJSON"}
+        names = {"gpkg": "GPKG", "geojson": "GeoJSON", "parquet": "Parquet"}
         if driver.lower() not in names:
-            raise ParameterError(f"driver must be 'GPKG' or 'GeoJSON', got {driver!r}")
+            raise ParameterError(f"driver must be 'GPKG', 'GeoJSON' or 'Parquet', got {driver!r}")
         implied = _DRIVERS.get(Path(path).suffix.lower())
         if implied is not None and implied != names[driver.lower()]:
             raise ParameterError(
@@ -81,7 +83,7 @@ def driver_for(path: str | PathLike[str], driver: str | None = None) -> str:
     if suffix not in _DRIVERS:
         raise ParameterError(
             f"cannot tell the format of {str(path)!r} from its suffix {suffix!r}: "
-            "use .gpkg (GeoPackage) or .geojson, or name the format"
+            "use .gpkg (GeoPackage), .geojson or .parquet (GeoParquet), or name the format"
         )
     return _DRIVERS[suffix]
 
@@ -97,16 +99,19 @@ def write_layers(
     study: str | None = None,
     sidecar_check: Callable[[], None] | None = None,
 ) -> list[str]:
-    """Write named layers to one GeoPackage, or to one GeoJSON file per layer.
+    """Write named layers to one GeoPackage, or to one GeoJSON or GeoParquet file per layer.
 
     Parameters
     ----------
     layers : mapping of str to GeoDataFrame
         Layer name -> layer.
     path : path-like
-        A ``.gpkg`` file; or, for GeoJSON, the base name: layer ``nodes`` of
-        ``out.geojson`` is written to ``out_nodes.geojson`` beside it.
-    driver : {"GPKG", "GeoJSON"}, optional
+        A ``.gpkg`` file; or, for GeoJSON and GeoParquet, the base name:
+        layer ``nodes`` of ``out.geojson`` is written to ``out_nodes.geojson``
+        beside it (of ``out.parquet``, to ``out_nodes.parquet``: GeoParquet
+        1.1 with its bbox covering column, which needs pyarrow, the
+        ``parquet`` extra). Each file has its QGIS style beside it (``.qml``).
+    driver : {"GPKG", "GeoJSON", "Parquet"}, optional
         Format; by default from the suffix of ``path``.
     overwrite : bool, default False
         Replace layers that urbangng wrote before (GeoPackage) or files
@@ -164,7 +169,7 @@ def write_layers(
         if fmt == "GPKG":
             return [_write_geopackage(layers, path, overwrite=overwrite, timeout=lock_timeout, texts=texts,
                                       study=study, check=sidecar_check)]
-        return _write_geojson(layers, path, texts, check=sidecar_check)
+        return _write_files(layers, path, texts, fmt, check=sidecar_check)
 
 
 def check_writable(
@@ -182,7 +187,7 @@ def check_writable(
     read-only folder, a name too long for the file system, a folder or FIFO at
     the path, a file that is not a GeoPackage, layers that exist or that
     urbangng did not write. Nothing at the path is changed. Returns the driver
-    (``"GPKG"`` or ``"GeoJSON"``).
+    (``"GPKG"``, ``"GeoJSON"`` or ``"Parquet"``).
     """
     path = Path(path)
     fmt = _check_paths(layer_names, path, driver=driver, overwrite=overwrite)
@@ -203,7 +208,7 @@ def _check_paths(layer_names: list[str], path: Path, *, driver: str | None, over
         if path.exists() and not geopackage.is_geopackage(path):
             raise OutputExistsError(f"{str(path)!r} exists and is not a GeoPackage; choose another output path")
     else:
-        targets = geojson_files(layer_names, path).values()
+        targets = layer_files(layer_names, path, fmt).values()
         for target in targets:
             check_output_path(target)
             check_output_path(target.with_suffix(".qml"))
@@ -229,9 +234,25 @@ def geojson_files(layer_names: list[str], path: str | PathLike[str]) -> dict[str
     >>> geojson_files(["nodes"], "results/out.geojson")["nodes"].as_posix()
     'results/out_nodes.geojson'
     """
+    return layer_files(layer_names, path, "GeoJSON")
+
+
+def layer_files(layer_names: list[str], path: str | PathLike[str], fmt: str) -> dict[str, Path]:
+    """The file of each layer of a GeoJSON or GeoParquet output, ``out_<layer>.<suffix>`` beside ``path``.
+
+    ``path`` is ``out.geojson`` / ``out.json`` / ``out.parquet`` or the base name ``out``.
+
+    Examples
+    --------
+    >>> from urbangng.output.export import layer_files
+    >>> layer_files(["nodes"], "results/out.parquet", "Parquet")["nodes"].as_posix()
+    'results/out_nodes.parquet'
+    """
     path = Path(path)
-    stem = path.stem if path.suffix.lower() in (".geojson", ".json") else path.name
-    return {name: path.with_name(f"{stem}_{name}.geojson") for name in layer_names}
+    suffix = _LAYER_SUFFIX[fmt]
+    own = (".geojson", ".json") if fmt == "GeoJSON" else (suffix,)
+    stem = path.stem if path.suffix.lower() in own else path.name
+    return {name: path.with_name(f"{stem}_{name}{suffix}") for name in layer_names}
 
 
 def _write_quietly(gdf: gpd.GeoDataFrame, path: Path, **kwargs) -> None:
@@ -367,22 +388,34 @@ def _write_styles(gpkg: Path, layers: Mapping[str, gpd.GeoDataFrame]) -> None:
         _write_quietly(pd.DataFrame(rows, columns=list(_STYLE_COLUMNS)), gpkg, layer="layer_styles", driver="GPKG")
 
 
-def _write_geojson(layers: Mapping[str, gpd.GeoDataFrame], path: Path, texts: Mapping[Path, str],
-                   check: Callable[[], None] | None = None) -> list[str]:
+def _write_parquet(gdf: gpd.GeoDataFrame, path: Path) -> None:
+    """One layer as GeoParquet 1.1, with its bbox covering column (geopandas through pyarrow)."""
+    try:
+        import pyarrow.parquet  # noqa: F401
+    except ImportError as exc:
+        raise missing_extra("a GeoParquet output", "parquet", "pyarrow", str(exc)) from None
+    gdf.to_parquet(path, index=False, schema_version="1.1.0", write_covering_bbox=True)
+
+
+def _write_files(layers: Mapping[str, gpd.GeoDataFrame], path: Path, texts: Mapping[Path, str], fmt: str,
+                 check: Callable[[], None] | None = None) -> list[str]:
+    """One file per layer (GeoJSON or GeoParquet), each with its style beside it, all or nothing."""
     from urbangng.output.styles import qml
 
-    targets = geojson_files(list(layers), path)
+    targets = layer_files(list(layers), path, fmt)
     moves: list[tuple[Path, Path]] = []
     stale: list[Path] = []
     try:
         for name, gdf in layers.items():
             tmp = temporary_sibling(targets[name])
             moves.append((tmp, targets[name]))
-            # The layer's name inside the file is the file's own, not the temporary one: same input, same bytes.
-            _write_quietly(gdf, tmp, driver="GeoJSON", layer=targets[name].stem)
+            if fmt == "Parquet":
+                _write_parquet(gdf, tmp)
+            else:  # the layer's name inside the file is the file's own, not the temporary one: same bytes
+                _write_quietly(gdf, tmp, driver="GeoJSON", layer=targets[name].stem)
             style = qml(name, gdf)
             sidecar = targets[name].with_suffix(".qml")
-            if style is not None:  # QGIS loads <name>.qml beside <name>.geojson as its default style
+            if style is not None:  # QGIS loads <name>.qml beside <name>.geojson (.parquet) as its default style
                 moves.append((temporary_sibling(sidecar), sidecar))
                 moves[-1][0].write_text(style, encoding="utf-8")
             elif sidecar.exists():
@@ -395,7 +428,7 @@ def _write_geojson(layers: Mapping[str, gpd.GeoDataFrame], path: Path, texts: Ma
     except BaseException as exc:
         if isinstance(exc, (UrbanGNGError, KeyboardInterrupt, SystemExit)):
             raise
-        raise UrbanGNGError(f"could not write GeoJSON beside {str(path)!r}: {write_reason(exc, path.parent)}; "
+        raise UrbanGNGError(f"could not write {fmt} beside {str(path)!r}: {write_reason(exc, path.parent)}; "
                             "nothing was changed") from exc
     finally:
         remove_quietly(*(tmp for tmp, _ in moves))
