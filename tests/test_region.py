@@ -24,8 +24,8 @@ from urbangng import (
     region_info,
 )
 from urbangng.datasets import get_path
+from urbangng.loaders.conversion import hilbert_index
 from urbangng.loaders.osm import read_osm_layer
-from urbangng.loaders.region import hilbert_index
 
 
 @pytest.fixture(scope="module")
@@ -186,3 +186,62 @@ def test_without_pyarrow_the_extra_is_named(footprints, tmp_path, monkeypatch):
     with pytest.raises(MissingExtraError, match=r"urbangng\[parquet\]"):
         convert_region(path, tmp_path / "region.parquet")
     assert not any(tmp_path.iterdir())
+
+
+def test_many_runs_are_routed_in_waves_and_a_crowded_cell_is_sliced(tmp_path):
+    rng = np.random.default_rng(5)
+    n = 6000
+    x, y = rng.uniform(0, 5000, n), rng.uniform(0, 5000, n)
+    x[:2500], y[:2500] = 1234.5, 2345.5  # a quarter of the layer on one point: one cell of the grid
+    gdf = gpd.GeoDataFrame({"uid": np.arange(n)}, geometry=shapely.points(x, y), crs="EPSG:25833")
+    path = tmp_path / "points.gpkg"
+    gdf.to_file(path, layer="points")
+    info = convert_region(path, tmp_path / "r.parquet", rows_per_group=20, batch_rows=1000)
+    back = gpd.read_parquet(tmp_path / "r.parquet")
+    assert sorted(back.uid) == list(range(n))  # every feature once, through several waves of open buckets
+    assert len(info.groups) > 64 and info.groups[:, 0].max() <= 2 * 20
+
+
+def test_source_columns_named_like_the_files_own_are_kept_under_another_name(tmp_path):
+    gdf = gpd.GeoDataFrame({"bbox": ["a", "b", "c"], "__urbangng_key": [1, 2, 3]},
+                           geometry=shapely.points([0, 10, 20], [0, 5, 9]), crs="EPSG:25833")
+    path = tmp_path / "odd.gpkg"
+    gdf.to_file(path, layer="odd")
+    convert_region(path, tmp_path / "r.parquet")
+    back = read_region(tmp_path / "r.parquet")
+    assert sorted(back.bbox_source) == ["a", "b", "c"] and sorted(back["__urbangng_key_source"]) == [1, 2, 3]
+    assert len(gpd.read_parquet(tmp_path / "r.parquet")) == 3
+
+
+def test_other_writers_geoparquet_is_read_when_it_has_a_covering_and_named_when_not(footprints, tmp_path):
+    _, gdf = footprints
+    covered, bare = tmp_path / "covered.parquet", tmp_path / "bare.parquet"
+    gdf.to_parquet(covered, write_covering_bbox=True, row_group_size=1000)
+    gdf.to_parquet(bare)
+    info = region_info(covered)
+    assert info.n_features == len(gdf) and len(info.groups) == 5 and info.crs.to_epsg() == 25833
+    window = (401_000, 5_551_000, 402_000, 5_552_000)
+    b = gdf.bounds
+    want = (b.minx <= window[2]) & (b.maxx >= window[0]) & (b.miny <= window[3]) & (b.maxy >= window[1])
+    assert sorted(read_region(covered, window).gml_id) == sorted(gdf.gml_id[want])
+    with pytest.raises(InputFileError, match="no bbox covering column"):
+        region_info(bare)
+    gdf.iloc[:0].to_parquet(tmp_path / "empty.parquet", write_covering_bbox=True)
+    assert region_info(tmp_path / "empty.parquet").n_features == 0
+    assert len(read_region(tmp_path / "empty.parquet", window)) == 0
+
+
+def test_bad_windows_columns_and_a_source_without_crs_are_named(footprints, tmp_path):
+    path, gdf = footprints
+    out = tmp_path / "region.parquet"
+    convert_region(path, out)
+    for window in ("abcd", 5, (0, 0, 1), (0, 0, np.nan, 1)):
+        with pytest.raises(ParameterError, match="bbox must be"):
+            read_region(out, window)
+    with pytest.raises(ParameterError, match="not in it: \\['nope'\\]"):
+        read_region(out, columns=["nope"])
+    bare = tmp_path / "nocrs.gpkg"
+    gdf.set_crs(None, allow_override=True).iloc[:10].to_file(bare, layer="b")
+    with pytest.raises(CRSError, match="declares no CRS"):
+        convert_region(bare, tmp_path / "nocrs.parquet")
+    assert not (tmp_path / "nocrs.parquet").exists()

@@ -42,8 +42,9 @@ if TYPE_CHECKING:
     )
     from urbangng.gng import GNG2D
     from urbangng.loaders import RoadNetwork, load_barriers, load_buildings, load_parcels, load_roads, read_layer
+    from urbangng.loaders.conversion import convert_region
     from urbangng.loaders.projection import to_metric
-    from urbangng.loaders.region import RegionInfo, convert_region, read_region, region_info
+    from urbangng.loaders.region import RegionInfo, read_region, region_info
     from urbangng.mesh.layers import check_mesh_parameters, mesh_from
     from urbangng.mesh.triangles import TriangleMesh
     from urbangng.metrics import evaluate, evaluate_meshes
@@ -118,7 +119,7 @@ _LAZY = {
     "load_barriers": "urbangng.loaders",
     "RoadNetwork": "urbangng.loaders",
     "to_metric": "urbangng.loaders.projection",
-    "convert_region": "urbangng.loaders.region",
+    "convert_region": "urbangng.loaders.conversion",
     "read_region": "urbangng.loaders.region",
     "region_info": "urbangng.loaders.region",
     "RegionInfo": "urbangng.loaders.region",

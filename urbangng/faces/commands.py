@@ -244,7 +244,7 @@ def warm_command(args: argparse.Namespace) -> int:
 
 def convert_command(args: argparse.Namespace) -> int:
     """``urbangng convert``: a large layer streamed into one spatially ordered GeoParquet file."""
-    from urbangng.loaders.region import convert_region
+    from urbangng.loaders.conversion import convert_region
 
     start = time.perf_counter()
     with stage("convert"):

@@ -208,6 +208,8 @@ def _check_paths(layer_names: list[str], path: Path, *, driver: str | None, over
         if path.exists() and not geopackage.is_geopackage(path):
             raise OutputExistsError(f"{str(path)!r} exists and is not a GeoPackage; choose another output path")
     else:
+        if fmt == "Parquet":
+            _require_pyarrow()
         targets = layer_files(layer_names, path, fmt).values()
         for target in targets:
             check_output_path(target)
@@ -388,12 +390,16 @@ def _write_styles(gpkg: Path, layers: Mapping[str, gpd.GeoDataFrame]) -> None:
         _write_quietly(pd.DataFrame(rows, columns=list(_STYLE_COLUMNS)), gpkg, layer="layer_styles", driver="GPKG")
 
 
-def _write_parquet(gdf: gpd.GeoDataFrame, path: Path) -> None:
-    """One layer as GeoParquet 1.1, with its bbox covering column (geopandas through pyarrow)."""
+def _require_pyarrow() -> None:
     try:
         import pyarrow.parquet  # noqa: F401
     except ImportError as exc:
         raise missing_extra("a GeoParquet output", "parquet", "pyarrow", str(exc)) from None
+
+
+def _write_parquet(gdf: gpd.GeoDataFrame, path: Path) -> None:
+    """One layer as GeoParquet 1.1, with its bbox covering column (geopandas through pyarrow)."""
+    _require_pyarrow()
     gdf.to_parquet(path, index=False, schema_version="1.1.0", write_covering_bbox=True)
 
 
