@@ -245,3 +245,28 @@ def test_bad_windows_columns_and_a_source_without_crs_are_named(footprints, tmp_
     with pytest.raises(CRSError, match="declares no CRS"):
         convert_region(bare, tmp_path / "nocrs.parquet")
     assert not (tmp_path / "nocrs.parquet").exists()
+
+
+def test_a_sigterm_mid_conversion_leaves_nothing_behind(footprints, tmp_path):
+    path, _ = footprints
+    out = tmp_path / "region.parquet"
+    # The signal arrives in the last pass, when the spool, the buckets and the temporary target all exist.
+    child = (
+        "import os, signal, sys, time\n"
+        "from urbangng.loaders import conversion\n"
+        "real = conversion._write\n"
+        "def write(*args):\n"
+        "    os.kill(os.getpid(), signal.SIGTERM)\n"
+        "    time.sleep(5)\n"
+        "    real(*args)\n"
+        "conversion._write = write\n"
+        "try:\n"
+        "    conversion.convert_region(sys.argv[1], sys.argv[2], rows_per_group=500)\n"
+        "except BaseException as exc:\n"
+        "    print(type(exc).__name__)\n"
+        "    sys.exit(3)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", child, str(path), str(out)], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 3 and done.stdout.strip() == "Terminated", done.stderr
+    assert list(tmp_path.iterdir()) == []

@@ -29,6 +29,7 @@ temporary name and renamed; an existing file is replaced only with
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -42,6 +43,7 @@ from numpy.typing import NDArray
 
 from urbangng._errors import CRSError, DataError, InputFileError, OutputExistsError, ParameterError, UrbanGNGError
 from urbangng._support.safefiles import as_write_error
+from urbangng._support.signals import signals_as_exceptions
 from urbangng.loaders.osm import is_osm_file, readable_extract
 from urbangng.loaders.region import BBOX_FIELDS, RegionInfo, region_info, require_pyarrow
 
@@ -131,7 +133,10 @@ def convert_region(source: str | Path, target: str | Path, *, layer: str | None 
         raise OutputExistsError(f"{str(target)!r} exists; pass overwrite=True (--overwrite) to replace it")
     spool, final = temporary_sibling(target, ".spool.parquet"), temporary_sibling(target)
     folder = temporary_sibling(target, ".buckets")
-    try:
+    # SIGTERM and SIGHUP end the conversion as Ctrl-C does: through the finally, which removes every temporary.
+    with signals_as_exceptions(), contextlib.ExitStack() as cleanup:
+        cleanup.callback(shutil.rmtree, folder, ignore_errors=True)
+        cleanup.callback(remove_quietly, spool, final)
         with readable_extract(source, target.parent) as readable:  # compressed OSM XML: decompressed beside
             layer = _source_layer(readable, source.name, layer)
             found = _spool(readable, source.name, layer, spool, int(batch_rows))
@@ -143,9 +148,6 @@ def convert_region(source: str | Path, target: str | Path, *, layer: str | None 
         remove_quietly(spool)
         _write(buckets, final, found, target_crs, int(rows_per_group))
         replace_together([(final, target)])
-    finally:
-        remove_quietly(spool, final)
-        shutil.rmtree(folder, ignore_errors=True)
     info = region_info(target)
     log.info("converted %s (%s) into %s: %d features in %d row group(s), %s", source.name, layer, target.name,
              info.n_features, len(info.groups), info.crs.to_string())
