@@ -114,6 +114,9 @@ def convert_region(source: str | Path, target: str | Path, *, layer: str | None 
         The layer has no feature with a geometry.
     CRSError
         The source has no CRS, or the target CRS is not metric.
+    UrbanGNGError
+        The target's folder ran out of space or refused a write (the message
+        says which); nothing is left behind.
     """
     from urbangng._support.safefiles import (
         check_input_path,
@@ -133,7 +136,7 @@ def convert_region(source: str | Path, target: str | Path, *, layer: str | None 
         raise OutputExistsError(f"{str(target)!r} exists; pass overwrite=True (--overwrite) to replace it")
     spool, final = temporary_sibling(target, ".spool.parquet"), temporary_sibling(target)
     folder = temporary_sibling(target, ".buckets")
-    # SIGTERM and SIGHUP end the conversion as Ctrl-C does: through the finally, which removes every temporary.
+    # SIGTERM and SIGHUP end the conversion as Ctrl-C does, through the cleanup that removes every temporary.
     with signals_as_exceptions(), contextlib.ExitStack() as cleanup:
         cleanup.callback(shutil.rmtree, folder, ignore_errors=True)
         cleanup.callback(remove_quietly, spool, final)
