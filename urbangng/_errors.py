@@ -13,6 +13,7 @@ __all__ = [
     "ParameterError",
     "MissingExtraError",
     "missing_extra",
+    "require_extra",
     "DataError",
     "CRSError",
     "InputFileError",
@@ -97,6 +98,16 @@ def missing_extra(what: str, extra: str, packages: str, detail: str = "") -> Mis
     """The error for ``what`` needing ``packages``, installed by ``pip install "urbangng[extra]"``."""
     said = f" ({detail})" if detail else ""
     return MissingExtraError(f"{what} needs {packages}: install it with pip install \"urbangng[{extra}]\"{said}")
+
+
+def require_extra(module: str, what: str, extra: str, packages: str) -> None:
+    """Raise :func:`missing_extra`'s error unless ``module`` (installed by ``urbangng[extra]``) imports."""
+    import importlib
+
+    try:
+        importlib.import_module(module)
+    except ImportError as exc:
+        raise missing_extra(what, extra, packages, str(exc)) from None
 
 
 class UrbanGNGWarning(UserWarning):

@@ -348,9 +348,11 @@ class SearchGrid:
         for per_node in _CELLS_PER_NODE:
             cell, gx, gy = self._geometry(min(per_node * m, _MAX_CELLS))
             grid = new_grid(m, self._lo[0], self._lo[1], cell, gx, gy, _SKIN)
-            cost = probe_cost(self._probe, nodes, grid)
-            if timed:
+            if timed:  # filed, then timed: the count of rows and slots is not what decides here
+                probe_cost(self._probe[:0], nodes, grid)
                 cost = self._seconds(grid)
+            else:
+                cost = probe_cost(self._probe, nodes, grid)
             if best is None or cost < best[0]:
                 best = (cost, grid)
         self.tuple = best[1]

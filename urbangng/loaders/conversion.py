@@ -41,11 +41,19 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from urbangng._errors import CRSError, DataError, InputFileError, OutputExistsError, ParameterError, UrbanGNGError
+from urbangng._errors import (
+    CRSError,
+    DataError,
+    InputFileError,
+    OutputExistsError,
+    ParameterError,
+    UrbanGNGError,
+    require_extra,
+)
 from urbangng._support.safefiles import as_write_error
 from urbangng._support.signals import signals_as_exceptions
 from urbangng.loaders.osm import is_osm_file, readable_extract
-from urbangng.loaders.region import BBOX_FIELDS, RegionInfo, region_info, require_pyarrow
+from urbangng.loaders.region import BBOX_FIELDS, RegionInfo, region_info
 
 if TYPE_CHECKING:
     import pyarrow as pa
@@ -126,7 +134,7 @@ def convert_region(source: str | Path, target: str | Path, *, layer: str | None 
         temporary_sibling,
     )
 
-    require_pyarrow("converting a region to GeoParquet")
+    require_extra("pyarrow.parquet", "converting a region to GeoParquet", "parquet", "pyarrow")
     for name, value in (("rows_per_group", rows_per_group), ("batch_rows", batch_rows)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
             raise ParameterError(f"{name} must be a positive integer, got {value!r}")

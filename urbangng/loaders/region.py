@@ -20,24 +20,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from urbangng._errors import CRSError, InputFileError, ParameterError, missing_extra
+from urbangng._errors import CRSError, InputFileError, ParameterError, require_extra
 
 if TYPE_CHECKING:
     import geopandas as gpd
     from pyproj import CRS
 
-__all__ = ["BBOX_FIELDS", "RegionInfo", "read_region", "region_info", "require_pyarrow"]
+__all__ = ["BBOX_FIELDS", "RegionInfo", "read_region", "region_info"]
 
 #: The fields of the bbox covering column, in GeoParquet's order.
 BBOX_FIELDS = ("xmin", "ymin", "xmax", "ymax")
-
-
-def require_pyarrow(what: str) -> None:
-    """Raise MissingExtraError naming the ``parquet`` extra unless pyarrow is installed."""
-    try:
-        import pyarrow.parquet  # noqa: F401
-    except ImportError as exc:
-        raise missing_extra(what, "parquet", "pyarrow", str(exc)) from None
 
 
 @dataclass(frozen=True)
@@ -86,7 +78,7 @@ def region_info(path: str | Path) -> RegionInfo:
     will do (``urbangng convert`` writes them; so do geopandas'
     ``to_parquet(write_covering_bbox=True)`` and GDAL).
     """
-    require_pyarrow("reading a GeoParquet region")
+    require_extra("pyarrow.parquet", "reading a GeoParquet region", "parquet", "pyarrow")
     import pyarrow.parquet as pq
 
     from urbangng._support.safefiles import check_input_path

@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 
 import pyogrio
 
-from urbangng._errors import OutputExistsError, ParameterError, UrbanGNGError, missing_extra
+from urbangng._errors import OutputExistsError, ParameterError, UrbanGNGError, require_extra
 from urbangng._support.safefiles import (
     NO_HARD_LINKS,
     as_write_error,
@@ -209,7 +209,7 @@ def _check_paths(layer_names: list[str], path: Path, *, driver: str | None, over
             raise OutputExistsError(f"{str(path)!r} exists and is not a GeoPackage; choose another output path")
     else:
         if fmt == "Parquet":
-            _require_pyarrow()
+            require_extra("pyarrow.parquet", "a GeoParquet output", "parquet", "pyarrow")
         targets = layer_files(layer_names, path, fmt).values()
         for target in targets:
             check_output_path(target)
@@ -390,16 +390,8 @@ def _write_styles(gpkg: Path, layers: Mapping[str, gpd.GeoDataFrame]) -> None:
         _write_quietly(pd.DataFrame(rows, columns=list(_STYLE_COLUMNS)), gpkg, layer="layer_styles", driver="GPKG")
 
 
-def _require_pyarrow() -> None:
-    try:
-        import pyarrow.parquet  # noqa: F401
-    except ImportError as exc:
-        raise missing_extra("a GeoParquet output", "parquet", "pyarrow", str(exc)) from None
-
-
 def _write_parquet(gdf: gpd.GeoDataFrame, path: Path) -> None:
-    """One layer as GeoParquet 1.1, with its bbox covering column (geopandas through pyarrow)."""
-    _require_pyarrow()
+    """One layer as GeoParquet 1.1, with its bbox covering column (geopandas through pyarrow, checked before)."""
     gdf.to_parquet(path, index=False, schema_version="1.1.0", write_covering_bbox=True)
 
 
