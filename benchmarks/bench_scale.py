@@ -1,6 +1,6 @@
-"""Beyond one machine: a batch of synthetic towns on 1 and 2 Dask workers, and a tiled region of 10M points.
+"""Beyond one machine: a batch of synthetic towns on 1 and 2 Dask workers, tiled regions of 5M to 20M points.
 
-Three parts (``--part``), each written to ``benchmarks/results/bench_scale.json``
+Five parts (``--part``), each written to ``benchmarks/results/bench_scale.json``
 as soon as it is measured:
 
 ``batch``
@@ -19,6 +19,16 @@ as soon as it is measured:
     resident memory of every worker and of this process, the weighted
     quantization error over every point, the node density at the seams
     against the cells beside them, the node count and duplicates.
+``workers``
+    Regions of ``--sizes`` points (default 5M, 10M and 20M) of the same kind,
+    written as GeoParquet in Hilbert order (row groups of 200,000, the bbox
+    covering column), each simplified to ``--nodes`` nodes by
+    ``simplify_region`` (``tiles="auto"``) on a LocalCluster of 2 workers,
+    read to written (a GeoPackage), in a fresh process: its own peak memory
+    (VmHWM), its workers', the time of each stage and each tile. At
+    ``--untiled-at`` (default 10M), the same command untiled in a fresh
+    process (``read_region``, ``mesh_from``, ``simplify``, ``to_file``): its
+    time, its peak, its mesh and error beside the region's.
 ``rules``
     The seam rule's choices on a region of 300,000 points, 1,000 nodes and 4
     tiles, against the median error of 3 untiled seeds: the nodes shared by
@@ -35,6 +45,7 @@ Usage::
 
     python benchmarks/bench_scale.py                        # every part
     python benchmarks/bench_scale.py --part region --points 10000000 --nodes 20000
+    python benchmarks/bench_scale.py --part workers --sizes 5000000,10000000,20000000
 """
 
 from __future__ import annotations
@@ -336,9 +347,120 @@ def bench_rules(n: int, m: int, tiles: int, seed: int) -> dict:
     return out
 
 
+# ---------------------------------------------------------------- workers
+def write_region(path: Path, n: int, seed: int, rows_per_group: int = 200_000) -> int:
+    """The synthetic region as a GeoParquet file ``urbangng convert`` would write: Hilbert-ordered row groups."""
+    import geopandas as gpd
+    import shapely
+
+    from urbangng.gng.tiling import Grid
+    from urbangng.loaders.conversion import hilbert_index
+
+    xy, w = region(n, seed)
+    xy = xy + np.array([400_000.0, 5_500_000.0])  # UTM 33N, as a national layer would be
+    lo = xy.min(axis=0)
+    i, j = Grid(lo, xy.max(axis=0) - lo, 10).cells(xy)
+    order = np.argsort(hilbert_index(i, j, 10), kind="stable")
+    gdf = gpd.GeoDataFrame({"floor_area_m2": w[order]}, geometry=shapely.points(xy[order]), crs="EPSG:32633")
+    gdf.to_parquet(path, write_covering_bbox=True, row_group_size=rows_per_group)
+    return len(gdf)
+
+
+def _region_run(path: str, m: int, seed: int, workers: int, queue) -> None:
+    """A child process: ``simplify_region`` read to written, its own peak memory and its workers'."""
+    from distributed import Client, LocalCluster
+
+    from urbangng import simplify_region
+
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
+            Client(cluster) as client:
+        start = time.perf_counter()
+        result = simplify_region(path, m, weight="floor_area_m2", random_state=seed)
+        result.to_file(Path(path).with_name("region_out.gpkg"), overwrite=True)
+        wall = time.perf_counter() - start
+        workers_rss = sorted(client.run(peak_rss_mb).values())
+    training = result.model.tiles_
+    queue.put({"wall_s": wall, "phases_s": training.seconds, "tiles": result.plan.n_tiles,
+               "halo_m": result.plan.halo_m, "seam_nodes": int(training.seam.sum()), "per_tile": training.per_tile,
+               "caller_peak_rss_mb": peak_rss_mb(), "worker_peak_rss_mb": workers_rss, "qe_m2": training.qe,
+               "nodes": result.nodes.tolist(), "distinct_nodes": len(np.unique(result.nodes, axis=0)),
+               "triangles": result.simplified.n_triangles, "mesh": result.original})
+
+
+def _untiled_run(path: str, m: int, seed: int, queue) -> None:
+    """A child process: the same command untiled, read to written: read, mesh, simplify, write."""
+    from urbangng import mesh_from, read_region, simplify
+    from urbangng.gng.tiling import nearest_sums
+    from urbangng.mesh.triangles import doubled_signed_areas
+
+    start = time.perf_counter()
+    mesh = mesh_from(read_region(path), weight="floor_area_m2")
+    result = simplify(mesh, m, random_state=seed)
+    result.to_file(Path(path).with_name("untiled_out.gpkg"), overwrite=True)
+    wall = time.perf_counter() - start
+    s = nearest_sums(mesh.points, mesh.weights, result.nodes)
+    queue.put({"wall_s": wall, "peak_rss_mb": peak_rss_mb(), "qe_m2": float(s[3].sum() / s[0].sum()),
+               "nodes": result.nodes.tolist(), "triangles": result.simplified.n_triangles,
+               "mesh_triangles": mesh.n_triangles,
+               "mesh_area_m2": float(np.abs(doubled_signed_areas(mesh.points, mesh.triangles)).sum() / 2)})
+
+
+def _in_child(target, *args) -> dict:
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")  # a fresh process: its peak is its own
+    queue = context.Queue()
+    child = context.Process(target=target, args=(*args, queue))
+    child.start()
+    out = queue.get()
+    child.join()
+    return out
+
+
+def bench_workers(sizes: list[int], m: int, seed: int, untiled_at: list[int], workers: int = 2) -> dict:
+    """Regions on the workers: caller memory at each size; at ``untiled_at``, the untiled run beside it."""
+    from scipy.spatial import cKDTree
+
+    from urbangng.mesh.delaunay import delaunay_backend
+
+    root = Path(tempfile.mkdtemp(prefix="bench_scale_workers_"))
+    out: dict = {"nodes": m, "workers": workers, "delaunay": delaunay_backend(), "runs": {}}
+    try:
+        for n in sizes:
+            path = root / f"region_{n}.parquet"
+            start = time.perf_counter()
+            points = write_region(path, n, seed)
+            run: dict = {"points": points, "write_s": time.perf_counter() - start}
+            run["region"] = _in_child(_region_run, str(path), m, seed, workers)
+            print(f"workers: {points:,} points: {run['region']['wall_s']:.1f} s, caller "
+                  f"{run['region']['caller_peak_rss_mb']:.0f} MiB, workers {run['region']['worker_peak_rss_mb']}",
+                  flush=True)
+            if n in untiled_at:
+                run["untiled"] = _in_child(_untiled_run, str(path), m, seed)
+                tiled_nodes, untiled_nodes = np.array(run["region"]["nodes"]), np.array(run["untiled"]["nodes"])
+                run["compare"] = {
+                    "wall_ratio": run["region"]["wall_s"] / run["untiled"]["wall_s"],
+                    "qe_ratio": run["region"]["qe_m2"] / run["untiled"]["qe_m2"],
+                    "mesh_triangles_equal": run["region"]["mesh"]["triangles"] == run["untiled"]["mesh_triangles"],
+                    "mesh_area_ratio": run["region"]["mesh"]["area_m2"] / run["untiled"]["mesh_area_m2"],
+                    "median_node_shift_m": float(np.median(cKDTree(untiled_nodes).query(tiled_nodes)[0])),
+                }
+                print(f"untiled: {run['untiled']['wall_s']:.1f} s, {run['untiled']['peak_rss_mb']:.0f} MiB; "
+                      f"{run['compare']}", flush=True)
+            for part in ("region", "untiled"):
+                run.get(part, {}).pop("nodes", None)
+            out["runs"][str(n)] = run
+            path.unlink()
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", choices=["batch", "region", "mesh", "rules", "all"], default="all")
+    parser.add_argument("--part", choices=["batch", "region", "workers", "mesh", "rules", "all"], default="all")
+    parser.add_argument("--sizes", default="5000000,10000000,20000000", help="workers: the region sizes")
+    parser.add_argument("--untiled-at", default="10000000", help="workers: the sizes also run untiled")
     parser.add_argument("--towns", type=int, default=50)
     parser.add_argument("--buildings", type=int, default=2000)
     parser.add_argument("--repeat", type=int, default=3)
@@ -359,6 +481,10 @@ def main() -> None:
     if args.part in ("region", "all"):
         tiles = args.tiles if args.tiles == "auto" else int(args.tiles)
         results["region"] = bench_region(args.points, args.nodes, args.seed, tiles)
+        save(results, out)
+    if args.part in ("workers", "all"):
+        results["workers"] = bench_workers([int(v) for v in args.sizes.split(",")], args.nodes, args.seed,
+                                           [int(v) for v in args.untiled_at.split(",") if v])
         save(results, out)
     if args.part in ("mesh", "all"):
         results["mesh"] = bench_mesh(args.mesh_points, args.mesh_nodes, args.seed)

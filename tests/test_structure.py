@@ -38,6 +38,7 @@ LAYERS: list[str] = [
     "urbangng.reconstruction",
     "urbangng.metrics",  # duck-typed: it measures a Simplification without importing it
     "urbangng.simplification",
+    "urbangng.regions",  # a region simplified on the workers, tile by tile
     "urbangng.domains",
     "urbangng.analyses",  # one module per planning use, and the registry of them
     "urbangng.faces",

@@ -50,6 +50,7 @@ if TYPE_CHECKING:
     from urbangng.metrics import evaluate, evaluate_meshes
     from urbangng.output.export import write_layers
     from urbangng.reconstruction import Reconstruction, reconstruct
+    from urbangng.regions import RegionSimplification, simplify_region
     from urbangng.simplification import Simplification, check_simplify_parameters, simplify
 
 
@@ -80,6 +81,8 @@ __all__ = [
     "read_region",
     "region_info",
     "RegionInfo",
+    "simplify_region",
+    "RegionSimplification",
     "write_layers",
     "datasets",
     "UrbanGNGError",
@@ -123,6 +126,8 @@ _LAZY = {
     "read_region": "urbangng.loaders.region",
     "region_info": "urbangng.loaders.region",
     "RegionInfo": "urbangng.loaders.region",
+    "simplify_region": "urbangng.regions",
+    "RegionSimplification": "urbangng.regions",
     "write_layers": "urbangng.output.export",
     "UrbanGNGError": "urbangng._errors",
     "UrbanGNGWarning": "urbangng._errors",

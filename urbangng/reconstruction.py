@@ -58,6 +58,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import shapely
@@ -75,9 +76,10 @@ from urbangng.mesh.triangles import (
     boundary_edges,
     doubled_signed_areas,
     drop_degenerate,
+    unique_pairs,
 )
 
-__all__ = ["Reconstruction", "reconstruct"]
+__all__ = ["Reconstruction", "node_pairs", "paper_mesh", "reconstruct", "triangle_votes"]
 
 log = logging.getLogger(__name__)
 
@@ -171,25 +173,38 @@ def reconstruct(mesh: TriangleMesh, nodes: ArrayLike, *, method: str = "paper") 
         return _planar(mesh, node_xy)
     if method == "constrained":
         return _constrained(mesh, node_xy)
-    m = len(node_xy)
-    tree = cKDTree(node_xy)
-    _, assoc = tree.query(mesh.points, workers=-1)
+    _, assoc = cKDTree(node_xy).query(mesh.points, workers=-1)
     assoc = assoc.astype(np.int64)
+    triples, votes, sources = triangle_votes(assoc[mesh.triangles], node_xy)
+    weights = _node_weights(mesh, assoc, len(node_xy))
+    simplified, n_isolated, inverted = paper_mesh(node_xy, triples, votes > sources / 2, node_pairs(assoc, mesh.edges),
+                                                  weights, mesh.crs)
+    return Reconstruction(simplified, assoc, n_isolated, inverted, "paper")
 
-    triples, inverted = _distinct_triples(assoc[mesh.triangles], node_xy)
+
+def paper_mesh(node_xy: NDArray[np.float64], triples: NDArray[np.int64], inverted: NDArray[np.bool_],
+               pairs: NDArray[np.int64], node_weights: NDArray[np.float64],
+               crs: Any) -> tuple[TriangleMesh, int, NDArray[np.bool_]]:
+    """Step 4 and the mesh: the mapped ``triples`` (sorted, distinct), a triangle added for each isolated node.
+
+    ``pairs`` are the adjacent nodes (:func:`node_pairs`); returns the
+    simplified mesh, the number of isolated nodes joined and the fold flag
+    of each of its triangles. The pieces can come from many tiles
+    (:mod:`urbangng.regions`): the mesh depends only on them.
+    """
+    m = len(node_xy)
     in_triangle = np.zeros(m, bool)
     in_triangle[triples.ravel()] = True
     isolated = np.flatnonzero(~in_triangle)
     if len(isolated):
-        extra = _canonical_unique(_join_isolated(isolated, assoc, mesh.edges, node_xy, tree))
+        extra = _canonical_unique(_join_isolated(isolated, pairs, node_xy, cKDTree(node_xy)))
         # A step-4 triangle can repeat a mapped one; keep the mapped one (and its flag).
         new = ~_rows_in(extra, triples)
         triples = np.concatenate([triples, extra[new]])
         inverted = np.concatenate([inverted, np.zeros(int(new.sum()), bool)])
         order = np.lexsort(triples.T[::-1])  # the sorted order of the triples alone
         triples, inverted = triples[order], inverted[order]
-    simplified = TriangleMesh(node_xy, triples, mesh.crs, _node_weights(mesh, assoc, m))
-    return Reconstruction(simplified, assoc, int(len(isolated)), inverted, "paper")
+    return TriangleMesh(node_xy, triples, crs, node_weights), int(len(isolated)), inverted
 
 
 def _node_weights(mesh: TriangleMesh, assoc: NDArray[np.int64], m: int) -> NDArray[np.float64]:
@@ -362,30 +377,37 @@ def _rows_in(rows: NDArray[np.int64], table: NDArray[np.int64]) -> NDArray[np.bo
     return np.isin(inverse[len(table):], inverse[: len(table)])
 
 
-def _distinct_triples(
+def triangle_votes(
     mapped: NDArray[np.int64], node_xy: NDArray[np.float64]
-) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
-    """Steps 2-3: mapped triangles with three distinct nodes, each once, and their fold flags.
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]:
+    """Steps 2-3: mapped triangles with three distinct nodes, each once (sorted), and their fold votes.
 
     ``mapped`` keeps each original triangle's counter-clockwise vertex order,
     so a negative signed area over the nodes means the mapping turned it over.
+    Returns the triples, how many of the triangles mapped to each were turned
+    over, and how many there were: a triple is a fold when most were.
     """
     distinct = (mapped[:, 0] != mapped[:, 1]) & (mapped[:, 1] != mapped[:, 2]) & (mapped[:, 0] != mapped[:, 2])
     mapped = mapped[distinct]
     if len(mapped) == 0:
-        return np.empty((0, 3), np.int64), np.empty(0, bool)
+        return np.empty((0, 3), np.int64), np.empty(0), np.empty(0, np.int64)
     flipped = doubled_signed_areas(node_xy, mapped) < 0
     triples, inverse = np.unique(np.sort(mapped, axis=1), axis=0, return_inverse=True)
     inverse = inverse.ravel()
     votes = np.bincount(inverse, weights=flipped, minlength=len(triples))
-    sources = np.bincount(inverse, minlength=len(triples))
-    return triples, votes > sources / 2
+    return triples, votes, np.bincount(inverse, minlength=len(triples))
+
+
+def node_pairs(assoc: NDArray[np.int64], edges: NDArray[np.int64]) -> NDArray[np.int64]:
+    """The adjacent nodes, (P, 2) distinct rows both ways: nodes owning the two ends of an original edge."""
+    a, b = assoc[edges[:, 0]], assoc[edges[:, 1]]
+    cross = a != b
+    return unique_pairs(np.stack([np.concatenate([a[cross], b[cross]]), np.concatenate([b[cross], a[cross]])], axis=1))
 
 
 def _join_isolated(
     isolated: NDArray[np.int64],
-    assoc: NDArray[np.int64],
-    edges: NDArray[np.int64],
+    pairs: NDArray[np.int64],
     node_xy: NDArray[np.float64],
     tree: cKDTree,
 ) -> NDArray[np.int64]:
@@ -398,7 +420,7 @@ def _join_isolated(
     one; only when none is left is a degenerate triangle kept.
     """
     m = len(node_xy)
-    adjacent = _nearest_adjacent(isolated, assoc, edges, node_xy, per_node=4)
+    adjacent = _nearest_adjacent(isolated, pairs, node_xy, per_node=4)
     _, near = tree.query(node_xy[isolated], k=min(m, 8))
     cand = np.column_stack([adjacent, np.atleast_2d(near)])  # in order of preference
     own = isolated[:, None]
@@ -429,8 +451,7 @@ def _first_true(mask: NDArray[np.bool_], *, fallback: NDArray[np.bool_]) -> NDAr
 
 def _nearest_adjacent(
     isolated: NDArray[np.int64],
-    assoc: NDArray[np.int64],
-    edges: NDArray[np.int64],
+    pairs: NDArray[np.int64],
     node_xy: NDArray[np.float64],
     *,
     per_node: int,
@@ -439,15 +460,7 @@ def _nearest_adjacent(
     m = len(node_xy)
     is_isolated = np.zeros(m, bool)
     is_isolated[isolated] = True
-    a = assoc[edges[:, 0]]
-    b = assoc[edges[:, 1]]
-    cross = a != b
-    # Node pairs (isolated node, adjacent node), both directions of each edge.
-    src = np.concatenate([a[cross], b[cross]])
-    dst = np.concatenate([b[cross], a[cross]])
-    keep = is_isolated[src]
-    pairs = np.unique(np.stack([src[keep], dst[keep]], axis=1), axis=0)
-    src, dst = pairs[:, 0], pairs[:, 1]
+    src, dst = pairs[is_isolated[pairs[:, 0]]].T  # (isolated node, adjacent node)
     dist = np.hypot(*(node_xy[dst] - node_xy[src]).T)
     order = np.lexsort((dst, dist, src))  # by node, then distance, then id
     src, dst = src[order], dst[order]

@@ -26,7 +26,7 @@ from typing import Any
 from urbangng._errors import ClusterError, ParameterError, missing_extra
 from urbangng._support.validation import check_integer, env_seconds
 
-__all__ = ["CONNECT_TIMEOUT", "cluster", "connect_timeout", "require_dask"]
+__all__ = ["CONNECT_TIMEOUT", "TaskRunner", "cluster", "connect_timeout", "require_dask", "where_to_run"]
 
 log = logging.getLogger(__name__)
 
@@ -124,3 +124,70 @@ def cluster(scheduler: str | None = None, *, workers: int | None = None, retries
     with local, Client(local) as client:
         log.info("started a LocalCluster of %d workers", n)
         yield client
+
+
+class TaskRunner:
+    """Runs tasks on a Dask client, or in this process (``client=None``), always returning in submission order."""
+
+    def __init__(self, client: Any) -> None:
+        self.client = client
+
+    def put(self, value: Any) -> Any:
+        """``value`` where a task will run (scattered to a worker, or itself)."""
+        return value if self.client is None else self.client.scatter(value)
+
+    def share(self, value: Any) -> Any:
+        """``value`` on every worker, for every task (scattered to each once, or itself)."""
+        return value if self.client is None else self.client.scatter(value, broadcast=True)
+
+    def keep(self, function: Any, calls: list[tuple]) -> list[Any]:
+        """Run ``function`` on each call and leave the results where they ran (futures; the values without Dask).
+
+        A later :meth:`map` over them runs where they are held, so that a
+        tile's points never travel to this process. A worker lost on the way
+        has its results computed again by Dask from the same call (up to its
+        ``distributed.scheduler.allowed-failures`` times).
+        """
+        if self.client is None:
+            return [function(*args) for args in calls]
+        return [self.client.submit(function, *args, pure=False) for args in calls]
+
+    def map(self, function: Any, calls: list[tuple], bar: Any = None) -> list[Any]:
+        if self.client is None:
+            out = []
+            for args in calls:
+                out.append(function(*args))
+                if bar is not None:
+                    bar.update(1)
+            return out
+        from distributed import KilledWorker, as_completed
+
+        futures = [self.client.submit(function, *args, pure=False) for args in calls]
+        try:
+            for _ in as_completed(futures):
+                if bar is not None:
+                    bar.update(1)
+            return self.client.gather(futures)
+        except KilledWorker as exc:
+            raise ClusterError(f"a worker died each time it ran {exc.args[0] if exc.args else 'a tile'} (killed, or "
+                               "over its memory share): give the workers more memory, or use more tiles") from None
+
+
+def where_to_run(scheduler: str | None, workers: int | None) -> Any:
+    """The cluster to run tiles on, or none (``workers=0``: in this process, and inside a Dask task)."""
+    import contextlib
+
+    if workers == 0 or _in_a_worker():
+        # Inside a Dask task (a batch's case): its worker's thread would wait for tiles no thread is left to run.
+        return contextlib.nullcontext(None)
+    return cluster(scheduler, workers=workers, what="a tiled run")
+
+
+def _in_a_worker() -> bool:
+    from distributed import get_worker
+
+    try:
+        get_worker()
+    except ValueError:
+        return False
+    return True

@@ -162,6 +162,33 @@ def _add_analysis(parser: argparse.ArgumentParser, analysis: Analysis) -> None:
     out.add_argument("--seed", type=_seed, help="random seed (same seed, same output)")
 
 
+def _tiles(text: str) -> int | str:
+    return text if text == "auto" else _positive(text)
+
+
+def _add_region(g: argparse.ArgumentParser) -> None:
+    g.add_argument("region", metavar="REGION.parquet", help="a region `urbangng convert` wrote (any GeoParquet 1.1 "
+                   "file with a bbox covering column)")
+    g.add_argument("-n", "--nodes", type=_whole_number(3, "a region needs at least 3 nodes"), required=True,
+                   metavar="M", help="the nodes of the whole region")
+    g.add_argument("-o", "--output", required=True, metavar="OUTPUT", help=".gpkg file, GeoJSON or GeoParquet base "
+                   "name")
+    g.add_argument("--format", choices=["gpkg", "geojson", "parquet"], help="output format (default: from OUTPUT's "
+                   "suffix; geojson and parquet: one file per layer)")
+    g.add_argument("--weight", metavar="COLUMN", help="a numeric column of the region: the features' weights")
+    g.add_argument("--clip", choices=["auto", "none"], default="auto", help="drop the mesh's triangles longer than "
+                   "twice the local spacing (auto, the default), or keep them")
+    g.add_argument("--max-edge", type=float, metavar="METRES", help="also drop triangles with a longer edge")
+    g.add_argument("--tiles", type=_tiles, default="auto", metavar="N", help="the tiles (default auto: one per "
+                   "million features, fewer where a tile would get under 4000 nodes)")
+    g.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler (tcp://host:8786); default: a "
+                   "LocalCluster on this machine")
+    g.add_argument("--workers", type=_whole_number(0, "expected a whole number of at least 0"), metavar="N",
+                   help="the LocalCluster's worker processes (default: one per core; 0: in this process)")
+    g.add_argument("--seed", type=_seed, help="random seed (same seed, same output on any workers)")
+    g.add_argument("--overwrite", action="store_true", help="replace existing output layers or files")
+
+
 def build_parser(commands: set[str] | None = None) -> argparse.ArgumentParser:
     """The parser; only the analyses in ``commands`` (default all) get their options, which import their modules."""
     parser = _Parser(prog="urbangng", description="Simplify city layers into a handful of meaningful nodes with "
@@ -217,6 +244,8 @@ def build_parser(commands: set[str] | None = None) -> argparse.ArgumentParser:
     c.add_argument("--rows-per-group", type=_positive, default=200_000, metavar="N", help="about how many "
                    "features a row group (a piece read at once) holds (default 200000)")
     c.add_argument("--overwrite", action="store_true", help="replace an existing REGION.parquet")
+    _add_region(sub.add_parser("region", parents=[common], help="simplify a converted GeoParquet region on a "
+                               "Dask cluster: every tile read, meshed, trained and rebuilt on a worker"))
     sub.add_parser("datasets", parents=[common], help="list the bundled city samples and where they are")
     w = sub.add_parser("warm", parents=[common], help="compile every kernel once, so that the first real run is as "
                        "quick as the next (the QGIS plugin and batch do this on first use)")

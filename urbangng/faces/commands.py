@@ -258,6 +258,31 @@ def convert_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def region_command(args: argparse.Namespace) -> int:
+    """``urbangng region``: a converted region simplified tile by tile on the workers, its layers written."""
+    from urbangng._support.safefiles import check_input_path
+    from urbangng.output.export import check_writable, write_layers
+    from urbangng.regions import simplify_region
+
+    start = time.perf_counter()
+    check_input_path(args.region, what="REGION")
+    check_writable(["nodes", "edges", "triangles"], args.output, driver=args.format, overwrite=args.overwrite)
+    result = simplify_region(args.region, args.nodes, weight=args.weight, clip=None if args.clip == "none" else "auto",
+                             max_edge=args.max_edge, tiles=args.tiles, random_state=args.seed,
+                             scheduler=args.scheduler, workers=args.workers, progress=_progress(args))
+    with stage("write"):
+        paths = write_layers(result.to_gdfs(), args.output, driver=args.format, overwrite=args.overwrite)
+    training, original = result.model.tiles_, result.original
+    print(f"region:      {original['vertices']:,} vertices, {original['triangles']:,} triangles "
+          f"({original['area_m2'] / 1e6:,.1f} km²) in {result.plan.n_tiles} tiles (halo {result.plan.halo_m:,.0f} m)")
+    print(f"simplified:  {len(result.nodes):,} nodes ({int(training.seam.sum()):,} at seams), "
+          f"{result.simplified.n_triangles:,} triangles, QE {training.qe:,.4g} m²")
+    print("stages:      " + ", ".join(f"{name} {sec:.1f} s" for name, sec in training.seconds.items()))
+    print(f"time:        {time.perf_counter() - start:.2f} s")
+    print("written:     " + ", ".join(paths))
+    return 0
+
+
 def datasets_command(args: argparse.Namespace) -> int:
     """``urbangng datasets``: the bundled city samples and where they are."""
     from urbangng import datasets

@@ -79,10 +79,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from urbangng._errors import DataError, ParameterError
+from urbangng._support.cluster import TaskRunner, where_to_run
 from urbangng._support.validation import check_integer
 
-__all__ = ["HALO_SPACINGS", "MASS_CELL", "POINTS_PER_TILE", "SEAM_ITER", "TilePlan", "TiledTraining", "check_tiles",
-           "fitted_model", "n_tiles", "node_mass", "plan_tiles", "train_tiled"]
+__all__ = ["HALO_SPACINGS", "MASS_CELL", "POINTS_PER_TILE", "SEAM_ITER", "TileCells", "TilePlan", "TiledTraining",
+           "check_tiles", "fitted_model", "largest_remainders", "n_tiles", "node_mass", "plan_tiles", "seam_cells",
+           "stitch", "tile_seeds", "train_tiled"]
 
 log = logging.getLogger(__name__)
 
@@ -159,19 +161,13 @@ def hilbert_keys(level: int) -> NDArray[np.int64]:
     return np.asarray(keys, np.int64).reshape(side + 1, side + 1)
 
 
-@dataclass(frozen=True)
-class TilePlan:
-    """How a region is cut (rules 1-4): the grid, each cell's tile, the points in tile order, nodes per tile."""
+class TileCells:
+    """What a cut into tiles answers from its ``grid``, ``tile_of_cell``, ``halo_cells`` and ``n_nodes``."""
 
     grid: Grid
     tile_of_cell: NDArray[np.int32]
-    order: NDArray[np.int64]
-    sorted_keys: NDArray[np.int64]
-    starts: NDArray[np.int64]
-    n_nodes: NDArray[np.int64]
     halo_cells: int
-    spacing: float
-    mass: NDArray[np.float64]
+    n_nodes: NDArray[np.int64]
 
     @property
     def n_tiles(self) -> int:
@@ -186,11 +182,22 @@ class TilePlan:
     @functools.cached_property
     def seam_cells(self) -> NDArray[np.bool_]:
         """Cells within ``halo_cells`` of a cell of another tile (rule 6)."""
-        from scipy.ndimage import maximum_filter, minimum_filter
+        return seam_cells(self.tile_of_cell, self.halo_cells)
 
-        size = 2 * self.halo_cells + 1
-        return maximum_filter(self.tile_of_cell, size=size, mode="nearest") != minimum_filter(
-            self.tile_of_cell, size=size, mode="nearest")
+
+@dataclass(frozen=True)
+class TilePlan(TileCells):
+    """How a region is cut (rules 1-4): the grid, each cell's tile, the points in tile order, nodes per tile."""
+
+    grid: Grid
+    tile_of_cell: NDArray[np.int32]
+    order: NDArray[np.int64]
+    sorted_keys: NDArray[np.int64]
+    starts: NDArray[np.int64]
+    n_nodes: NDArray[np.int64]
+    halo_cells: int
+    spacing: float
+    mass: NDArray[np.float64]
 
     def tile_of(self, xy: NDArray[np.float64]) -> NDArray[np.int32]:
         """The tile that owns each point's cell (rule 5)."""
@@ -218,6 +225,15 @@ class TilePlan:
         return np.sort(self.order[_ranges(first, last)])
 
 
+def seam_cells(tile_of_cell: NDArray[np.int32], halo_cells: int) -> NDArray[np.bool_]:
+    """The cells within ``halo_cells`` cells of a cell of another tile (rule 6)."""
+    from scipy.ndimage import maximum_filter, minimum_filter
+
+    size = 2 * halo_cells + 1
+    return maximum_filter(tile_of_cell, size=size, mode="nearest") != minimum_filter(
+        tile_of_cell, size=size, mode="nearest")
+
+
 def _ranges(first: NDArray[np.int64], last: NDArray[np.int64]) -> NDArray[np.int64]:
     """Concatenated ``arange(first[k], last[k])``."""
     lengths = last - first
@@ -227,7 +243,8 @@ def _ranges(first: NDArray[np.int64], last: NDArray[np.int64]) -> NDArray[np.int
     return np.arange(lengths.sum()) + offsets
 
 
-def _largest_remainders(total: int, shares: NDArray[np.float64]) -> NDArray[np.int64]:
+def largest_remainders(total: int, shares: NDArray[np.float64]) -> NDArray[np.int64]:
+    """``total`` shared in proportion to ``shares`` in whole numbers, the largest remainders first (ties: the lower)."""
     quota = total * shares / shares.sum()
     counts = np.floor(quota).astype(np.int64)
     extra = np.argsort(-(quota - counts), kind="stable")[: total - counts.sum()]
@@ -293,7 +310,7 @@ def plan_tiles(xy: NDArray[np.float64], weights: NDArray[np.float64] | None, n_n
     mass = node_mass(xy, w, spacing)
     own_mass = np.add.reduceat(mass[order], starts[:-1])
     shares = own_mass if own_mass.sum() > 0 else np.diff(starts).astype(np.float64)
-    counts = _largest_remainders(n_nodes, shares)
+    counts = largest_remainders(n_nodes, shares)
     if counts.min() < 3:
         t = int(np.argmin(counts))
         raise ParameterError(f"tiles={tiles}: tile {t} would get {counts[t]} of the {n_nodes:,} nodes, and a tile "
@@ -353,33 +370,8 @@ def nearest_sums(xy: NDArray[np.float64], w: NDArray[np.float64] | None,
                      np.bincount(j, w * d * d, m)])
 
 
-class _Runner:
-    """Runs tasks on a Dask client, or in this process (``client=None``), always returning in submission order."""
-
-    def __init__(self, client: Any) -> None:
-        self.client = client
-
-    def put(self, value: Any) -> Any:
-        return value if self.client is None else self.client.scatter(value)
-
-    def map(self, function: Any, calls: list[tuple], bar: Any = None) -> list[Any]:
-        if self.client is None:
-            out = []
-            for args in calls:
-                out.append(function(*args))
-                if bar is not None:
-                    bar.update(1)
-            return out
-        from distributed import as_completed
-
-        futures = [self.client.submit(function, *args, pure=False) for args in calls]
-        for _ in as_completed(futures):
-            if bar is not None:
-                bar.update(1)
-        return self.client.gather(futures)
-
-
-def _tile_seeds(random_state: Any, k: int) -> list[np.random.SeedSequence]:
+def tile_seeds(random_state: Any, k: int) -> list[np.random.SeedSequence]:
+    """The seed of each of ``k`` tiles (rule 4): ``SeedSequence(seed, spawn_key=(t,))``."""
     if isinstance(random_state, np.random.Generator):
         entropy = int(random_state.integers(0, 2**63))
     elif random_state is None:
@@ -434,7 +426,7 @@ def train_tiled(
     k = n_tiles(tiles, len(xy))
     plan = plan_tiles(xy, weights, n_nodes, k)
     w = None if weights is None else np.asarray(weights, np.float64)
-    seeds = _tile_seeds(random_state, k)
+    seeds = tile_seeds(random_state, k)
     # The points whose nearest node can be a seam node: those in cells within two halos of a seam (rule 7).
     zone = binary_dilation(plan.seam_cells, np.ones((3, 3), bool), iterations=plan.halo_cells)
     in_zone = zone[plan.grid.cells(xy)]
@@ -456,8 +448,8 @@ def train_tiled(
         zones.append(own[in_zone[own]])
         calls.append((t, ext, n_train, params))
     clock.append(time.perf_counter())
-    with _where_to_run(scheduler, workers) as client:
-        runner = _Runner(client)
+    with where_to_run(scheduler, workers) as client:
+        runner = TaskRunner(client)
         tile_of_cell = runner.put(plan.tile_of_cell)
         with tqdm(total=len(calls), desc="tiles", unit="tile", disable=not progress, leave=False) as bar:
             trained = runner.map(train_tile, [(runner.put(xy[ext]), None if w is None else runner.put(w[ext]), n,
@@ -477,13 +469,7 @@ def train_tiled(
                 total += share
             return total
 
-        nodes, counter, added = _fix_count(plan, nodes, counter, n_nodes, lambda at: sums(at, near_seams))
-        seam = plan.seam_cells[plan.grid.cells(nodes)] | added
-        for _ in range(SEAM_ITER):
-            s = sums(nodes, near_seams)
-            move = seam & (s[0] > 0)
-            nodes = nodes.copy()
-            nodes[move] = (s[1:3, move] / s[0, move]).T
+        nodes, counter, seam = stitch(plan, nodes, counter, n_nodes, lambda at: sums(at, near_seams))
         # The error over every point, each tile summing its own.
         s = sums(nodes, [(runner.put(xy[own]), None if w is None else runner.put(w[own]))
                          for own in (plan.own(t) for t in range(k))])
@@ -494,28 +480,6 @@ def train_tiled(
     log.info("tiled GNG2D: %d tiles (halo %.0f m), %d nodes (%d at seams), QE %.4g m²", k, plan.halo_m,
              len(nodes), int(seam.sum()), qe)
     return TiledTraining(nodes, plan.tile_of(nodes), counter, seam, plan, qe, n_iter, per_tile, seconds)
-
-
-def _where_to_run(scheduler: str | None, workers: int | None) -> Any:
-    """The cluster to train on, or none (``workers=0``: in this process)."""
-    import contextlib
-
-    from urbangng._support.cluster import cluster
-
-    if workers == 0 or _in_a_worker():
-        # Inside a Dask task (a batch's case): its worker's thread would wait for tiles no thread is left to run.
-        return contextlib.nullcontext(None)
-    return cluster(scheduler, workers=workers, what="a tiled run")
-
-
-def _in_a_worker() -> bool:
-    from distributed import get_worker
-
-    try:
-        get_worker()
-    except ValueError:
-        return False
-    return True
 
 
 def fitted_model(training: TiledTraining, n_nodes: int, *, random_state: Any = None, **gng_params: Any) -> Any:
@@ -543,7 +507,26 @@ def fitted_model(training: TiledTraining, n_nodes: int, *, random_state: Any = N
     return model
 
 
-def _fix_count(plan: TilePlan, nodes: NDArray[np.float64], counter: NDArray[np.int64], m: int,
+def stitch(plan: Any, nodes: NDArray[np.float64], counter: NDArray[np.int64], m: int,
+           sums: Any) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]]:
+    """Rules 6 and 7 over the nodes the tiles kept: exactly ``m`` of them, the seam nodes polished.
+
+    ``plan`` has the cells (``grid``, ``seam_cells``) and the ``spacing``;
+    ``sums(at)`` gives :func:`nearest_sums` over the points near the seams
+    for nodes ``at``, however the tiles hold them. Returns the nodes, their
+    wins and which of them are seam nodes.
+    """
+    nodes, counter, added = _fix_count(plan, nodes, counter, m, sums)
+    seam = plan.seam_cells[plan.grid.cells(nodes)] | added
+    for _ in range(SEAM_ITER):
+        s = sums(nodes)
+        move = seam & (s[0] > 0)
+        nodes = nodes.copy()
+        nodes[move] = (s[1:3, move] / s[0, move]).T
+    return nodes, counter, seam
+
+
+def _fix_count(plan: Any, nodes: NDArray[np.float64], counter: NDArray[np.int64], m: int,
                sums: Any) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]]:
     """Exactly ``m`` nodes (rule 6): the lightest seam nodes dropped, or the worst seam nodes split.
 

@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     import geopandas as gpd
     from pyproj import CRS
 
-__all__ = ["BBOX_FIELDS", "RegionInfo", "read_region", "region_info"]
+__all__ = ["BBOX_FIELDS", "RegionInfo", "read_groups", "read_region", "region_info"]
 
 #: The fields of the bbox covering column, in GeoParquet's order.
 BBOX_FIELDS = ("xmin", "ymin", "xmax", "ymax")
@@ -57,6 +57,12 @@ class RegionInfo:
         the areas tagged ``building=*``).
     geometry_column, bbox_column : str
         The names of the geometry (WKB) and bbox covering columns.
+    files : tuple of Path
+        The files that hold it: ``(path,)``, or a partitioned dataset's files
+        (every ``*.parquet`` under the folder ``path``, in name order).
+    parts : ndarray of shape (G, 2)
+        Per row group of :attr:`groups`: its file (an index into ``files``)
+        and its row group in that file.
     """
 
     path: Path
@@ -68,6 +74,8 @@ class RegionInfo:
     osm_layer: str | None = None
     geometry_column: str = "geometry"
     bbox_column: str = "bbox"
+    files: tuple[Path, ...] = ()
+    parts: NDArray[np.int64] | None = None
 
 
 # ------------------------------------------------------------------ read
@@ -76,14 +84,24 @@ def region_info(path: str | Path) -> RegionInfo:
 
     Any GeoParquet 1.1 file with a bbox covering column and its statistics
     will do (``urbangng convert`` writes them; so do geopandas'
-    ``to_parquet(write_covering_bbox=True)`` and GDAL).
+    ``to_parquet(write_covering_bbox=True)`` and GDAL). A folder is a
+    partitioned dataset: every ``*.parquet`` file under it (Hive-style
+    subfolders too), in name order, one region if they agree on the CRS and
+    the columns.
     """
     require_extra("pyarrow.parquet", "reading a GeoParquet region", "parquet", "pyarrow")
-    import pyarrow.parquet as pq
-
     from urbangng._support.safefiles import check_input_path
 
     path = check_input_path(path, what="region")
+    if path.is_dir():
+        return _dataset_info(path)
+    return _file_info(path)
+
+
+def _file_info(path: Path) -> RegionInfo:
+    """One GeoParquet file's :class:`RegionInfo`, from its footer."""
+    import pyarrow.parquet as pq
+
     again = "convert the layer first: urbangng convert SOURCE REGION.parquet"
     try:
         meta = pq.ParquetFile(path).metadata
@@ -115,9 +133,66 @@ def region_info(path: str | Path) -> RegionInfo:
     bounds = column.get("bbox") or (
         (full[:, 1].min(), full[:, 2].min(), full[:, 3].max(), full[:, 4].max()) if len(full) else (np.nan,) * 4)
     ours = json.loads(meta.metadata.get(b"urbangng", b"{}"))
+    parts = np.column_stack([np.zeros(len(table), np.int64), np.arange(len(table))])
     return RegionInfo(path, _footer_crs(path, column), int(meta.num_rows), tuple(float(b) for b in bounds), table,
                       tuple(column.get("geometry_types", ())), ours.get("osm_layer"), primary,
-                      covering["xmin"][0])
+                      covering["xmin"][0], (path,), parts)
+
+
+def _dataset_info(folder: Path) -> RegionInfo:
+    """A partitioned dataset's :class:`RegionInfo`: its files' footers, which must agree on the CRS and the columns."""
+    import pyarrow.parquet as pq
+
+    files = sorted(folder.rglob("*.parquet"))
+    if not files:
+        raise InputFileError(f"the folder {str(folder)!r} holds no .parquet file: give a GeoParquet file or a "
+                             "folder of them (a partitioned dataset)")
+    infos = [_file_info(f) for f in files]
+    first, schema = infos[0], pq.read_schema(files[0]).remove_metadata()
+    for info in infos[1:]:
+        name = str(info.path.relative_to(folder))
+        if info.crs != first.crs:
+            raise CRSError(f"partition {name!r} of {str(folder)!r} is in {info.crs.name}, and "
+                           f"{files[0].relative_to(folder)!s} in {first.crs.name}: write every partition in one CRS")
+        other = pq.read_schema(info.path).remove_metadata()
+        if not other.equals(schema) or (info.geometry_column, info.bbox_column) != (first.geometry_column,
+                                                                                     first.bbox_column):
+            differ = sorted(set(map(str, other)) ^ set(map(str, schema))) or ["their order"]
+            raise InputFileError(f"partition {name!r} of {str(folder)!r} has other columns than "
+                                 f"{files[0].relative_to(folder)!s} ({'; '.join(differ[:4])}): write every "
+                                 "partition with the same columns")
+    groups = np.concatenate([info.groups for info in infos])
+    parts = np.concatenate([np.column_stack([np.full(len(info.groups), k), np.arange(len(info.groups))])
+                            for k, info in enumerate(infos)]).astype(np.int64)
+    bounds = np.array([info.bounds for info in infos], np.float64)
+    box = (np.nanmin(bounds[:, 0]), np.nanmin(bounds[:, 1]), np.nanmax(bounds[:, 2]), np.nanmax(bounds[:, 3]))
+    layers = {info.osm_layer for info in infos}
+    return RegionInfo(folder, first.crs, sum(info.n_features for info in infos), tuple(float(b) for b in box),
+                      groups, tuple(dict.fromkeys(t for info in infos for t in info.geometry_types)),
+                      layers.pop() if len(layers) == 1 else None, first.geometry_column, first.bbox_column,
+                      tuple(files), parts)
+
+
+def read_groups(info: RegionInfo, groups: Any, columns: list[str] | None = None) -> Any:
+    """Row groups ``groups`` (indices into ``info.groups``) of a region as one Arrow table, in their order."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    opened: dict[int, Any] = {}
+    tables = []
+    for g in groups:
+        k, index = (int(v) for v in info.parts[int(g)])
+        try:
+            if k not in opened:
+                opened[k] = pq.ParquetFile(info.files[k])
+            tables.append(opened[k].read_row_group(index, columns=columns))
+        except Exception as exc:  # gone since its footer was read, or a damaged page: named, not Arrow's words
+            raise InputFileError(f"{str(info.files[k])!r}: row group {index} cannot be read ({exc}); write or "
+                                 "convert it again (urbangng convert)") from None
+    if not tables:
+        schema = pq.read_schema(info.files[0])
+        return (schema if columns is None else pa.schema([schema.field(c) for c in columns])).empty_table()
+    return pa.concat_tables(tables)
 
 
 def _footer_crs(path: Path, column: dict[str, Any]) -> CRS:
@@ -134,34 +209,36 @@ def _footer_crs(path: Path, column: dict[str, Any]) -> CRS:
         raise CRSError(f"{str(path)!r} has a CRS pyproj cannot read ({exc})") from None
 
 
-def read_region(path: str | Path, bbox: tuple[float, float, float, float] | None = None, *,
+def read_region(path: str | Path | RegionInfo, bbox: tuple[float, float, float, float] | None = None, *,
                 columns: list[str] | None = None) -> gpd.GeoDataFrame:
     """The features of a converted region whose boxes meet ``bbox`` (all without one), reading only those row groups.
 
-    ``columns`` limits the attribute columns read (the geometry always comes).
+    ``path`` is the file or folder, or its :class:`RegionInfo` (then the
+    files it lists are read, and none other: a partition removed since is an
+    error, not a smaller region). ``columns`` limits the attribute columns
+    read (the geometry always comes).
     """
     import geopandas as gpd
     import pyarrow as pa
     import pyarrow.parquet as pq
     import shapely
 
-    info = region_info(path)
+    info = path if isinstance(path, RegionInfo) else region_info(path)
     bbox = _window(bbox)
     g = info.groups
     wanted = np.flatnonzero(g[:, 0] > 0) if bbox is None else np.flatnonzero(
         (g[:, 1] <= bbox[2]) & (g[:, 3] >= bbox[0]) & (g[:, 2] <= bbox[3]) & (g[:, 4] >= bbox[1]))
-    parquet = pq.ParquetFile(info.path)
+    names = pq.read_schema(info.files[0]).names
     geometry, cover = info.geometry_column, info.bbox_column
     read = None
     if columns is not None:
-        unknown = [c for c in columns if c not in parquet.schema_arrow.names]
+        unknown = [c for c in columns if c not in names]
         if isinstance(columns, str) or unknown:
             raise ParameterError(f"columns must be a list of the region's columns; not in it: "
                                  f"{columns if isinstance(columns, str) else unknown} (its columns: "
-                                 f"{', '.join(parquet.schema_arrow.names[:20])})")
+                                 f"{', '.join(names[:20])})")
         read = list(dict.fromkeys([*columns, geometry, cover]))
-    tables = [parquet.read_row_group(int(k), columns=read) for k in wanted]
-    table = pa.concat_tables(tables) if tables else parquet.schema_arrow.empty_table()
+    table = read_groups(info, wanted, read)
     if read is not None:
         table = table.select(read)
     if bbox is not None and table.num_rows:

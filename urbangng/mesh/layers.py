@@ -22,7 +22,7 @@ from urbangng._support.weights import read_weights, weight_spec
 from urbangng.loaders.projection import to_metric
 from urbangng.loaders.roads import ROAD_CLASS_WEIGHTS
 from urbangng.mesh.barriers import barrier_geometries, check_barriers, crossed_triangles
-from urbangng.mesh.triangles import TriangleMesh
+from urbangng.mesh.triangles import TriangleMesh, longest_edges
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -30,7 +30,8 @@ if TYPE_CHECKING:
 
     from urbangng.loaders.roads import RoadNetwork
 
-__all__ = ["mesh_from", "check_mesh_parameters", "AUTO_CLIP_FACTOR", "AUTO_CLIP_NEIGHBOUR", "ROAD_CLASS_WEIGHTS"]
+__all__ = ["mesh_from", "centroids", "check_mesh_parameters", "clip_mask", "AUTO_CLIP_FACTOR", "AUTO_CLIP_NEIGHBOUR",
+           "ROAD_CLASS_WEIGHTS"]
 
 # ROAD_CLASS_WEIGHTS (the importance of a street by its OSM highway class, for
 # weight="road_class") lives with the street model in urbangng.loaders.roads.
@@ -146,7 +147,7 @@ def mesh_from(
         layer = check_layer(layer, "layer", wanted="a GeoDataFrame or a RoadNetwork")
         xy, w, crs = _layer_points(to_metric(layer), points or "centroid", weight)
     mesh = TriangleMesh.from_points(xy, crs=crs, weights=w, max_edge=max_edge)
-    keep = _clip_mask(mesh, clip)
+    keep, _ = clip_mask(mesh, clip)
     if not keep.all():
         log.info("clip=%s dropped %d of %d triangles", "auto" if isinstance(clip, str) else "polygon",
                  int((~keep).sum()), len(keep))
@@ -242,9 +243,16 @@ def _layer_points(layer: gpd.GeoDataFrame, points: str, weight: str | ArrayLike 
         raise DataError("the layer has no feature with a geometry to mesh")
     values = read_weights(layer, weight, rows=present, logger=log)
     if points == "centroid":
-        return shapely.get_coordinates(shapely.centroid(geoms[present])), values, layer.crs
+        return centroids(geoms[present]), values, layer.crs
     xy, owner = shapely.get_coordinates(geoms[present], return_index=True)
     return xy, None if values is None else (values / np.bincount(owner))[owner], layer.crs
+
+
+def centroids(geoms: np.ndarray) -> np.ndarray:
+    """The centroid of each geometry (none missing or empty), (N, 2); a layer of points is its own coordinates."""
+    if len(geoms) and (shapely.get_type_id(geoms) == 0).all():  # shapely's centroid of a point is the point
+        return shapely.get_coordinates(geoms)
+    return shapely.get_coordinates(shapely.centroid(geoms))
 
 
 def _road_points(roads: RoadNetwork, weight: str | None, densify: float | None):
@@ -302,10 +310,11 @@ def _street_weights(streets: gpd.GeoDataFrame, weight: str | None) -> np.ndarray
     return read_weights(streets, weight, suggest=("road_class", "length"), logger=log)
 
 
-def _clip_mask(mesh: TriangleMesh, clip: Any) -> np.ndarray:
+def clip_mask(mesh: TriangleMesh, clip: Any) -> tuple[np.ndarray, np.ndarray | None]:
+    """The triangles ``clip`` keeps (:func:`mesh_from`'s rule), and with ``"auto"`` each vertex's local spacing."""
     tri = mesh.triangles
     if clip is None:
-        return np.ones(len(tri), bool)
+        return np.ones(len(tri), bool), None
     if isinstance(clip, str):  # "auto": check_mesh_parameters refused every other value
         k = min(AUTO_CLIP_NEIGHBOUR, mesh.n_vertices - 1)
         # The exact k-th neighbour, from a KD-tree: a best-first walk over the
@@ -315,9 +324,6 @@ def _clip_mask(mesh: TriangleMesh, clip: Any) -> np.ndarray:
         # the same distances as one core asking for all k + 1.
         spacing, _ = query_on_every_core(cKDTree(mesh.points), mesh.points, k=[k + 1])
         local = spacing[:, 0][tri].max(axis=1)
-        p = mesh.points[tri]
-        edges = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]], axis=1)
-        longest = np.sqrt((edges * edges).sum(axis=2)).max(axis=1)
-        return longest <= AUTO_CLIP_FACTOR * local
+        return longest_edges(mesh.points, tri) <= AUTO_CLIP_FACTOR * local, spacing[:, 0]
     c = mesh.points[tri].mean(axis=1)
-    return shapely.contains_xy(clip, c[:, 0], c[:, 1])
+    return shapely.contains_xy(clip, c[:, 0], c[:, 1]), None

@@ -35,6 +35,8 @@ __all__ = [
     "edge_uses",
     "non_degenerate",
     "unique_edges",
+    "unique_pairs",
+    "longest_edges",
 ]
 
 log = logging.getLogger(__name__)
@@ -168,7 +170,7 @@ class TriangleMesh:
         if len(tri) == 0:
             raise DataError(f"the {len(unique)} distinct points are collinear: no triangle has an area")
         if max_edge is not None:
-            tri = tri[_longest_edges(unique, tri) <= max_edge]
+            tri = tri[longest_edges(unique, tri) <= max_edge]
             if len(tri) == 0:
                 raise DataError(
                     f"no triangle has all edges <= max_edge={max_edge} m; use a larger max_edge"
@@ -358,7 +360,23 @@ def unique_edges(triangles: NDArray[np.int64]) -> NDArray[np.int64]:
         return np.empty((0, 2), np.int64)
     e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
     e.sort(axis=1)
-    return np.unique(e, axis=0)
+    return unique_pairs(e)
+
+
+def unique_pairs(pairs: NDArray[np.int64]) -> NDArray[np.int64]:
+    """The distinct rows of a (P, 2) array of non-negative ids, sorted: ``np.unique(pairs, axis=0)``, faster.
+
+    Each row is one int64 key ``u * n + v`` (``n`` past the largest id), whose
+    order is the rows' order, so one sort of integers does the work of a sort
+    of rows (about 15 times faster on a million rows).
+    """
+    if len(pairs) == 0:
+        return np.empty((0, 2), np.int64)
+    n = int(pairs.max()) + 1
+    if n > 3_037_000_499:  # n * n would overflow an int64
+        return np.unique(pairs, axis=0)
+    keys = np.unique(pairs[:, 0].astype(np.int64) * n + pairs[:, 1])
+    return np.stack([keys // n, keys % n], axis=1)
 
 
 def edge_uses(
@@ -527,7 +545,15 @@ def _covered_region(points: NDArray[np.float64], triangles: NDArray[np.int64]) -
     return shapely.transform(region, lambda xy: xy + origin), overlap
 
 
-def _longest_edges(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.float64]:
-    p = points[tri]
-    d = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]], axis=1)
-    return np.sqrt((d * d).sum(axis=2)).max(axis=1)
+@njit(cache=True, nogil=True)
+def longest_edges(points: NDArray[np.float64], tri: NDArray[np.int64]) -> NDArray[np.float64]:
+    """The length of each triangle's longest edge (one pass, no (T, 3, 2) temporaries)."""
+    out = np.empty(len(tri))
+    for t in range(len(tri)):
+        best = 0.0
+        for k in range(3):
+            a, b = tri[t, k], tri[t, (k + 1) % 3]
+            dx, dy = points[b, 0] - points[a, 0], points[b, 1] - points[a, 1]
+            best = max(best, dx * dx + dy * dy)
+        out[t] = np.sqrt(best)
+    return out
