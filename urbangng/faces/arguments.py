@@ -168,7 +168,7 @@ def _tiles(text: str) -> int | str:
 
 def _add_region(g: argparse.ArgumentParser) -> None:
     g.add_argument("region", metavar="REGION.parquet", help="a region `urbangng convert` wrote (any GeoParquet 1.1 "
-                   "file with a bbox covering column)")
+                   "file with a bbox covering column, or a folder of them)")
     g.add_argument("-n", "--nodes", type=_whole_number(3, "a region needs at least 3 nodes"), required=True,
                    metavar="M", help="the nodes of the whole region")
     g.add_argument("-o", "--output", required=True, metavar="OUTPUT", help=".gpkg file, GeoJSON or GeoParquet base "
