@@ -1,6 +1,6 @@
 """Beyond one machine: a batch of synthetic towns on 1 and 2 Dask workers, tiled regions of 5M to 20M points.
 
-Five parts (``--part``), each written to ``benchmarks/results/bench_scale.json``
+Six parts (``--part``), each written to ``benchmarks/results/bench_scale.json``
 as soon as it is measured:
 
 ``batch``
@@ -29,6 +29,12 @@ as soon as it is measured:
     ``--untiled-at`` (default 10M), the same command untiled in a fresh
     process (``read_region``, ``mesh_from``, ``simplify``, ``to_file``): its
     time, its peak, its mesh and error beside the region's.
+``quality``
+    ``simplify_region`` with 4 tiles on a region of ``--mesh-points`` points
+    (default 1M; ``--mesh-nodes`` nodes, default 5,000) against the untiled
+    run of the same layer: the area IoU of each against the input mesh, the
+    error, the node density at the seams, the same nodes and GeoJSON bytes in
+    this process and on 1, 2 and 4 workers.
 ``rules``
     The seam rule's choices on a region of 300,000 points, 1,000 nodes and 4
     tiles, against the median error of 3 untiled seeds: the nodes shared by
@@ -366,6 +372,56 @@ def write_region(path: Path, n: int, seed: int, rows_per_group: int = 200_000) -
     return len(gdf)
 
 
+def bench_region_quality(n: int, m: int, seed: int) -> dict:
+    """``simplify_region`` (4 tiles) against the untiled run on a region small enough to measure whole.
+
+    The area IoU of each simplified mesh against the input mesh, the error,
+    the node density at the seams, and the same nodes and GeoJSON bytes in
+    this process and on 1, 2 and 4 workers.
+    """
+    from distributed import Client, LocalCluster
+
+    from urbangng import evaluate_meshes, mesh_from, read_region, simplify, simplify_region, write_layers
+    from urbangng.gng.tiling import nearest_sums
+
+    root = Path(tempfile.mkdtemp(prefix="bench_scale_quality_"))
+    try:
+        path = root / "region.parquet"
+        write_region(path, n, seed)
+        mesh = mesh_from(read_region(path), weight="floor_area_m2")
+        untiled = simplify(mesh, m, random_state=seed)
+        runs, digests = {}, {}
+        for workers in (0, 1, 2, 4):
+            if workers == 0:
+                runs[0] = simplify_region(path, m, tiles=4, weight="floor_area_m2", random_state=seed, workers=0)
+            else:
+                with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                  dashboard_address=":0") as cluster, Client(cluster):
+                    runs[workers] = simplify_region(path, m, tiles=4, weight="floor_area_m2", random_state=seed)
+            (root / str(workers)).mkdir()
+            files = write_layers(runs[workers].to_gdfs(), root / str(workers) / "region.geojson")
+            digests[workers] = hashlib.sha256(b"".join(Path(f).read_bytes() for f in sorted(files))).hexdigest()
+        tiled = runs[0]
+
+        def qe(nodes: np.ndarray) -> float:
+            s = nearest_sums(mesh.points, mesh.weights, nodes)
+            return float(s[3].sum() / s[0].sum())
+
+        iou_t = evaluate_meshes(mesh, tiled.simplified)["area_iou"]
+        iou_u = evaluate_meshes(mesh, untiled.simplified)["area_iou"]
+        return {"points": mesh.n_vertices, "nodes": m, "tiles": tiled.plan.n_tiles,
+                "area_iou_tiled": iou_t, "area_iou_untiled": iou_u, "iou_difference": iou_t - iou_u,
+                "qe_ratio": qe(tiled.nodes) / qe(untiled.nodes),
+                "seam_density": seam_density(tiled.plan, mesh.points, mesh.weights, tiled.nodes, untiled.nodes),
+                "same_bits_on_0_1_2_4_workers": all(
+                    np.array_equal(r.nodes, tiled.nodes) and np.array_equal(r.simplified.triangles,
+                                                                            tiled.simplified.triangles)
+                    for r in runs.values()),
+                "geojson_sha256": digests}
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+
+
 def _region_run(path: str, m: int, seed: int, workers: int, queue) -> None:
     """A child process: ``simplify_region`` read to written, its own peak memory and its workers'."""
     from distributed import Client, LocalCluster
@@ -458,7 +514,8 @@ def bench_workers(sizes: list[int], m: int, seed: int, untiled_at: list[int], wo
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", choices=["batch", "region", "workers", "mesh", "rules", "all"], default="all")
+    parser.add_argument("--part", choices=["batch", "region", "workers", "quality", "mesh", "rules", "all"],
+                        default="all")
     parser.add_argument("--sizes", default="5000000,10000000,20000000", help="workers: the region sizes")
     parser.add_argument("--untiled-at", default="10000000", help="workers: the sizes also run untiled")
     parser.add_argument("--towns", type=int, default=50)
@@ -485,6 +542,9 @@ def main() -> None:
     if args.part in ("workers", "all"):
         results["workers"] = bench_workers([int(v) for v in args.sizes.split(",")], args.nodes, args.seed,
                                            [int(v) for v in args.untiled_at.split(",") if v])
+        save(results, out)
+    if args.part in ("quality", "all"):
+        results["region_quality"] = bench_region_quality(args.mesh_points, args.mesh_nodes, args.seed)
         save(results, out)
     if args.part in ("mesh", "all"):
         results["mesh"] = bench_mesh(args.mesh_points, args.mesh_nodes, args.seed)
