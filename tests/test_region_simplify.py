@@ -64,8 +64,7 @@ def test_one_tile_is_simplify_of_the_whole_layer(region, whole_mesh):
 
 def test_the_tiles_meshes_stitch_into_the_whole_layer_s_mesh_without_overlap_or_gap(region, whole_mesh):
     plan = plan_region(str(region), 300, 4, TaskRunner(None), weight="numberOfDwellings")
-    zone = np.zeros_like(plan.seam_cells)
-    tiles = [load_tile(plan, t, zone, "auto", None) for t in range(4)]
+    tiles = [load_tile(plan, t, "auto", None) for t in range(4)]
     # Each tile checks its share: most of its triangles are shown to be the whole layer's from the cells it read.
     assert all(0 <= tile.unshown < 0.05 * len(tile.triangles) for tile in tiles)
 

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
     import geopandas as gpd
     from matplotlib.axes import Axes
 
-__all__ = ["Simplification", "simplify", "check_simplify_parameters"]
+__all__ = ["Simplification", "simplify", "check_simplify_parameters", "simplified_layers"]
 
 log = logging.getLogger(__name__)
 
@@ -115,9 +115,7 @@ class Simplification(LayeredResult):
 
         stats = self.node_stats.reset_index()
         nodes = gpd.GeoDataFrame(stats, geometry=shapely.points(self.nodes), crs=self.simplified.crs)
-        mesh_layers = self.simplified.to_gdfs()  # its vertices are the nodes, which have more columns
-        layers = {"nodes": nodes, "edges": mesh_layers["edges"], "triangles": mesh_layers["triangles"]}
-        layers["triangles"].insert(len(layers["triangles"].columns) - 1, "inverted", self.inverted)
+        layers = simplified_layers(nodes, self.simplified, self.inverted)
         if self.reconstruction == "constrained":
             ids = pd.RangeIndex(len(self.nodes), self.simplified.n_vertices)
             layers["outline_vertices"] = gpd.GeoDataFrame(
@@ -141,6 +139,15 @@ class Simplification(LayeredResult):
             f"Simplification({self.original.n_vertices} vertices -> {len(self.nodes)} nodes, "
             f"{self.simplified.n_triangles} triangles)"
         )
+
+
+def simplified_layers(nodes: gpd.GeoDataFrame, simplified: TriangleMesh,
+                      inverted: NDArray[np.bool_]) -> dict[str, gpd.GeoDataFrame]:
+    """Layers ``nodes`` (as given), ``edges`` and ``triangles`` (with ``inverted``) of a mesh over nodes."""
+    mesh_layers = simplified.to_gdfs()  # its vertices are the nodes, which have more columns
+    layers = {"nodes": nodes, "edges": mesh_layers["edges"], "triangles": mesh_layers["triangles"]}
+    layers["triangles"].insert(len(layers["triangles"].columns) - 1, "inverted", inverted)
+    return layers
 
 
 def _simplify_after(values: dict[str, Any]) -> None:

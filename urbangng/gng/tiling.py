@@ -184,6 +184,13 @@ class TileCells:
         """Cells within ``halo_cells`` of a cell of another tile (rule 6)."""
         return seam_cells(self.tile_of_cell, self.halo_cells)
 
+    @functools.cached_property
+    def polish_cells(self) -> NDArray[np.bool_]:
+        """Cells within two halos of a seam: their points' nearest node can be a seam node (rule 7)."""
+        from scipy.ndimage import binary_dilation
+
+        return binary_dilation(self.seam_cells, np.ones((3, 3), bool), iterations=self.halo_cells)
+
 
 @dataclass(frozen=True)
 class TilePlan(TileCells):
@@ -416,7 +423,6 @@ def train_tiled(
         :class:`urbangng.GNG2D` parameters; a given ``n_iter`` is shared out
         in proportion to the tiles' nodes.
     """
-    from scipy.ndimage import binary_dilation
     from tqdm.auto import tqdm
 
     from urbangng._support.cluster import require_dask
@@ -428,8 +434,7 @@ def train_tiled(
     w = None if weights is None else np.asarray(weights, np.float64)
     seeds = tile_seeds(random_state, k)
     # The points whose nearest node can be a seam node: those in cells within two halos of a seam (rule 7).
-    zone = binary_dilation(plan.seam_cells, np.ones((3, 3), bool), iterations=plan.halo_cells)
-    in_zone = zone[plan.grid.cells(xy)]
+    in_zone = plan.polish_cells[plan.grid.cells(xy)]
     calls, per_tile, zones = [], [], []
     for t in range(k):
         own, halo = plan.own(t), plan.halo(t)

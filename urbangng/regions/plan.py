@@ -87,13 +87,12 @@ class RegionPlan(TileCells):
         return ext, (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
 
 
-def cell_weights(info: RegionInfo, groups: list[int], lo: NDArray[np.float64], span: NDArray[np.float64],
-                  weight: str | None) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]:
+def cell_weights(info: RegionInfo, groups: list[int], grid: Grid,
+                 weight: str | None) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]:
     """A worker's count (a task): the occupied cells of its row groups' box centres, their weight and features."""
     table = read_groups(info, groups, [info.bbox_column] + ([weight] if weight else []))
     box = table[info.bbox_column].combine_chunks()
     x0, y0, x1, y1 = (box.field(name).to_numpy() for name in ("xmin", "ymin", "xmax", "ymax"))
-    grid = Grid(lo, span, PLAN_LEVEL)
     i, j = grid.cells(np.column_stack([(x0 + x1) / 2, (y0 + y1) / 2]))
     w = np.ones(len(i)) if not weight else np.nan_to_num(table[weight].to_numpy(zero_copy_only=False)
                                                          .astype(np.float64), nan=0.0)
@@ -110,14 +109,14 @@ def plan_region(region: str | RegionInfo, n_nodes: int, tiles: int, runner: Task
     full = np.flatnonzero(info.groups[:, 0] > 0)
     runs = [list(map(int, run)) for run in np.array_split(full, min(len(full), max(2 * tiles, 8))) if len(run)]
     shared = runner.share(info)
-    counted = runner.map(cell_weights, [(shared, run, lo, span, weight) for run in runs])
+    grid = Grid(lo, span, PLAN_LEVEL)
+    counted = runner.map(cell_weights, [(shared, run, grid, weight) for run in runs])
     cell_w = np.zeros(_SIDE * _SIDE)
     cell_n = np.zeros(_SIDE * _SIDE, np.int64)
     for cells, w, n in counted:  # in the order of the row groups: the same sums whatever ran where
         cell_w[cells] += w
         cell_n[cells] += n
     cell_w, cell_n = cell_w.reshape(_SIDE, _SIDE), cell_n.reshape(_SIDE, _SIDE)
-    grid = Grid(lo, span, PLAN_LEVEL)
     cell = float((span / grid.side).max())
     occupied = np.count_nonzero(_blocks(cell_n, 4)) * 16 * float(np.prod(span / grid.side))
     spacing = math.sqrt(occupied / n_nodes)

@@ -27,7 +27,7 @@ from urbangng.reconstruction import paper_mesh
 from urbangng.regions.plan import RegionPlan, auto_tiles, plan_region
 from urbangng.regions.tiles import load_tile, seam_sums, tile_pieces, train_region_tile
 from urbangng.results import LayeredResult
-from urbangng.simplification import check_gng_names
+from urbangng.simplification import check_gng_names, simplified_layers
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -90,10 +90,7 @@ class RegionSimplification(LayeredResult):
             {"node_id": pd.RangeIndex(m), "n_vertices": self.n_vertices, "weight": self.simplified.weights,
              "local_counter": self.model.local_counter_, "tile": training.tile, "seam": training.seam},
             geometry=shapely.points(self.nodes), crs=self.simplified.crs)
-        mesh_layers = self.simplified.to_gdfs()
-        layers = {"nodes": nodes, "edges": mesh_layers["edges"], "triangles": mesh_layers["triangles"]}
-        layers["triangles"].insert(len(layers["triangles"].columns) - 1, "inverted", self.inverted)
-        return layers
+        return simplified_layers(nodes, self.simplified, self.inverted)
 
     def __repr__(self) -> str:
         return (f"RegionSimplification({self.original['vertices']:,} vertices in {self.plan.n_tiles} tiles -> "
@@ -160,9 +157,10 @@ def simplify_region(
                              "urbangng convert, which projects it")
     if info.n_features == 0:
         raise DataError(f"{str(info.path)!r} holds no feature")
-    if weight is not None and weight not in _columns(info):
+    columns = _columns(info)
+    if weight is not None and weight not in columns:
         raise ParameterError(f"weight={weight!r} is not a column of {str(info.path)!r} (its columns: "
-                             f"{', '.join(_columns(info)[:20])})")
+                             f"{', '.join(columns[:20])})")
     if n_nodes >= info.n_features:
         raise ParameterError(f"n_nodes={n_nodes:,} must be less than the region's {info.n_features:,} features")
     k = auto_tiles(info.n_features, n_nodes) if tiles == "auto" else int(tiles)
@@ -172,11 +170,8 @@ def simplify_region(
         runner = TaskRunner(client)
         plan = plan_region(info, n_nodes, k, runner, weight=weight)
         clock["plan"] = time.perf_counter()
-        from scipy.ndimage import binary_dilation
-
-        zone_cells = binary_dilation(plan.seam_cells, np.ones((3, 3), bool), iterations=plan.halo_cells)
-        shared, zone_shared = runner.share(plan), runner.share(zone_cells)
-        held = runner.keep(load_tile, [(shared, t, zone_shared, clip, max_edge) for t in range(k)])
+        shared = runner.share(plan)
+        held = runner.keep(load_tile, [(shared, t, clip, max_edge) for t in range(k)])
         seeds = [random_state] if k == 1 else tile_seeds(random_state, k)
         # Each tile trains as soon as its worker has read it: no tile waits for another's read.
         with tqdm(total=k, desc="tiles", unit="tile", disable=not progress, leave=False) as bar:

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 from urbangng._errors import DataError, InputFileError, ParameterError
 from urbangng.gng.tiling import nearest_sums, train_tile
 from urbangng.loaders.region import read_region
+from urbangng.mesh.triangles import doubled_signed_areas
 from urbangng.reconstruction import node_pairs, triangle_votes
 from urbangng.regions.plan import RegionPlan
 
@@ -48,8 +49,7 @@ class RegionTile:
     unshown: int = 0
 
 
-def load_tile(plan: RegionPlan, t: int, zone_cells: NDArray[np.bool_], clip: Any,
-              max_edge: float | None) -> RegionTile:
+def load_tile(plan: RegionPlan, t: int, clip: Any, max_edge: float | None) -> RegionTile:
     """Read and mesh tile ``t`` and its halo (a task on a worker; rules 3 and 4).
 
     The tile's share of the mesh is checked to be the whole layer's there
@@ -90,7 +90,7 @@ def load_tile(plan: RegionPlan, t: int, zone_cells: NDArray[np.bool_], clip: Any
     at = plan.grid.cells(mesh.points)
     own = plan.tile_of_cell[at] == t
     mass = (np.ones(mesh.n_vertices) if mesh.weights is None else mesh.weights) * plan.mass_factor[at]
-    return RegionTile(t, mesh.points, mesh.weights, own, own & zone_cells[at], mass, mesh.triangles[mine],
+    return RegionTile(t, mesh.points, mesh.weights, own, own & plan.polish_cells[at], mass, mesh.triangles[mine],
                       time.perf_counter() - start, unshown)
 
 
@@ -139,14 +139,8 @@ def tile_counts(tile: RegionTile) -> dict[str, float]:
     drawn = len(tile.points) if tile.weights is None else int(np.count_nonzero(tile.weights > 0))
     return {"points": int(tile.own.sum()), "halo_points": int((~tile.own).sum()), "triangles": len(tile.triangles),
             "mass_own": float(tile.mass[tile.own].sum()), "mass_ext": float(tile.mass.sum()), "drawn": drawn,
-            "area_m2": float(_area(tile.points, tile.triangles)), "unshown_triangles": tile.unshown,
-            "read_s": tile.seconds}
-
-
-def _area(points: NDArray[np.float64], tri: NDArray[np.int64]) -> float:
-    a, b, c = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
-    return float(np.abs((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])).sum()
-                 / 2)
+            "area_m2": float(np.abs(doubled_signed_areas(tile.points, tile.triangles)).sum() / 2),
+            "unshown_triangles": tile.unshown, "read_s": tile.seconds}
 
 
 def train_region_tile(tile: RegionTile, n_nodes: int, m: int, seed: Any, params: dict[str, Any],
